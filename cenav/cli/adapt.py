@@ -1,11 +1,160 @@
-"""`cenav-cli` commands: adapt."""
+"""`cenav-cli` commands: adapt (stage 2), bench train, bench policy."""
 
 from __future__ import annotations
 
+import tempfile
+import time
+from pathlib import Path
+from typing import Annotated
+
 import typer
+
+from cenav.cli.bench import bench_app
+from cenav.cli.output import emit_json
 
 __all__ = ["register"]
 
 
+def _set_threads(threads: int) -> None:
+    if threads < 0:
+        from cenav.errors import ConfigError
+
+        raise ConfigError(f"--threads must be >= 0, got {threads}")
+    if threads:
+        import torch
+
+        torch.set_num_threads(threads)
+
+
+def _adapt(
+    robot: Annotated[str, typer.Option(help="robot profile name or profile file")] = "go2",
+    expert: Annotated[str | None, typer.Option(help="stage-1 expert checkpoint (guided variants)")] = None,
+    variant: Annotated[str, typer.Option(help="cenav | pure-rl | regr-rl | dp-rl | lambda-0.5 | navrl")] = "cenav",
+    minutes: Annotated[float, typer.Option(help="training budget [min] of training wall-clock")] = 0.0,
+    iterations: Annotated[int, typer.Option(help="training budget [PPO iterations]")] = 0,
+    out: Annotated[Path, typer.Option(help="run folder; an existing run there is resumed")] = Path("runs/adapt"),
+    envs: Annotated[int, typer.Option(help="parallel environments")] = 1024,
+    steps: Annotated[int, typer.Option(help="rollout steps per env per iteration")] = 24,
+    seed: Annotated[int, typer.Option()] = 0,
+    device: Annotated[str, typer.Option()] = "cpu",
+    validation_suite: Annotated[str, typer.Option(help="periodic validation suite ('' = none)")] = "quick",
+    validation_every: Annotated[int, typer.Option(help="validate every N iterations")] = 50,
+    final_suite: Annotated[str, typer.Option(help="final evaluation suite ('' = none)")] = "",
+    threads: Annotated[int, typer.Option(help="torch CPU threads (0 = torch default)")] = 0,
+    json_out: Annotated[bool, typer.Option("--json", help="print the result as JSON")] = False,
+) -> None:
+    """Adapt a refiner to ROBOT with guided PPO (stage 2); resumable from --out."""
+    _set_threads(threads)
+    from cenav.cli.progress import ProgressReporter
+    from cenav.rl.adapt import AdaptConfig, adapt
+
+    config = AdaptConfig(
+        robot=robot, variant=variant, expert=expert, minutes=minutes, iterations=iterations,
+        num_envs=envs, steps_per_iteration=steps, seed=seed, device=device,
+        validation_suite=validation_suite, validation_every=validation_every, final_suite=final_suite,
+    )
+    config.validate()
+    with ProgressReporter(f"adapt {robot}/{variant}", quiet=json_out) as rep:
+        result = adapt(config, out, rep)
+    payload = {"checkpoint": str(result.checkpoint), "ett_s": result.ett_s,
+               "time_to_90_s": result.time_to_90_s, "iterations": result.iterations,
+               "metrics": result.metrics}
+    if json_out:
+        emit_json(payload)
+    else:
+        typer.echo(f"checkpoint {result.checkpoint}  iterations {result.iterations}  ETT {result.ett_s:.0f} s")
+        for k, v in sorted(result.metrics.items()):
+            typer.echo(f"  {k:<24} {v:.4f}")
+
+
+def _bench_train(
+    robot: Annotated[str, typer.Option()] = "go2",
+    envs: Annotated[int, typer.Option()] = 1024,
+    iterations: Annotated[int, typer.Option(help="timed iterations (after one warm-up)")] = 3,
+    steps: Annotated[int, typer.Option(help="rollout steps per env per iteration")] = 24,
+    variant: Annotated[str, typer.Option()] = "cenav",
+    expert: Annotated[str | None, typer.Option(help="expert checkpoint (default: untrained VelFlow, same cost)")] = None,
+    threads: Annotated[int, typer.Option(help="torch CPU threads (0 = torch default)")] = 0,
+    json_out: Annotated[bool, typer.Option("--json")] = False,
+) -> None:
+    """Training throughput [env-steps/s] incl. expert sampling and the PPO update."""
+    _set_threads(threads)
+    from cenav.rl.adapt import AdaptConfig, TrainingRun
+    from cenav.rl.variants import get_variant
+
+    v = get_variant(variant)
+    guide = None
+    if v.uses_expert and expert is None:
+        from cenav.models.checkpoint import build_expert
+
+        guide = build_expert(v.expert_kind).eval()
+        expert = "untrained"
+    config = AdaptConfig(robot=robot, variant=variant, expert=expert, iterations=iterations + 1,
+                         num_envs=envs, steps_per_iteration=steps, validation_suite="")
+    config.validate()
+    with tempfile.TemporaryDirectory() as tmp:
+        run = TrainingRun(config, v, Path(tmp), expert=guide)
+        run.train_iteration()  # warm-up
+        collect = update = 0.0
+        t0 = time.perf_counter()
+        for _ in range(iterations):
+            m = run.train_iteration()
+            collect += m["time/collect_s"]
+            update += m["time/update_s"]
+        total = time.perf_counter() - t0
+    env_steps = envs * steps * iterations
+    import torch
+
+    payload = {"threads": torch.get_num_threads(), "robot": robot, "variant": variant, "envs": envs, "steps": steps, "iterations": iterations,
+               "env_steps_per_s": env_steps / total, "collect_s_per_iter": collect / iterations,
+               "update_s_per_iter": update / iterations, "total_s": total}
+    if json_out:
+        emit_json(payload)
+    else:
+        typer.echo(f"train {robot}/{variant}: {payload['env_steps_per_s']:.0f} env-steps/s at {envs} envs "
+                   f"(collect {payload['collect_s_per_iter']:.2f} s + update {payload['update_s_per_iter']:.2f} s "
+                   f"per iteration of {steps} steps)")
+
+
+def _bench_policy(
+    policy: Annotated[Path | None, typer.Option(help="refiner checkpoint (default: untrained go2 stack)")] = None,
+    robot: Annotated[str, typer.Option(help="robot of the untrained stack")] = "go2",
+    threads: Annotated[int, typer.Option()] = 1,
+    repeats: Annotated[int, typer.Option()] = 200,
+    export: Annotated[Path | None, typer.Option(help="also write the TorchScript module here")] = None,
+    json_out: Annotated[bool, typer.Option("--json")] = False,
+) -> None:
+    """Single-step latency of the deployed stack (expert sample -> refiner) at batch 1."""
+    from cenav.rl.deploy import DeployedPolicy, export_policy, load_deployed, measure_latency
+
+    if policy is not None:
+        module = load_deployed(policy)
+    else:
+        from cenav.embodiments.profiles import get_profile
+        from cenav.models.checkpoint import build_expert
+        from cenav.rl.refiner import ActorCritic
+
+        module = DeployedPolicy(ActorCritic(get_profile(robot).limits), build_expert("velflow"))
+    eager = measure_latency(module, repeats=repeats, threads=threads)
+    with tempfile.TemporaryDirectory() as tmp:
+        path = export_policy(module, export or Path(tmp) / "policy.ts")
+        import torch
+
+        scripted = measure_latency(torch.jit.load(str(path)), repeats=repeats, threads=threads)
+    payload = {"threads": threads, "eager_ms": eager, "torchscript_ms": scripted, "target_ms": 3.0}
+    if json_out:
+        emit_json(payload)
+    else:
+        typer.echo(f"policy latency (batch 1, {threads} thread): eager {eager['median_ms']:.2f} ms, "
+                   f"TorchScript {scripted['median_ms']:.2f} ms median (p90 {scripted['p90_ms']:.2f}; target <= 3 ms)")
+
+
 def register(app: typer.Typer) -> None:
-    """Add this module's commands to `app`."""
+    """Add `adapt` to `app` and `train`, `policy` to the `bench` group; make refiner
+    checkpoints loadable by `eval --policy PATH`."""
+    from cenav.rl.policy import register as register_refiner_loader
+
+    register_refiner_loader()
+    app.command("adapt")(_adapt)
+    bench_app.command("train")(_bench_train)
+    bench_app.command("policy")(_bench_policy)

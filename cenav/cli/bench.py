@@ -16,3 +16,41 @@ bench_app = typer.Typer(help="Speed benchmarks; each prints a figure (use --json
 def register(app: typer.Typer) -> None:
     """Add the `bench` group to `app`."""
     app.add_typer(bench_app, name="bench")
+
+
+@bench_app.command("sim")
+def bench_sim(
+    envs: int = typer.Option(1024, help="Parallel environments."),
+    obstacles: int = typer.Option(500, help="Boxes per world (N_o)."),
+    size: float = typer.Option(40.0, help="World side length l [m]."),
+    steps: int = typer.Option(50, help="Timed steps (after 5 warm-up steps)."),
+    seed: int = typer.Option(0, help="World and command seed."),
+    robot: str = typer.Option("go2", help="Plant: a built-in robot name, or 'ideal'."),
+    threads: int = typer.Option(0, help="torch intra-op threads (0: torch default)."),
+    json: bool = typer.Option(False, "--json", help="Print JSON."),
+) -> None:
+    """Full NavSim step throughput (plant + kinematics + collision + scan + resets)."""
+    import torch
+
+    from cenav.cli.output import emit_json
+    from cenav.sim.benchmark import SimBenchConfig, run_sim_benchmark
+
+    cfg = SimBenchConfig(envs=envs, obstacles=obstacles, size=size, steps=steps, seed=seed, robot=robot)
+    if threads < 0:
+        from cenav.errors import ConfigError
+
+        raise ConfigError(f"--threads must be >= 0, got {threads}")
+    if threads:
+        torch.set_num_threads(threads)
+    res = run_sim_benchmark(cfg)
+    if json:
+        emit_json(res.to_dict())
+        return
+    typer.echo(
+        f"sim: {res.env_steps_per_s:,.0f} env-steps/s full step ({res.step_ms:.1f} ms/step), "
+        f"scan alone {res.scan_env_steps_per_s:,.0f} env-scans/s ({res.scan_ms:.1f} ms); "
+        f"{envs} envs, {obstacles} boxes, {size:g} m, K={res.k}, plant={res.plant}, "
+        f"compiled={res.compiled}, threads={res.threads}"
+    )
+    if res.note:
+        typer.echo(f"note: {res.note}")

@@ -1,11 +1,314 @@
-"""`cenav-cli` commands: service."""
+"""`cenav-cli` commands for the service: up, submit, jobs, show, logs, wait, cancel, retry, results.
+
+A REST client (httpx) of docs/API.md; `--server` (default `$CENAV_SERVER` or
+http://127.0.0.1:8765), bearer token from `$CENAV_API_TOKEN`, `--json` on every command.
+`up` starts `python -m server.launch` as a subprocess: the library never imports the service.
+"""
 
 from __future__ import annotations
 
+import json
+import os
+import subprocess
+import sys
+import time
+from collections.abc import Iterator
+from typing import Annotated, Any
+
+import httpx
 import typer
 
-__all__ = ["register"]
+from cenav.cli.output import emit_json
+from cenav.errors import CENavError
+
+__all__ = ["ServiceError", "register"]
+
+DEFAULT_SERVER = "http://127.0.0.1:8765"
+_FINAL = {"succeeded", "failed", "cancelled"}
+
+ServerOpt = Annotated[str | None, typer.Option("--server", help="API URL (default $CENAV_SERVER or "
+                                                                 f"{DEFAULT_SERVER})")]
+JsonOpt = Annotated[bool, typer.Option("--json", help="print JSON")]
+
+
+class ServiceError(CENavError):
+    """The service refused a request or could not be reached."""
+
+
+def _base(server: str | None) -> str:
+    return (server or os.environ.get("CENAV_SERVER") or DEFAULT_SERVER).rstrip("/")
+
+
+def _headers() -> dict[str, str]:
+    token = os.environ.get("CENAV_API_TOKEN")
+    return {"Authorization": f"Bearer {token}"} if token else {}
+
+
+def _detail(resp: httpx.Response) -> str:
+    try:
+        detail = resp.json().get("detail")
+    except ValueError:
+        return resp.text[:300]
+    if isinstance(detail, list):
+        return "; ".join(f"{'.'.join(str(p) for p in d.get('loc', []))}: {d.get('msg')}" for d in detail)
+    return str(detail)
+
+
+def _request(method: str, server: str | None, path: str, **kwargs: Any) -> Any:
+    url = f"{_base(server)}{path}"
+    try:
+        resp = httpx.request(method, url, headers={**_headers(), **kwargs.pop("headers", {})},
+                             timeout=30.0, **kwargs)
+    except httpx.HTTPError as exc:
+        raise ServiceError(f"cannot reach the service at {_base(server)} ({exc}); start it with "
+                           "`cenav-cli up`") from exc
+    if resp.status_code >= 400:
+        raise ServiceError(f"{resp.status_code}: {_detail(resp)}")
+    return resp.json()
+
+
+def _sse(server: str | None, path: str) -> Iterator[tuple[str, Any]]:
+    """(event, data) pairs of a server-sent-events stream."""
+    event = "message"
+    try:
+        with httpx.stream("GET", f"{_base(server)}{path}", headers=_headers(), timeout=None) as resp:
+            if resp.status_code >= 400:
+                resp.read()
+                raise ServiceError(f"{resp.status_code}: {_detail(resp)}")
+            for line in resp.iter_lines():
+                if line.startswith("event:"):
+                    event = line[6:].strip()
+                elif line.startswith("data:"):
+                    yield event, json.loads(line[5:].strip())
+                    event = "message"
+    except httpx.HTTPError as exc:
+        raise ServiceError(f"stream from {_base(server)} broke: {exc}") from exc
+
+
+def _job_line(job: dict[str, Any]) -> str:
+    spec = job.get("spec", {})
+    what = " ".join(f"{k}={v}" for k, v in spec.items() if v is not None)
+    return f"{job['id']}  {job['kind']:<10} {job['state']:<9} {100 * job['progress']:5.1f}%  {what}"
+
+
+def _print_job(job: dict[str, Any], as_json: bool) -> None:
+    if as_json:
+        emit_json(job)
+        return
+    typer.echo(_job_line(job))
+    for key in ("message", "error", "mlflow_url"):
+        if job.get(key):
+            typer.echo(f"  {key}: {job[key]}")
+    if job.get("depends_on"):
+        typer.echo(f"  depends_on: {', '.join(job['depends_on'])}")
+    if job.get("metrics"):
+        typer.echo("  metrics: " + ", ".join(f"{k}={v:.4g}" for k, v in sorted(job["metrics"].items())
+                                             if isinstance(v, int | float)))
+
+
+def _submit(kind: str, spec: dict[str, Any], server: str | None, as_json: bool, key: str | None,
+            wait: bool) -> None:
+    headers = {"Idempotency-Key": key} if key else {}
+    job = _request("POST", server, "/api/jobs", json={"kind": kind, "spec": spec,
+                                                      "submitted_by": os.environ.get("USER")},
+                   headers=headers)
+    if wait:
+        _wait(job["id"], server, as_json)
+        return
+    _print_job(job, as_json)
+
+
+def _wait(job_id: str, server: str | None, as_json: bool, timeout: float | None = None) -> None:
+    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+
+    deadline = None if timeout is None else time.monotonic() + timeout
+    job = _request("GET", server, f"/api/jobs/{job_id}")
+    show_bar = not as_json and sys.stderr.isatty()
+    with Progress(TextColumn("{task.description}"), BarColumn(), TextColumn("{task.percentage:>5.1f}%"),
+                  TimeElapsedColumn(), transient=False, disable=not show_bar) as bar:
+        task = bar.add_task(job_id, total=1.0)
+        while job["state"] not in _FINAL:
+            if deadline is not None and time.monotonic() > deadline:
+                raise ServiceError(f"job {job_id} still {job['state']} after {timeout:.0f} s")
+            bar.update(task, completed=job["progress"], description=f"{job_id} {job['state']} "
+                                                                    f"{job.get('message', '')[:40]}")
+            time.sleep(0.5)
+            job = _request("GET", server, f"/api/jobs/{job_id}")
+        bar.update(task, completed=job["progress"], description=f"{job_id} {job['state']}")
+    _print_job(job, as_json)
+    if job["state"] != "succeeded":
+        raise typer.Exit(1)
+
+
+submit_app = typer.Typer(help="Submit a job: pretrain | adapt | eval | experiment.", no_args_is_help=True)
+KeyOpt = Annotated[str | None, typer.Option("--idempotency-key", help="repeat-safe submission key")]
+WaitOpt = Annotated[bool, typer.Option("--wait", help="wait for the job, with a progress bar")]
+
+
+@submit_app.command("pretrain")
+def submit_pretrain(
+    preset: Annotated[str, typer.Option(help="quick | paper | tiny")] = "quick",
+    expert: Annotated[str, typer.Option(help="velflow | regression | diffusion")] = "velflow",
+    seed: int = 0, server: ServerOpt = None, json_: JsonOpt = False, key: KeyOpt = None,
+    wait: WaitOpt = False,
+) -> None:
+    """Stage 1: DWA dataset + general expert."""
+    _submit("pretrain", {"preset": preset, "expert": expert, "seed": seed}, server, json_, key, wait)
+
+
+@submit_app.command("adapt")
+def submit_adapt(
+    robot: Annotated[str, typer.Option(help="robot profile name")],
+    variant: Annotated[str, typer.Option(help="cenav | pure-rl | regr-rl | dp-rl | lambda-0.5 | navrl")] = "cenav",
+    expert: Annotated[str | None, typer.Option(help="expert id (default: newest, or chain a pretrain)")] = None,
+    minutes: Annotated[float | None, typer.Option(help="wall-clock budget [min]")] = None,
+    iterations: Annotated[int | None, typer.Option(help="PPO iterations (instead of --minutes)")] = None,
+    seed: int = 0, num_envs: Annotated[int, typer.Option("--num-envs")] = 1024,
+    server: ServerOpt = None, json_: JsonOpt = False, key: KeyOpt = None, wait: WaitOpt = False,
+) -> None:
+    """Stage 2: adapt to one robot (60 min unless --minutes/--iterations)."""
+    if minutes is None and iterations is None:
+        minutes = 60.0
+    spec = {"robot": robot, "variant": variant, "expert": expert, "minutes": minutes,
+            "iterations": iterations, "seed": seed, "num_envs": num_envs}
+    _submit("adapt", spec, server, json_, key, wait)
+
+
+@submit_app.command("eval")
+def submit_eval(
+    robot: Annotated[str, typer.Option(help="robot profile name")],
+    policy: Annotated[str, typer.Option(help="dwa | velflow | regression | diffusion | variant | job id")] = "dwa",
+    suite: Annotated[str, typer.Option(help="paper | quick | smoke")] = "paper",
+    seed: int = 0, server: ServerOpt = None, json_: JsonOpt = False, key: KeyOpt = None,
+    wait: WaitOpt = False,
+) -> None:
+    """Evaluate a policy on a suite."""
+    _submit("evaluate", {"robot": robot, "policy": policy, "suite": suite, "seed": seed}, server, json_,
+            key, wait)
+
+
+@submit_app.command("experiment")
+def submit_experiment(
+    table: Annotated[str, typer.Argument(help="ablation | main | cross")],
+    robot: str = "go2", minutes: Annotated[float, typer.Option(help="adapt budget per run [min]")] = 60.0,
+    server: ServerOpt = None, json_: JsonOpt = False, key: KeyOpt = None, wait: WaitOpt = False,
+) -> None:
+    """A paper table as a DAG of jobs."""
+    _submit("experiment", {"table": table, "robot": robot, "minutes": minutes}, server, json_, key, wait)
+
+
+def up(
+    host: Annotated[str | None, typer.Option(help="bind address (default 127.0.0.1)")] = None,
+    port: Annotated[int | None, typer.Option(help="API port (default 8765)")] = None,
+    data_dir: Annotated[str | None, typer.Option("--data-dir", help="state folder (default ./.cenav)")] = None,
+) -> None:
+    """Start the embedded stack (API + dashboard, MLflow, Ray, viewer); Ctrl-C stops it."""
+    env = dict(os.environ)
+    for name, value in (("CENAV_HOST", host), ("CENAV_PORT", port), ("CENAV_DATA_DIR", data_dir)):
+        if value is not None:
+            env[name] = str(value)
+    proc = subprocess.Popen([sys.executable, "-m", "server.launch"], env=env)
+    try:
+        code = proc.wait()
+    except KeyboardInterrupt:  # the child got the same SIGINT and shuts down
+        try:
+            code = proc.wait(timeout=60)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            code = proc.wait()
+    raise typer.Exit(code)
+
+
+def jobs(
+    kind: Annotated[str | None, typer.Option(help="pretrain | adapt | evaluate | experiment")] = None,
+    robot: str | None = None, state: str | None = None,
+    limit: int = 50, offset: int = 0, server: ServerOpt = None, json_: JsonOpt = False,
+) -> None:
+    """List jobs, newest first."""
+    params = {k: v for k, v in {"kind": kind, "robot": robot, "state": state, "limit": limit,
+                                "offset": offset}.items() if v is not None}
+    page = _request("GET", server, "/api/jobs", params=params)
+    if json_:
+        emit_json(page)
+        return
+    for job in page["items"]:
+        typer.echo(_job_line(job))
+    typer.echo(f"({len(page['items'])} of {page['total']})")
+
+
+def show(job_id: str, server: ServerOpt = None, json_: JsonOpt = False) -> None:
+    """One job in full."""
+    _print_job(_request("GET", server, f"/api/jobs/{job_id}"), json_)
+
+
+def logs(
+    job_id: str, follow: Annotated[bool, typer.Option("--follow", "-f", help="stream until the job ends")] = False,
+    tail: int = 200, server: ServerOpt = None, json_: JsonOpt = False,
+) -> None:
+    """The job's log (--follow streams new lines until it ends)."""
+    if not follow:
+        out = _request("GET", server, f"/api/jobs/{job_id}/logs", params={"tail": tail})
+        if json_:
+            emit_json(out)
+        else:
+            for line in out["lines"]:
+                typer.echo(line)
+        return
+    for event, data in _sse(server, f"/api/jobs/{job_id}/events"):
+        if event == "log":
+            typer.echo(json.dumps(data) if json_ else data["line"])
+        elif event == "job" and json_:
+            typer.echo(json.dumps({"job": {k: data[k] for k in ("id", "state", "progress")}}))
+
+
+def wait(
+    job_id: str, timeout: Annotated[float | None, typer.Option(help="give up after [s]")] = None,
+    server: ServerOpt = None, json_: JsonOpt = False,
+) -> None:
+    """Wait for a job with a live progress bar; exit 0 if it succeeded, 1 otherwise."""
+    _wait(job_id, server, json_, timeout)
+
+
+def cancel(job_id: str, server: ServerOpt = None, json_: JsonOpt = False) -> None:
+    """Cancel a job (a running one stops within seconds, keeping its logs)."""
+    _print_job(_request("POST", server, f"/api/jobs/{job_id}/cancel"), json_)
+
+
+def retry(job_id: str, server: ServerOpt = None, json_: JsonOpt = False) -> None:
+    """Resubmit a failed or cancelled job."""
+    _print_job(_request("POST", server, f"/api/jobs/{job_id}/retry"), json_)
+
+
+def results(
+    table: Annotated[str, typer.Option("--table", help="ablation | main | cross")] = "main",
+    server: ServerOpt = None, json_: JsonOpt = False,
+) -> None:
+    """A paper table filled with measured numbers (paper values in brackets)."""
+    out = _request("GET", server, "/api/results", params={"table": table})
+    if json_:
+        emit_json(out)
+        return
+    from rich.console import Console
+    from rich.table import Table
+
+    grid = Table(title=f"{table} (measured [paper])")
+    grid.add_column("method")
+    for col in out["columns"]:
+        grid.add_column(col, justify="right")
+    for row in out["rows"]:
+        cells = []
+        for col in out["columns"]:
+            c = row["cells"][col]
+            value = "—" if c["value"] is None else f"{c['value']:.4f}"
+            paper = "" if c["paper"] is None else f" [{c['paper']:.4g}]"
+            cells.append(value + paper)
+        grid.add_row(row["method"], *cells)
+    Console().print(grid)
 
 
 def register(app: typer.Typer) -> None:
-    """Add this module's commands to `app`."""
+    """Add the service commands to `app`."""
+    app.command("up")(up)
+    app.add_typer(submit_app, name="submit")
+    for fn in (jobs, show, logs, wait, cancel, retry, results):
+        app.command(fn.__name__)(fn)

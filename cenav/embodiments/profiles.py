@@ -1,0 +1,180 @@
+"""Robot profiles: the built-in five (cenav/embodiments/profiles/*.yaml) and user files.
+
+A profile file (YAML or JSON) mirrors `RobotProfile`:
+
+    name: myrobot
+    radius: 0.3                       # [m]
+    limits: {vx: 1.0, vy: 0.5, vyaw: 1.0}
+    controller:                       # optional; every key optional (default = ideal tracker)
+      latency: 0.05                   # [s]
+      time_constant: {vx: 0.2, vy: 0.2, vyaw: 0.15}
+      ...                             # the other ControllerParams fields
+    source: "where the numbers come from"
+
+Loading refuses unknown keys, missing required fields, wrong types and out-of-range values
+with a ConfigError naming the field, e.g. "profile field 'limits.vx' must be > 0, got -1".
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import fnmatch
+import functools
+import json
+import math
+import typing
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from cenav.embodiments.robot import RobotProfile
+from cenav.errors import ConfigError
+
+__all__ = [
+    "BUILTIN_ORDER",
+    "RobotProfile",
+    "builtin_profiles",
+    "get_profile",
+    "load_profile",
+    "profile_to_dict",
+]
+
+PROFILE_DIR = Path(__file__).parent / "profiles"
+# Order of Table tab:controller_details.
+BUILTIN_ORDER = ("go2", "spot", "magicdog", "h1", "hummingbird")
+
+# Fields that must be strictly positive (the rest must be >= 0); fnmatch patterns on the path.
+_POSITIVE = (
+    "radius",
+    "limits.*",
+    "controller.accel_limit.*",
+    "controller.tracking_gain.*",
+    "controller.roll_threshold",
+    "controller.pitch_threshold",
+    "controller.substeps",
+)
+# Fields that may be infinite (YAML `.inf`, JSON `Infinity`).
+_MAY_BE_INF = ("controller.accel_limit.*",)
+# Fields that a file may leave out (the dataclass default applies).
+_OPTIONAL = ("controller", "source")
+
+
+def _matches(path: str, patterns: tuple[str, ...]) -> bool:
+    return any(fnmatch.fnmatchcase(path, p) for p in patterns)
+
+
+def _fail(path: str, message: str) -> ConfigError:
+    return ConfigError(f"profile field '{path}' {message}")
+
+
+def _number(value: Any, path: str, integer: bool) -> float | int:
+    """Validate one scalar: type, finiteness and sign (see _POSITIVE, _MAY_BE_INF)."""
+    kind = "an integer" if integer else "a number"
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise _fail(path, f"must be {kind}, got {value!r}")
+    if integer and not isinstance(value, int):
+        raise _fail(path, f"must be {kind}, got {value!r}")
+    if math.isnan(value) or (math.isinf(value) and not _matches(path, _MAY_BE_INF)):
+        raise _fail(path, f"must be finite, got {value!r}")
+    if _matches(path, _POSITIVE):
+        if value <= 0:
+            raise _fail(path, f"must be > 0, got {value!r}")
+    elif value < 0:
+        raise _fail(path, f"must be >= 0, got {value!r}")
+    return int(value) if integer else float(value)
+
+
+def _build(cls: type, data: Any, prefix: str) -> Any:
+    """Construct dataclass `cls` from mapping `data`, validating every field recursively."""
+    if not isinstance(data, dict):
+        where = f"profile field '{prefix}'" if prefix else "a profile"
+        raise ConfigError(f"{where} must be a mapping, got {data!r}")
+    hints = typing.get_type_hints(cls)
+    fields = {f.name: f for f in dataclasses.fields(cls)}
+    for key in data:
+        if key not in fields:
+            path = f"{prefix}.{key}" if prefix else str(key)
+            raise _fail(path, f"is unknown; known: {', '.join(fields)}")
+    values: dict[str, Any] = {}
+    for name, f in fields.items():
+        path = f"{prefix}.{name}" if prefix else name
+        if name not in data:
+            optional = prefix.startswith("controller") or _matches(path, _OPTIONAL)
+            has_default = f.default is not dataclasses.MISSING or (
+                f.default_factory is not dataclasses.MISSING
+            )
+            if optional and has_default:
+                continue
+            raise _fail(path, "is missing")
+        hint, value = hints[name], data[name]
+        if dataclasses.is_dataclass(hint):
+            values[name] = _build(hint, value, path)
+        elif hint is str:
+            if not isinstance(value, str):
+                raise _fail(path, f"must be a string, got {value!r}")
+            values[name] = value
+        else:
+            values[name] = _number(value, path, integer=hint is int)
+    return cls(**values)
+
+
+def _profile_from_dict(data: Any) -> RobotProfile:
+    profile = _build(RobotProfile, data, "")
+    if not profile.name.strip():
+        raise _fail("name", "must not be empty")
+    return profile
+
+
+def load_profile(source: str | Path | dict[str, Any]) -> RobotProfile:
+    """Load and validate a profile from a YAML/JSON file path or an already-parsed mapping.
+
+    Raises:
+        ConfigError: unreadable file, bad syntax, or a field that is unknown, missing, of
+            the wrong type or out of range (the message names the field).
+    """
+    if isinstance(source, dict):
+        return _profile_from_dict(source)
+    path = Path(source)
+    try:
+        text = path.read_text()
+    except OSError as exc:
+        raise ConfigError(f"cannot read profile file '{path}': {exc.strerror}") from exc
+    try:
+        data = json.loads(text) if path.suffix.lower() == ".json" else yaml.safe_load(text)
+    except (json.JSONDecodeError, yaml.YAMLError) as exc:
+        first = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        raise ConfigError(f"profile file '{path}' is not valid YAML/JSON: {first}") from exc
+    try:
+        return _profile_from_dict(data)
+    except ConfigError as exc:
+        raise ConfigError(f"{path.name}: {exc}") from exc
+
+
+@functools.cache
+def builtin_profiles() -> dict[str, RobotProfile]:
+    """The built-in profiles by name, in the order of Table tab:controller_details."""
+    loaded = {p.name: p for p in map(load_profile, sorted(PROFILE_DIR.glob("*.yaml")))}
+    order = [n for n in BUILTIN_ORDER if n in loaded] + sorted(set(loaded) - set(BUILTIN_ORDER))
+    return {n: loaded[n] for n in order}
+
+
+def get_profile(name_or_path: str | Path) -> RobotProfile:
+    """A built-in profile by name ("go2", ...) or a profile file (.yaml/.yml/.json) by path.
+
+    Raises:
+        ConfigError: "unknown robot 'xyz'; known: go2, ..." or an invalid profile file.
+    """
+    builtins = builtin_profiles()
+    key = str(name_or_path)
+    if key in builtins:
+        return builtins[key]
+    path = Path(key)
+    if path.suffix.lower() in (".yaml", ".yml", ".json") or path.exists():
+        return load_profile(path)
+    raise ConfigError(f"unknown robot '{key}'; known: {', '.join(builtins)}")
+
+
+def profile_to_dict(profile: RobotProfile) -> dict[str, Any]:
+    """The profile as a plain mapping (the file format; inverse of load_profile)."""
+    return dataclasses.asdict(profile)

@@ -1,0 +1,283 @@
+"""Benchmark suites: fixed obstacle forests and start–goal pairs (paper §4 "Simulation Environment").
+
+The paper evaluates in four l = 20 m forests with N_o ∈ {100, 300, 500, 700} and 100 fixed
+start–goal pairs per level. A suite here is generated deterministically from its spec
+(numpy PCG64 seeded by (suite seed, version, level), float32 geometry) and identified by a
+sha256 checksum over its boxes and pairs; generated suites are cached as JSON in
+`cenav/eval/suites/` and loaded from there.
+
+Decisions (DESIGN.md §3):
+- Pairs are robot-independent, so results of all robots compare: a pair is kept when a
+  collision-free path exists for the 0.2 m circular agent (Table tab:dwa_params), and ℓ_i
+  is that agent's shortest path. Start and goal keep `endpoint_clearance` = 0.6 m (the
+  largest built-in robot, Spot) from every box, so every built-in robot can stand there.
+- Start and goal are at least 10 m apart (DESIGN §3); the start yaw faces the goal.
+"""
+
+from __future__ import annotations
+
+import functools
+import hashlib
+import json
+import logging
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from cenav.errors import ConfigError
+from cenav.world.forest import ForestParams, forest_boxes
+from cenav.world.world import World
+
+__all__ = ["SUITES", "SUITE_DIR", "Suite", "SuiteSpec", "generate_suite", "get_suite"]
+
+log = logging.getLogger(__name__)
+
+SUITE_DIR = Path(__file__).parent / "suites"
+
+
+@dataclass(frozen=True)
+class SuiteSpec:
+    """How a suite is generated.
+
+    Attributes:
+        name: suite name ("paper", "quick", "smoke").
+        version: bump when anything below changes; part of the seed and the checksum.
+        size: forest side l [m] (paper §4: 20).
+        levels: N_o of each level (paper §4: 100, 300, 500, 700).
+        pairs_per_level: fixed start–goal pairs per level (paper §4: 100).
+        seed: base seed of the suite.
+        agent_radius: radius for which a path must exist, and of ℓ_i [m] (Table
+            tab:dwa_params robot_radius).
+        endpoint_clearance: clearance of start and goal from every box [m] (largest
+            built-in robot radius, Spot 0.60 m).
+        min_distance: smallest straight-line start–goal distance [m] (DESIGN §3: 10).
+        margin: start and goal lie in [margin, l - margin]^2 [m].
+    """
+
+    name: str
+    version: int = 1
+    size: float = 20.0  # [m] paper §4
+    levels: tuple[int, ...] = (100, 300, 500, 700)  # paper §4
+    pairs_per_level: int = 100  # paper §4
+    seed: int = 2025
+    agent_radius: float = 0.2  # [m] Table tab:dwa_params
+    endpoint_clearance: float = 0.6  # [m] Spot's radius (cenav/embodiments/profiles/spot.yaml)
+    min_distance: float = 10.0  # [m] DESIGN §3
+    margin: float = 0.7  # [m]
+
+
+SUITES: dict[str, SuiteSpec] = {
+    "paper": SuiteSpec("paper"),
+    "quick": SuiteSpec("quick", pairs_per_level=10, seed=3031),
+    "smoke": SuiteSpec("smoke", levels=(100,), pairs_per_level=4, seed=4047),
+}
+
+
+@dataclass(frozen=True)
+class Suite:
+    """A fixed benchmark: L worlds and N = L · pairs_per_level start–goal pairs.
+
+    Attributes:
+        name, version, size: from the spec.
+        levels: (L,) N_o of each level; world l of `world` is level l.
+        boxes: (L, B, 5) float32 boxes (cx, cy, hx, hy, yaw), walls included.
+        start: (N, 2) float32 start positions [m].
+        goal: (N, 2) float32 goals [m].
+        yaw: (N,) float32 start headings [rad] (facing the goal).
+        level: (N,) int64 level (= world index) of each pair.
+        shortest: (N,) float64 ℓ_i, shortest path of the 0.2 m agent [m].
+        agent_radius: radius ℓ_i was computed for [m].
+        checksum: sha256 hex over name, version, size, levels, boxes and pairs.
+    """
+
+    name: str
+    version: int
+    size: float
+    levels: tuple[int, ...]
+    boxes: np.ndarray
+    start: np.ndarray
+    goal: np.ndarray
+    yaw: np.ndarray
+    level: np.ndarray
+    shortest: np.ndarray
+    agent_radius: float
+    checksum: str
+    _world: list[World] = field(default_factory=list, repr=False, compare=False)
+
+    @property
+    def num_pairs(self) -> int:
+        """N."""
+        return int(self.start.shape[0])
+
+    def world(self, device: torch.device | str = "cpu") -> World:
+        """The L level worlds as one World (built once, then moved to `device`)."""
+        if not self._world:
+            b = torch.from_numpy(self.boxes)
+            extent = torch.full((b.shape[0], 2), float(self.size))
+            self._world.append(World(b, torch.ones(b.shape[:2], dtype=torch.bool), extent))
+        w = self._world[0]
+        return w if torch.device(device) == w.device else w.to(device)
+
+    def to_json(self) -> dict[str, object]:
+        """JSON-serialisable dict (float32 values written as exact decimal doubles)."""
+        return {
+            "name": self.name,
+            "version": self.version,
+            "size": self.size,
+            "levels": list(self.levels),
+            "agent_radius": self.agent_radius,
+            "checksum": self.checksum,
+            "boxes": self.boxes.astype(np.float64).tolist(),
+            "start": self.start.astype(np.float64).tolist(),
+            "goal": self.goal.astype(np.float64).tolist(),
+            "yaw": self.yaw.astype(np.float64).tolist(),
+            "level": self.level.tolist(),
+            "shortest": self.shortest.tolist(),
+        }
+
+    @staticmethod
+    def from_json(data: dict[str, object]) -> Suite:
+        """Inverse of `to_json`; raises ConfigError when the stored checksum does not match."""
+        try:
+            arrays = {
+                "boxes": np.asarray(data["boxes"], dtype=np.float32),
+                "start": np.asarray(data["start"], dtype=np.float32),
+                "goal": np.asarray(data["goal"], dtype=np.float32),
+                "yaw": np.asarray(data["yaw"], dtype=np.float32),
+                "level": np.asarray(data["level"], dtype=np.int64),
+            }
+            name, version = str(data["name"]), int(data["version"])  # type: ignore[call-overload]
+            size = float(data["size"])  # type: ignore[arg-type]
+            levels = tuple(int(n) for n in data["levels"])  # type: ignore[attr-defined]
+            shortest = np.asarray(data["shortest"], dtype=np.float64)
+            agent_radius = float(data["agent_radius"])  # type: ignore[arg-type]
+            stored = str(data["checksum"])
+        except (KeyError, TypeError, ValueError) as exc:
+            raise ConfigError(f"invalid suite file: {exc}") from exc
+        digest = suite_checksum(name, version, size, levels, **arrays)
+        if digest != stored:
+            raise ConfigError(f"suite '{name}' v{version}: checksum mismatch ({digest} != {stored})")
+        return Suite(name, version, size, levels, shortest=shortest, agent_radius=agent_radius,
+                     checksum=digest, **arrays)
+
+
+def suite_checksum(
+    name: str,
+    version: int,
+    size: float,
+    levels: tuple[int, ...],
+    boxes: np.ndarray,
+    start: np.ndarray,
+    goal: np.ndarray,
+    yaw: np.ndarray,
+    level: np.ndarray,
+) -> str:
+    """sha256 over a header and the exact little-endian bytes of the float32 boxes and pairs."""
+    h = hashlib.sha256()
+    h.update(f"cenav-suite|{name}|{version}|{size!r}|{list(levels)}".encode())
+    for arr, dtype in ((boxes, "<f4"), (start, "<f4"), (goal, "<f4"), (yaw, "<f4"), (level, "<i8")):
+        h.update(np.ascontiguousarray(arr, dtype=dtype).tobytes())
+    return h.hexdigest()
+
+
+def _level_pairs(
+    world: World, w: int, spec: SuiteSpec, rng: np.random.Generator
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Rejection-sample `pairs_per_level` pairs in world `w`: endpoints clear of boxes by
+    `endpoint_clearance`, |goal - start| >= min_distance, finite shortest path for
+    `agent_radius`. Candidates are drawn in fixed-size batches, kept in draw order."""
+    from cenav.world.paths import shortest_path_lengths
+
+    lo, hi = spec.margin, spec.size - spec.margin
+    starts, goals, lengths = [], [], []
+    have, batch = 0, 256
+    for _attempt in range(200):  # batches of candidates until enough pairs are found
+        pts = rng.uniform(lo, hi, size=(batch, 2, 2)).astype(np.float32)  # (n, start|goal, xy)
+        flat = torch.from_numpy(pts.reshape(-1, 2))
+        idx = torch.full((flat.shape[0],), w, dtype=torch.long)
+        free = ~world.collides(flat, spec.endpoint_clearance, idx).numpy().reshape(batch, 2)
+        far = np.linalg.norm(pts[:, 1] - pts[:, 0], axis=1) >= spec.min_distance
+        cand = pts[free.all(1) & far]
+        if cand.shape[0]:
+            ell = np.asarray(
+                shortest_path_lengths(world, w, cand[:, 0], cand[:, 1], spec.agent_radius),
+                dtype=np.float64,
+            )
+            ok = np.isfinite(ell)
+            starts.append(cand[ok, 0])
+            goals.append(cand[ok, 1])
+            lengths.append(ell[ok])
+            have += int(ok.sum())
+        if have >= spec.pairs_per_level:
+            n = spec.pairs_per_level
+            return (np.concatenate(starts)[:n], np.concatenate(goals)[:n],
+                    np.concatenate(lengths)[:n])
+    raise ConfigError(f"suite '{spec.name}': level {w} has too few feasible start-goal pairs")
+
+
+def generate_suite(spec: SuiteSpec) -> Suite:
+    """Generate a suite from its spec (deterministic; see module docstring)."""
+    params = ForestParams()
+    per_level = [
+        forest_boxes(spec.size, n_o, np.random.default_rng([spec.seed, spec.version, i, 0]), params)
+        for i, n_o in enumerate(spec.levels)  # a few levels
+    ]
+    B = max(b.shape[0] for b in per_level)
+    # Pad with copies of the level's last wall so every row stays a real (valid) box.
+    boxes = np.stack([np.concatenate([b, np.repeat(b[-1:], B - b.shape[0], 0)]) for b in per_level])
+    boxes = boxes.astype(np.float32)
+    extent = torch.full((len(spec.levels), 2), float(spec.size))
+    world = World(torch.from_numpy(boxes), torch.ones(boxes.shape[:2], dtype=torch.bool), extent)
+    s, g, ell, lv = [], [], [], []
+    for i in range(len(spec.levels)):
+        rng = np.random.default_rng([spec.seed, spec.version, i, 1])
+        si, gi, li = _level_pairs(world, i, spec, rng)
+        s.append(si)
+        g.append(gi)
+        ell.append(li)
+        lv.append(np.full(si.shape[0], i, dtype=np.int64))
+    start, goal = np.concatenate(s), np.concatenate(g)
+    d = goal.astype(np.float64) - start.astype(np.float64)
+    yaw = np.arctan2(d[:, 1], d[:, 0]).astype(np.float32)
+    level = np.concatenate(lv)
+    digest = suite_checksum(spec.name, spec.version, spec.size, spec.levels, boxes, start, goal, yaw, level)
+    return Suite(spec.name, spec.version, spec.size, tuple(spec.levels), boxes, start, goal, yaw,
+                 level, np.concatenate(ell), spec.agent_radius, digest, [world])
+
+
+def suite_path(name: str, version: int) -> Path:
+    """Cache file of a built-in suite: cenav/eval/suites/<name>_v<version>.json."""
+    return SUITE_DIR / f"{name}_v{version}.json"
+
+
+def save_suite(suite: Suite, path: Path) -> None:
+    """Write `suite.to_json()` to `path`."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(suite.to_json(), separators=(",", ":")))
+
+
+@functools.cache
+def get_suite(name: str) -> Suite:
+    """A built-in suite by name ("paper", "quick", "smoke") or a suite JSON file path.
+
+    Built-in suites load from the cache in cenav/eval/suites/ when present (generated and
+    cached otherwise). Raises ConfigError for an unknown name or an invalid file.
+    """
+    if name not in SUITES:
+        p = Path(name)
+        if p.suffix == ".json" and p.is_file():
+            return Suite.from_json(json.loads(p.read_text()))
+        raise ConfigError(f"unknown suite '{name}' (built-in: {', '.join(SUITES)}; or a .json file)")
+    spec = SUITES[name]
+    path = suite_path(name, spec.version)
+    if path.is_file():
+        return Suite.from_json(json.loads(path.read_text()))
+    log.info("generating suite %s v%d", name, spec.version)
+    suite = generate_suite(spec)
+    try:
+        save_suite(suite, path)
+    except OSError as exc:  # read-only install: keep the generated suite in memory
+        log.warning("could not cache suite %s: %s", name, exc)
+    return suite

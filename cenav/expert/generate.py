@@ -1,0 +1,309 @@
+"""Expert data generation: DWA drives the circular agent through procedural worlds (paper §3.3.1).
+
+Each shard is an independent batched rollout (its own seed, worlds and start-goal pairs):
+DWA with the general constraints of Table tab:dwa_params plans for every env, the IdealPlant
+(0.2 m disc) executes the best command, and every visited state is stored with EVERY kept
+candidate (Score >= (1 - delta) Score_max). Trajectories that collide or time out are
+dropped as a whole; the bookkeeping is by episode ids and masks, not per-env loops.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+import torch
+from torch import Tensor
+
+from cenav.embodiments.ideal import IdealPlant
+from cenav.errors import ConfigError
+from cenav.expert.dataset import DatasetWriter, ShardedDataset
+from cenav.expert.dwa import DWAParams, DWAPlanner
+from cenav.reporting import Cancelled, NullReporter, Reporter
+from cenav.sim.nav_sim import NavSim, SimParams
+from cenav.world.corridor import corridor_world
+from cenav.world.forest import obstacle_forest
+from cenav.world.sampling import sample_start_goal
+from cenav.world.world import World, concat_worlds
+
+__all__ = [
+    "PRESETS",
+    "DatasetPreset",
+    "GenerationStats",
+    "ShardRollout",
+    "generate_dataset",
+    "get_preset",
+    "rollout_shard",
+]
+
+_log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class DatasetPreset:
+    """How much expert data to generate, and in which worlds.
+
+    Attributes:
+        name: preset name.
+        num_pairs: target state-action pairs over all shards (paper §3.3.1: 10 M).
+        pairs_per_shard: a shard's rollout stops starting episodes once this many pairs are
+            committed or in flight, then lets the running episodes finish.
+        heldout_shards: trailing shards kept out of training (validation NLL / MSE).
+        num_envs: parallel agents per shard rollout.
+        forest_levels: obstacle counts N_o of the forests of a shard (one world per level
+            and repeat), in `forest_size` x `forest_size` squares.
+        forest_size: forest side [m].
+        forest_repeats: forest worlds per level per shard.
+        corridors: corridor worlds per shard.
+        min_goal_distance: start-goal distance lower bound [m] ("distant random goals").
+        max_episode_steps: timeout of one episode [steps of 0.1 s].
+        max_shard_steps: hard cap on a shard's rollout [steps].
+    """
+
+    name: str
+    num_pairs: int
+    pairs_per_shard: int
+    heldout_shards: int = 1
+    num_envs: int = 128
+    forest_levels: tuple[int, ...] = (100, 250, 400)
+    forest_size: float = 20.0  # [m] evaluation side (paper §4)
+    forest_repeats: int = 2
+    corridors: int = 2
+    min_goal_distance: float = 6.0  # [m]
+    max_episode_steps: int = 400  # 40 s at 0.1 s
+    max_shard_steps: int = 4000
+
+    @property
+    def num_shards(self) -> int:
+        """ceil(num_pairs / pairs_per_shard)."""
+        return max(1, math.ceil(self.num_pairs / self.pairs_per_shard))
+
+
+PRESETS: dict[str, DatasetPreset] = {
+    "tiny": DatasetPreset(
+        "tiny", num_pairs=6_000, pairs_per_shard=2_000, num_envs=16, forest_levels=(60,),
+        forest_size=12.0, forest_repeats=1, corridors=1, min_goal_distance=3.0,
+        max_episode_steps=200, max_shard_steps=600,
+    ),
+    "quick": DatasetPreset("quick", num_pairs=200_000, pairs_per_shard=40_000),
+    "paper": DatasetPreset(
+        "paper", num_pairs=10_000_000, pairs_per_shard=500_000, num_envs=1024,
+        forest_repeats=8, corridors=8,
+    ),
+}
+
+
+def get_preset(name: str) -> DatasetPreset:
+    """The named preset; ConfigError for an unknown name."""
+    if name not in PRESETS:
+        raise ConfigError(f"unknown dataset preset {name!r}; choose one of {sorted(PRESETS)}")
+    return PRESETS[name]
+
+
+@dataclass(frozen=True)
+class ShardRollout:
+    """The successful-trajectory data of one shard (numpy, ready for `DatasetWriter`).
+
+    Attributes:
+        scan (N, 144) float16; state (N, 7) float32; action (M, 3) float32;
+        action_state (M,) int32; episodes / successes: episodes finished / reached.
+        steps: rollout steps; env_steps: steps x envs.
+    """
+
+    scan: np.ndarray
+    state: np.ndarray
+    action: np.ndarray
+    action_state: np.ndarray
+    episodes: int
+    successes: int
+    steps: int
+    env_steps: int
+
+
+@dataclass
+class GenerationStats:
+    """Totals of one `generate_dataset` call (new shards only)."""
+
+    shards_written: int = 0
+    shards_reused: int = 0
+    pairs: int = 0
+    states: int = 0
+    episodes: int = 0
+    successes: int = 0
+    env_steps: int = 0
+    seconds: float = 0.0
+    shard_seconds: list[float] = field(default_factory=list)
+
+    @property
+    def pairs_per_second(self) -> float:
+        """New pairs per wall-clock second."""
+        return self.pairs / self.seconds if self.seconds > 0 else 0.0
+
+
+def shard_seed(base_seed: int, shard: int) -> int:
+    """Seed of shard `shard`: independent of how many shards ran before (resumable)."""
+    return int(np.random.SeedSequence([base_seed, shard]).generate_state(1)[0])
+
+
+def shard_worlds(preset: DatasetPreset, seed: int) -> World:
+    """The worlds of one shard: forests at every level of `forest_levels` plus corridors."""
+    parts = [
+        obstacle_forest(preset.forest_repeats, preset.forest_size, n_o, seed=seed + 7919 * i)
+        for i, n_o in enumerate(preset.forest_levels)  # over levels, not envs
+    ]
+    if preset.corridors > 0:
+        parts.append(corridor_world(preset.corridors, seed=seed))
+    return concat_worlds(parts)
+
+
+def _new_episodes(
+    world: World, world_idx: Tensor, radius: float, preset: DatasetPreset, gen: torch.Generator
+) -> tuple[Tensor, Tensor, Tensor]:
+    """Start (M, 2), yaw (M,) uniform in [-pi, pi), goal (M, 2) for envs in `world_idx`."""
+    start, goal = sample_start_goal(world, world_idx, radius, preset.min_goal_distance, gen)
+    yaw = (torch.rand(len(world_idx), generator=gen) * 2 - 1) * math.pi
+    return start, yaw, goal
+
+
+def rollout_shard(
+    preset: DatasetPreset, dwa: DWAParams, seed: int, device: torch.device | str = "cpu"
+) -> ShardRollout:
+    """Generate one shard: batched DWA episodes until `pairs_per_shard` pairs are committed
+    or in flight, then finish the running episodes; keep only the successful ones."""
+    gen = torch.Generator().manual_seed(seed)
+    world = shard_worlds(preset, seed).to(device)
+    E = preset.num_envs
+    plant = IdealPlant(E, radius=dwa.robot_radius, device=device)
+    sim = NavSim(world, plant, SimParams(dt=dwa.dt, goal_tolerance=dwa.goal_tolerance))
+    planner = DWAPlanner(dwa, plant.limits)
+    world_idx = torch.arange(E, device=device) % world.num_worlds
+    start, yaw, goal = _new_episodes(world, world_idx, dwa.robot_radius, preset, gen)
+    obs = sim.reset(start.to(device), yaw.to(device), goal.to(device), world_idx)
+
+    episode = torch.arange(E, device=device)  # episode id of each env
+    next_id = E
+    active = torch.ones(E, dtype=torch.bool, device=device)  # still recording
+    ep_steps = torch.zeros(E, dtype=torch.long, device=device)
+    ep_pairs = torch.zeros(E, dtype=torch.long, device=device)
+    scans, states, state_ep, actions, action_rows, succeeded = [], [], [], [], [], []
+    committed, rows, episodes, successes, steps = 0, 0, 0, 0, 0
+    while steps < preset.max_shard_steps and bool(active.any()):  # over time; envs batched
+        steps += 1
+        plan = planner.plan(obs)
+        keep = plan.keep & active[:, None]  # (E, C)
+        env_i, cand_i = keep.nonzero(as_tuple=True)
+        actions.append(plan.candidates[env_i, cand_i])
+        action_rows.append(rows + env_i)
+        scans.append(obs.scan.half())
+        states.append(obs.state)
+        state_ep.append(torch.where(active, episode, -1))
+        rows += E
+        ep_pairs += keep.sum(1)
+
+        res = sim.step(plan.best)
+        ep_steps += 1
+        done = active & (res.collided | res.reached | (ep_steps >= preset.max_episode_steps))
+        won = done & res.reached & ~res.collided
+        succeeded.append(episode[won])
+        committed += int(ep_pairs[won].sum())
+        episodes += int(done.sum())
+        successes += int(won.sum())
+        # stop opening episodes once the target is committed or in flight (drain phase)
+        in_flight = int(ep_pairs[active & ~done].sum())
+        restart = done & (committed + in_flight < preset.pairs_per_shard)
+        active = active & ~(done & ~restart)
+        if bool(restart.any()):
+            m = int(restart.sum())
+            s, y, g = _new_episodes(world, world_idx[restart], dwa.robot_radius, preset, gen)
+            sim.reset(s.to(device), y.to(device), g.to(device), world_idx[restart], mask=restart)
+            episode[restart] = torch.arange(next_id, next_id + m, device=device)
+            next_id += m
+            ep_steps[restart] = 0
+            ep_pairs[restart] = 0
+        obs = sim.observe()
+    return _compact(scans, states, state_ep, actions, action_rows, succeeded, episodes, successes, steps, E)
+
+
+def _compact(
+    scans: list[Tensor], states: list[Tensor], state_ep: list[Tensor], actions: list[Tensor],
+    action_rows: list[Tensor], succeeded: list[Tensor], episodes: int, successes: int,
+    steps: int, num_envs: int,
+) -> ShardRollout:
+    """Keep the states of successful episodes that carry >= 1 action; renumber the rows."""
+    ep = torch.cat(state_ep)  # (T*E,)
+    rows = torch.cat(action_rows)
+    has_action = torch.bincount(rows, minlength=len(ep)) > 0
+    good = torch.isin(ep, torch.cat(succeeded)) & (ep >= 0) & has_action
+    new_row = torch.cumsum(good, 0) - 1  # old row -> new row
+    act_ok = good[rows]
+    return ShardRollout(
+        scan=torch.cat(scans)[good].cpu().numpy(),
+        state=torch.cat(states)[good].float().cpu().numpy(),
+        action=torch.cat(actions)[act_ok].float().cpu().numpy(),
+        action_state=new_row[rows[act_ok]].int().cpu().numpy(),
+        episodes=episodes,
+        successes=successes,
+        steps=steps,
+        env_steps=steps * num_envs,
+    )
+
+
+def generation_params(preset: DatasetPreset, dwa: DWAParams, seed: int) -> dict[str, object]:
+    """What the manifest records (and compares to decide on reuse)."""
+    return {"preset": asdict(preset), "dwa": asdict(dwa), "seed": seed, "sim_dt": dwa.dt}
+
+
+def generate_dataset(
+    preset: DatasetPreset,
+    out_dir: Path | str,
+    seed: int = 0,
+    reporter: Reporter | None = None,
+    dwa: DWAParams = DWAParams(),
+    overwrite: bool = False,
+    device: torch.device | str = "cpu",
+) -> tuple[ShardedDataset, GenerationStats]:
+    """Generate (or resume, or reuse) the expert dataset of `preset` in `out_dir`.
+
+    Shards already listed in the manifest (same parameters) are kept; generation restarts
+    at the next shard with its own seed `shard_seed(seed, k)`. Raises ConfigError when
+    `out_dir` holds a dataset with other parameters (unless `overwrite`), and Cancelled when
+    `reporter.should_stop()` turns true (after the current shard was written).
+    """
+    reporter = reporter or NullReporter()
+    writer = DatasetWriter(out_dir, generation_params(preset, dwa, seed), overwrite=overwrite)
+    stats = GenerationStats(shards_reused=len(writer.shards))
+    t0 = time.perf_counter()
+    for k in range(len(writer.shards), preset.num_shards):
+        if reporter.should_stop():
+            raise Cancelled("dataset generation cancelled")
+        ts = time.perf_counter()
+        s = shard_seed(seed, k)
+        roll = rollout_shard(preset, dwa, s, device)
+        if len(roll.action) == 0:
+            raise ConfigError(
+                f"shard {k}: no successful DWA episode in {roll.steps} steps "
+                f"({roll.episodes} episodes); the preset's worlds may be too dense"
+            )
+        writer.write_shard(roll.scan, roll.state, roll.action, roll.action_state, s)
+        dt = time.perf_counter() - ts
+        stats.shards_written += 1
+        stats.pairs += len(roll.action)
+        stats.states += len(roll.state)
+        stats.episodes += roll.episodes
+        stats.successes += roll.successes
+        stats.env_steps += roll.env_steps
+        stats.shard_seconds.append(dt)
+        stats.seconds = time.perf_counter() - t0
+        reporter.metric("dataset/pairs_per_s", stats.pairs_per_second, step=writer.num_pairs)
+        reporter.metric("dataset/success_rate", roll.successes / max(roll.episodes, 1), step=k)
+        reporter.progress(
+            (k + 1) / preset.num_shards,
+            f"dataset shard {k + 1}/{preset.num_shards}: {writer.num_pairs} pairs "
+            f"({stats.pairs_per_second:.0f} pairs/s)",
+        )
+    writer.finish()
+    return ShardedDataset(out_dir), stats

@@ -1,0 +1,169 @@
+"""Decision-point modes: does an expert keep both detours around a centred obstacle? (Fig. fig:vis)"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import torch
+from torch import Tensor
+
+from cenav.embodiments.ideal import DWA_LIMITS
+from cenav.sim.observation import NUM_RAYS, SCAN_RANGE
+from cenav.world.world import World
+
+__all__ = ["Cluster", "DecisionPoint", "ModesReport", "decision_point_modes", "decision_point_observation", "dip_ratio", "lateral_intent"]
+
+
+@dataclass(frozen=True)
+class DecisionPoint:
+    """The scene: a robot facing one box squarely, goal straight behind it.
+
+    Attributes:
+        obstacle_distance: robot centre to the box's near face [m].
+        obstacle_width: box side across the robot's heading [m].
+        obstacle_depth: box side along the heading [m].
+        goal_distance: robot to goal, straight ahead [m].
+        speed: current forward speed vx [m/s].
+    """
+
+    obstacle_distance: float = 1.5
+    obstacle_width: float = 1.0
+    obstacle_depth: float = 0.4
+    goal_distance: float = 4.0
+    speed: float = 0.5
+
+
+def decision_point_observation(scene: DecisionPoint = DecisionPoint()) -> tuple[Tensor, Tensor]:
+    """(scan (1, 144), state (1, 7)) of `scene`, with the real ray-box scan of cenav.world.
+
+    Robot at (2, 5) heading +x in a 12 m x 10 m world holding only the box.
+    """
+    x0, y0 = 2.0, 5.0
+    box = torch.tensor([[[
+        x0 + scene.obstacle_distance + scene.obstacle_depth / 2, y0,
+        scene.obstacle_depth / 2, scene.obstacle_width / 2, 0.0,
+    ]]])
+    world = World(box, torch.ones(1, 1, dtype=torch.bool), torch.tensor([[12.0, 10.0]]))
+    pos, yaw, idx = torch.tensor([[x0, y0]]), torch.zeros(1), torch.zeros(1, dtype=torch.long)
+    scan = world.scan(pos, yaw, idx, NUM_RAYS, SCAN_RANGE)
+    # state = (gx, gy, 0, vx, vy, vyaw, d): goal straight ahead
+    state = torch.tensor([[1.0, 0.0, 0.0, scene.speed, 0.0, 0.0, scene.goal_distance]])
+    return scan, state
+
+
+def lateral_intent(x: Tensor) -> Tensor:
+    """Signed turn intent (...,) of commands (..., 3): vy / 1.5 + vyaw / 1.57 (> 0: left)."""
+    return x[..., 1] / DWA_LIMITS.vy + x[..., 2] / DWA_LIMITS.vyaw
+
+
+@dataclass(frozen=True)
+class Cluster:
+    """Samples on one side: weight (fraction of samples), centre (mean vx, vy, vyaw)."""
+
+    name: str
+    weight: float
+    centre: tuple[float, float, float]
+
+    @property
+    def intent(self) -> float:
+        """lateral_intent of the centre."""
+        return float(lateral_intent(torch.tensor(self.centre)))
+
+
+@dataclass(frozen=True)
+class ModesReport:
+    """Outcome of `decision_point_modes`.
+
+    Attributes:
+        rule: how samples were split.
+        samples: number of expert samples.
+        clusters: (left, right).
+        dip_ratio: samples with |intent| < 0.1 divided by the fuller bin of width 0.2 on
+            the emptier side (histogram of lateral_intent, bins centred on multiples of
+            0.2); < 1 means fewer samples go straight than to either side (a dip).
+        regression: the regression expert's single command, if one was given.
+    """
+
+    rule: str
+    samples: int
+    clusters: tuple[Cluster, Cluster]
+    dip_ratio: float
+    regression: tuple[float, float, float] | None = None
+
+    @property
+    def bimodal(self) -> bool:
+        """Both clusters hold >= 25 % of the samples and the density dips between them
+        (dip_ratio < 0.5; a symmetric unimodal spread has its peak in the middle)."""
+        return all(c.weight >= 0.25 for c in self.clusters) and self.dip_ratio < 0.5
+
+    @property
+    def regression_between(self) -> bool | None:
+        """The regression command is closer to straight ahead (|intent|) than both centres
+        and lies between them."""
+        if self.regression is None:
+            return None
+        r = float(lateral_intent(torch.tensor(self.regression)))
+        left, right = (c.intent for c in self.clusters)
+        return right < r < left and abs(r) < min(abs(left), abs(right))
+
+    def to_dict(self) -> dict[str, object]:
+        """JSON-ready summary."""
+        return {
+            "rule": self.rule,
+            "samples": self.samples,
+            "clusters": [
+                {"name": c.name, "weight": c.weight, "centre": list(c.centre), "intent": c.intent}
+                for c in self.clusters
+            ],
+            "dip_ratio": self.dip_ratio,
+            "regression": list(self.regression) if self.regression is not None else None,
+            "bimodal": self.bimodal,
+            "regression_between": self.regression_between,
+        }
+
+
+@torch.no_grad()
+def decision_point_modes(
+    expert: torch.nn.Module,
+    n: int = 256,
+    seed: int = 0,
+    regression: torch.nn.Module | None = None,
+    scene: DecisionPoint = DecisionPoint(),
+) -> ModesReport:
+    """Draw `n` commands from `expert` at the decision point and split them in two.
+
+    Rule: left if lateral_intent = vy/1.5 + vyaw/1.57 > 0, else right. Each cluster's
+    centre is the mean command of its samples, its weight the fraction of samples.
+    """
+    scan, state = decision_point_observation(scene)
+    torch.manual_seed(seed)
+    x = expert.sample(scan, state, n=n)[0].float()  # (n, 3)
+    left = lateral_intent(x) > 0
+    clusters = tuple(
+        Cluster(
+            name,
+            float(mask.float().mean()),
+            tuple(float(v) for v in (x[mask].mean(0) if mask.any() else torch.zeros(3))),
+        )
+        for name, mask in (("left", left), ("right", ~left))
+    )
+    reg = None
+    if regression is not None:
+        reg = tuple(float(v) for v in regression.sample(scan, state, n=1)[0, 0])
+    return ModesReport(
+        rule="left if vy/1.5 + vyaw/1.57 > 0 else right",
+        samples=n,
+        clusters=clusters,
+        dip_ratio=dip_ratio(lateral_intent(x)),
+        regression=reg,
+    )
+
+
+def dip_ratio(intent: Tensor, width: float = 0.2) -> float:
+    """Central bin count / min(max bin count left, max bin count right), intent (n,)."""
+    k = torch.round(intent / width).long()
+    centre = float((k == 0).sum())
+    counts_left = torch.bincount(k[k > 0]) if bool((k > 0).any()) else torch.zeros(1)
+    counts_right = torch.bincount(-k[k < 0]) if bool((k < 0).any()) else torch.zeros(1)
+    peak = float(min(counts_left.max(), counts_right.max()))
+    return centre / peak if peak > 0 else float("inf")

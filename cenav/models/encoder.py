@@ -1,0 +1,101 @@
+"""StateEncoder: the scan + state embedding that conditions every stage-1 expert (paper §3.3.2)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import torch
+from torch import Tensor, nn
+
+from cenav.embodiments.ideal import DWA_LIMITS
+from cenav.sim.observation import NUM_RAYS, SCAN_RANGE, STATE_DIM
+
+__all__ = ["EncoderParams", "StateEncoder", "normalise_state"]
+
+
+@dataclass(frozen=True)
+class EncoderParams:
+    """Architecture of the state encoder (paper §3.3.2 "State Encoder").
+
+    Attributes:
+        channels: output channels of the three circular 1-D convolutions over the scan.
+        kernel: convolution kernel size [rays] (5 rays = 12.5 deg).
+        strides: stride of each convolution (144 -> 72 -> 36 -> 18 rays).
+        hidden: width of the first layer of the two-layer MLP.
+        embed_dim: embedding size (paper: 256).
+    """
+
+    channels: tuple[int, int, int] = (16, 32, 32)
+    kernel: int = 5
+    strides: tuple[int, int, int] = (2, 2, 2)
+    hidden: int = 256
+    embed_dim: int = 256  # paper §3.3.2: 256-D state embedding
+
+    @property
+    def scan_features(self) -> int:
+        """Flattened CNN feature size: channels[-1] * rays left after the strides."""
+        rays = NUM_RAYS
+        for s in self.strides:
+            rays = math.ceil(rays / s)
+        return self.channels[-1] * rays
+
+
+def normalise_state(state: Tensor) -> Tensor:
+    """Scale the 7-D state (E, 7) to O(1) features (E, 7).
+
+    Goal direction kept as is; velocities divided by the expert limits
+    (vx/1.5, vy/1.5, vyaw/1.57, Table tab:dwa_params); distance -> log(1 + d).
+    """
+    scale = torch.tensor(
+        [1.0, 1.0, 1.0, 1.0 / DWA_LIMITS.vx, 1.0 / DWA_LIMITS.vy, 1.0 / DWA_LIMITS.vyaw, 1.0],
+        dtype=state.dtype,
+        device=state.device,
+    )
+    out = state * scale
+    return torch.cat([out[:, :6], torch.log1p(out[:, 6:7].clamp_min(0.0))], dim=1)
+
+
+class StateEncoder(nn.Module):
+    """Three-layer circular 1-D CNN over the scan, concat with the state, two-layer MLP.
+
+    forward(scan (E, 144) [m], state (E, 7)) -> embedding (E, embed_dim).
+    The scan is divided by the 4 m range; circular padding makes ray 143 a neighbour of
+    ray 0 (the scan covers 360 deg).
+
+    References: paper §3.3.2, "State Encoder".
+    """
+
+    def __init__(self, params: EncoderParams = EncoderParams()) -> None:
+        super().__init__()
+        self.params = params
+        layers: list[nn.Module] = []
+        c_in = 1
+        for c_out, stride in zip(params.channels, params.strides, strict=True):
+            layers += [
+                nn.Conv1d(
+                    c_in, c_out, params.kernel, stride=stride,
+                    padding=params.kernel // 2, padding_mode="circular",
+                ),
+                nn.SiLU(),
+            ]
+            c_in = c_out
+        self.cnn = nn.Sequential(*layers)
+        self.mlp = nn.Sequential(
+            nn.Linear(params.scan_features + STATE_DIM, params.hidden),
+            nn.SiLU(),
+            nn.Linear(params.hidden, params.embed_dim),
+            nn.SiLU(),
+        )
+
+    @property
+    def embed_dim(self) -> int:
+        """Embedding size."""
+        return self.params.embed_dim
+
+    def forward(self, scan: Tensor, state: Tensor) -> Tensor:
+        """Embedding (E, embed_dim) of scan (E, 144) [m] and state (E, 7)."""
+        dtype = self.mlp[0].weight.dtype
+        x = (scan.to(dtype) / SCAN_RANGE).unsqueeze(1)  # (E, 1, 144)
+        feat = self.cnn(x).flatten(1)  # (E, scan_features)
+        return self.mlp(torch.cat([feat, normalise_state(state.to(dtype))], dim=1))

@@ -1,0 +1,63 @@
+"""Refiner training checkpoints: everything needed to resume a stage-2 run or deploy it.
+
+A checkpoint is one torch file (written atomically) holding a dict:
+    format ("cenav-refiner"), version, robot, variant, limits (vx, vy, vyaw),
+    refiner_params, model (state_dict), optimizer (state_dict), iteration (next iteration
+    to run), planned_iterations (or None while a minutes budget is still being estimated),
+    schedule (LambdaSchedule fields or None), elapsed_s (training wall-clock so far),
+    rng (torch CPU RNG + env / PPO generator states), world_seed, history (validation
+    points), expert_file (file name next to the checkpoint, or None), config (AdaptConfig
+    as a dict).
+"""
+
+from __future__ import annotations
+
+import os
+import pickle
+import zipfile
+from pathlib import Path
+from typing import Any
+
+import torch
+
+from cenav.errors import ConfigError
+
+__all__ = ["CHECKPOINT_FORMAT", "CHECKPOINT_VERSION", "is_refiner_checkpoint", "load_checkpoint", "save_checkpoint"]
+
+CHECKPOINT_FORMAT = "cenav-refiner"
+CHECKPOINT_VERSION = 1
+
+
+def save_checkpoint(path: Path | str, payload: dict[str, Any]) -> Path:
+    """Write `payload` (plus format/version tags) atomically to `path` (tmp + rename)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + ".tmp")
+    torch.save({"format": CHECKPOINT_FORMAT, "version": CHECKPOINT_VERSION, **payload}, tmp)
+    os.replace(tmp, path)
+    return path
+
+
+def load_checkpoint(path: Path | str) -> dict[str, Any]:
+    """The payload of a refiner checkpoint; ConfigError if missing, corrupt or foreign."""
+    path = Path(path)
+    if not path.is_file():
+        raise ConfigError(f"refiner checkpoint {path} does not exist")
+    try:
+        payload = torch.load(path, map_location="cpu", weights_only=False)
+    except (RuntimeError, EOFError, OSError, pickle.UnpicklingError, zipfile.BadZipFile) as exc:
+        raise ConfigError(f"refiner checkpoint {path} is corrupt or unreadable: {exc}") from exc
+    if not isinstance(payload, dict) or payload.get("format") != CHECKPOINT_FORMAT:
+        raise ConfigError(f"{path} is not a CE-Nav refiner checkpoint")
+    if payload.get("version") != CHECKPOINT_VERSION:
+        raise ConfigError(f"{path}: unsupported refiner checkpoint version {payload.get('version')}")
+    return payload
+
+
+def is_refiner_checkpoint(path: Path | str) -> bool:
+    """Whether `path` is a readable refiner checkpoint (used by the policy registry)."""
+    try:
+        load_checkpoint(path)
+    except ConfigError:
+        return False
+    return True

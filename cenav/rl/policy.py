@@ -1,0 +1,105 @@
+"""RefinerPolicy: a trained stage-2 stack (frozen expert → refiner mean) as a `Policy`."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import torch
+from torch import Tensor, nn
+
+from cenav.embodiments.plant import VelocityLimits
+from cenav.errors import ConfigError
+from cenav.rl.checkpoint import load_checkpoint
+from cenav.rl.refiner import ActorCritic, RefinerParams
+from cenav.sim.observation import Observation
+
+__all__ = ["RefinerPolicy", "build_refiner", "load_expert_beside", "load_refiner_policy", "register", "sample_reference"]
+
+
+def sample_reference(expert: nn.Module | None, scan: Tensor, state: Tensor,
+                     generator: torch.Generator | None = None) -> Tensor:
+    """One v_ref per env (E, 3) [m/s, m/s, rad/s] from the frozen expert (fresh z each
+    call), or zeros when there is no expert. Runs without autograd."""
+    if expert is None:
+        return torch.zeros(scan.shape[0], 3, device=scan.device)
+    with torch.no_grad():
+        try:
+            out = expert.sample(scan, state, 1, generator=generator)
+        except TypeError:  # experts whose sample() takes no generator
+            out = expert.sample(scan, state, 1)
+    return out[:, 0].float()
+
+
+def build_refiner(payload: dict) -> ActorCritic:
+    """The ActorCritic described by a checkpoint payload, weights loaded, eval mode."""
+    lim = VelocityLimits(*payload["limits"])
+    params = payload["refiner_params"]
+    if not isinstance(params, RefinerParams):
+        raise ConfigError("refiner checkpoint holds no RefinerParams")
+    model = ActorCritic(lim, params)
+    model.load_state_dict(payload["model"])
+    return model.eval()
+
+
+class RefinerPolicy:
+    """Deterministic refiner policy: command = V_lim (2 E[v_norm] - 1) given v_ref ~ expert.
+
+    Args:
+        model: the refiner; expert: the frozen guide (None for pure-RL / NavRL).
+        seed: seed of the expert's z samples.
+    """
+
+    def __init__(self, model: ActorCritic, expert: nn.Module | None, seed: int = 0) -> None:
+        self.model, self.expert = model.eval(), expert
+        self.generator = torch.Generator().manual_seed(seed)
+
+    def reset(self, mask: Tensor | None = None) -> None:
+        """Stateless: nothing to clear."""
+
+    @torch.no_grad()
+    def command(self, scan: Tensor, state: Tensor) -> Tensor:
+        """Commands (E, 3) for scan (E, 144) [m], state (E, 7)."""
+        v_ref = sample_reference(self.expert, scan, state, self.generator)
+        return self.model.mean_command(scan, state, v_ref if self.model.params.use_reference else None)
+
+    def act(self, obs: Observation) -> Tensor:
+        """Commands (E, 3) from obs.scan and obs.state only (the paper's observation)."""
+        return self.command(obs.scan, obs.state)
+
+
+def load_expert_beside(path: Path, payload: dict, device: torch.device | str = "cpu") -> nn.Module | None:
+    """The expert stored next to a refiner checkpoint (None for expert-free variants)."""
+    name = payload.get("expert_file")
+    if name is None:
+        return None
+    from cenav.models.checkpoint import load_expert
+
+    return load_expert(Path(path).parent / name, payload.get("expert_kind"), device)
+
+
+def _checkpoint_loader(path: Path, profile: object, device: str) -> RefinerPolicy | None:
+    """Policy-registry hook: a RefinerPolicy for refiner checkpoints (a file, or a run folder
+    holding checkpoints/last.pt), None for other files."""
+    from cenav.rl.checkpoint import is_refiner_checkpoint
+
+    path = Path(path)
+    if path.is_dir():
+        path = path / "checkpoints" / "last.pt"
+    if not path.is_file() or not is_refiner_checkpoint(path):
+        return None
+    return load_refiner_policy(path, device)
+
+
+def register() -> None:
+    """Add the refiner checkpoint loader to `cenav.eval.policies` (idempotent)."""
+    from cenav.eval.policies import CHECKPOINT_LOADERS, register_checkpoint_loader
+
+    if _checkpoint_loader not in CHECKPOINT_LOADERS:
+        register_checkpoint_loader(_checkpoint_loader)
+
+
+def load_refiner_policy(path: Path | str, device: torch.device | str = "cpu", seed: int = 0) -> RefinerPolicy:
+    """A RefinerPolicy from a refiner checkpoint (ConfigError if it is not one)."""
+    payload = load_checkpoint(path)
+    model = build_refiner(payload).to(device)
+    return RefinerPolicy(model, load_expert_beside(Path(path), payload, device), seed)

@@ -1,0 +1,126 @@
+"""The dynamics-aware refiner: own state encoder, Beta actor and critic (paper §3.4).
+
+guided state s_guided = StateEncoder(scan, state) ⊕ v_ref / V_dwa (3, normalised);
+the actor gives a Beta distribution over v_norm ∈ [0, 1]^3 and the command is
+v_final = V_lim · (2 · v_norm − 1) (eq. eq:action_scale). The encoder is shared by actor
+and critic (the paper's "shared feature extractor").
+
+References: CE-Nav paper §3.4.1 (observation, eq:action_scale), §3.4.2 (refiner design).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import torch
+from torch import Tensor, nn
+from torch.distributions import Beta
+
+from cenav.embodiments.ideal import DWA_LIMITS
+from cenav.embodiments.plant import VelocityLimits
+from cenav.models.encoder import EncoderParams, StateEncoder
+
+__all__ = ["ACTION_EPS", "ActorCritic", "RefinerParams", "scale_action", "unscale_action"]
+
+ACTION_EPS = 1e-4  # v_norm is kept in [eps, 1 - eps] so the Beta log-density stays finite
+
+
+@dataclass(frozen=True)
+class RefinerParams:
+    """Architecture of the refiner networks.
+
+    Attributes:
+        encoder: the refiner's own state encoder (paper §3.4.2; 256-D embedding).
+        actor_hidden, critic_hidden: MLP widths after the guided state (ours).
+        use_reference: append v_ref to the embedding (False for the pure-RL ablation).
+        beta_offset: alpha, beta = softplus(x) + beta_offset (>= 1 keeps the Beta unimodal).
+    """
+
+    encoder: EncoderParams = field(default_factory=EncoderParams)
+    actor_hidden: tuple[int, ...] = (256, 128)
+    critic_hidden: tuple[int, ...] = (256, 128)
+    use_reference: bool = True
+    beta_offset: float = 1.0
+
+
+def scale_action(v_norm: Tensor, limits: Tensor) -> Tensor:
+    """v_final = V_lim · (2 · v_norm − 1) (eq. eq:action_scale). (..., 3), (3,) -> (..., 3)."""
+    return limits * (2.0 * v_norm - 1.0)
+
+
+def unscale_action(command: Tensor, limits: Tensor) -> Tensor:
+    """Inverse of `scale_action`: v_norm = (command / V_lim + 1) / 2, clipped to [0, 1]."""
+    return ((command / limits + 1.0) * 0.5).clamp(0.0, 1.0)
+
+
+def _mlp(sizes: list[int]) -> nn.Sequential:
+    layers: list[nn.Module] = []
+    for i in range(len(sizes) - 1):
+        layers.append(nn.Linear(sizes[i], sizes[i + 1]))
+        if i < len(sizes) - 2:
+            layers.append(nn.ELU())
+    return nn.Sequential(*layers)
+
+
+class ActorCritic(nn.Module):
+    """Refiner actor-critic over the guided state.
+
+    Args:
+        limits: the robot's command limits V_lim (eq. eq:action_scale).
+        params: architecture.
+    """
+
+    def __init__(self, limits: VelocityLimits, params: RefinerParams = RefinerParams()) -> None:
+        super().__init__()
+        self.params = params
+        self.encoder = StateEncoder(params.encoder)
+        guided = self.encoder.embed_dim + (3 if params.use_reference else 0)
+        self.actor = _mlp([guided, *params.actor_hidden, 6])
+        self.critic = _mlp([guided, *params.critic_hidden, 1])
+        # Small last actor layer: initial Beta(≈1.7, ≈1.7) centred on zero command.
+        nn.init.uniform_(self.actor[-1].weight, -1e-3, 1e-3)
+        nn.init.zeros_(self.actor[-1].bias)
+        self.register_buffer("limits", limits.as_tensor())
+        self.register_buffer("ref_scale", DWA_LIMITS.as_tensor())
+
+    def guided_state(self, scan: Tensor, state: Tensor, v_ref: Tensor | None) -> Tensor:
+        """s_guided (E, 256[+3]) = embedding ⊕ v_ref / V_dwa; v_ref (E, 3) physical units."""
+        emb = self.encoder(scan, state)
+        if not self.params.use_reference:
+            return emb
+        assert v_ref is not None, "this refiner needs v_ref"
+        return torch.cat([emb, (v_ref / self.ref_scale).to(emb.dtype)], dim=-1)
+
+    def distribution_from(self, guided: Tensor) -> Beta:
+        """Beta over v_norm (E, 3) from the guided state; computed in float32."""
+        out = self.actor(guided).float()
+        conc = nn.functional.softplus(out) + self.params.beta_offset
+        return Beta(conc[:, :3], conc[:, 3:])
+
+    def value_from(self, guided: Tensor) -> Tensor:
+        """V(s_guided) (E,) float32."""
+        return self.critic(guided).float().squeeze(-1)
+
+    def act(self, scan: Tensor, state: Tensor, v_ref: Tensor | None) -> tuple[Tensor, Tensor, Tensor]:
+        """Sample v_norm: returns (v_norm (E, 3), log_prob (E,), value (E,))."""
+        guided = self.guided_state(scan, state, v_ref)
+        dist = self.distribution_from(guided)
+        v_norm = dist.sample().clamp(ACTION_EPS, 1.0 - ACTION_EPS)
+        return v_norm, dist.log_prob(v_norm).sum(-1), self.value_from(guided)
+
+    def mean_command(self, scan: Tensor, state: Tensor, v_ref: Tensor | None) -> Tensor:
+        """Deterministic command V_lim (2 E[v_norm] - 1) (E, 3) in physical units."""
+        dist = self.distribution_from(self.guided_state(scan, state, v_ref))
+        return scale_action(dist.mean, self.limits)
+
+    def value(self, scan: Tensor, state: Tensor, v_ref: Tensor | None) -> Tensor:
+        """V(s) (E,)."""
+        return self.value_from(self.guided_state(scan, state, v_ref))
+
+    def param_groups(self, actor_lr: float, critic_lr: float, encoder_lr: float) -> list[dict]:
+        """Adam parameter groups: actor 5e-4, critic 1e-3, shared extractor 1e-3 (paper §4.1)."""
+        return [
+            {"params": list(self.actor.parameters()), "lr": actor_lr, "name": "actor"},
+            {"params": list(self.critic.parameters()), "lr": critic_lr, "name": "critic"},
+            {"params": list(self.encoder.parameters()), "lr": encoder_lr, "name": "encoder"},
+        ]

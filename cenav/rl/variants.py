@@ -1,0 +1,67 @@
+"""Stage-2 variants by name: CE-Nav, its ablations (Table tab:ablation_results) and the
+NavRL baseline (Table tab:main_results), all trained by the same runner."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from cenav.errors import ConfigError
+from cenav.rl.guidance import LambdaSchedule
+
+__all__ = ["VARIANTS", "Variant", "get_variant"]
+
+
+@dataclass(frozen=True)
+class Variant:
+    """What distinguishes one stage-2 training recipe.
+
+    Attributes:
+        name: registry key.
+        expert_kind: kind of the frozen guide ("velflow", "regression", "diffusion") or None
+            (no guide, no v_ref input).
+        curriculum: λ follows the paper's curriculum (True) or stays at `static_lambda`.
+        static_lambda: λ when `curriculum` is False.
+        reward: "cenav" (Table tab:reward_function_detailed) or "navrl".
+        description: one line for help texts and reports.
+    """
+
+    name: str
+    expert_kind: str | None
+    curriculum: bool = True
+    static_lambda: float = 0.0
+    reward: str = "cenav"
+    description: str = ""
+
+    @property
+    def uses_expert(self) -> bool:
+        """Whether the refiner is conditioned on and guided by an expert's v_ref."""
+        return self.expert_kind is not None
+
+    def schedule(self, planned_iterations: int) -> LambdaSchedule:
+        """λ schedule for a run of `planned_iterations` (see LambdaSchedule.for_budget)."""
+        if self.curriculum and self.uses_expert:
+            return LambdaSchedule.for_budget(planned_iterations)
+        return LambdaSchedule.static(self.static_lambda if self.uses_expert else 0.0)
+
+
+VARIANTS: dict[str, Variant] = {
+    v.name: v
+    for v in (
+        Variant("cenav", "velflow", description="VelFlow guide + λ curriculum (CE-Nav)"),
+        Variant("pure-rl", None, curriculum=False, description="no guide, no v_ref (CE-Nav_pure-rl)"),
+        Variant("regr-rl", "regression", description="MLP regression guide (CE-Nav_regr-rl)"),
+        Variant("dp-rl", "diffusion", description="diffusion-policy guide (CE-Nav_dp-rl)"),
+        Variant("lambda-0.5", "velflow", curriculum=False, static_lambda=0.5,
+                description="VelFlow guide, static λ = 0.5 (CE-Nav_λ=0.5)"),
+        Variant("navrl", None, curriculum=False, reward="navrl",
+                description="end-to-end PPO with NavRL's reward (baseline)"),
+    )
+}
+
+
+def get_variant(name: str) -> Variant:
+    """The variant called `name`; ConfigError listing the choices otherwise."""
+    try:
+        return VARIANTS[name]
+    except KeyError:
+        raise ConfigError(f"unknown variant {name!r}; choose one of: {', '.join(VARIANTS)}") from None

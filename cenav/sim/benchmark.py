@@ -1,0 +1,160 @@
+"""Speed benchmark of the full simulation step (`cenav-cli bench sim`)."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import asdict, dataclass
+
+import torch
+from torch import Tensor
+
+from cenav.embodiments.ideal import IdealPlant
+from cenav.embodiments.plant import Plant
+from cenav.errors import ConfigError
+from cenav.sim.nav_sim import NavSim, SimParams
+from cenav.world.forest import obstacle_forest
+from cenav.world.kernels import compile_enabled
+from cenav.world.world import World
+
+__all__ = ["SimBenchConfig", "SimBenchResult", "run_sim_benchmark"]
+
+
+@dataclass(frozen=True)
+class SimBenchConfig:
+    """What to benchmark.
+
+    Attributes:
+        envs: parallel environments (paper §4 training: 1024).
+        obstacles: boxes per world N_o (paper §4 training: 500).
+        size: world side l [m] (paper §4 training: 40).
+        steps: timed steps (after `warmup` untimed ones, which include compilation).
+        warmup: untimed steps.
+        worlds: distinct worlds the envs are spread over.
+        seed: world and command seed.
+        robot: plant name for `cenav.embodiments.make_plant` ("ideal" for the IdealPlant).
+    """
+
+    envs: int = 1024
+    obstacles: int = 500
+    size: float = 40.0  # [m]
+    steps: int = 50
+    warmup: int = 5
+    worlds: int = 16
+    seed: int = 0
+    robot: str = "go2"
+
+    def __post_init__(self) -> None:
+        if self.envs < 1:
+            raise ConfigError(f"--envs must be >= 1, got {self.envs}")
+        if self.obstacles < 0:
+            raise ConfigError(f"--obstacles must be >= 0, got {self.obstacles}")
+        if self.size <= 1.0:
+            raise ConfigError(f"--size must be > 1 m, got {self.size}")
+        if self.steps < 1 or self.warmup < 0 or self.worlds < 1:
+            raise ConfigError("--steps and --worlds must be >= 1, warmup >= 0")
+
+
+@dataclass(frozen=True)
+class SimBenchResult:
+    """Measured throughput (wall clock on this machine).
+
+    Attributes:
+        env_steps_per_s: full NavSim steps (plant + kinematics + collision + goal + scan +
+            auto-reset bookkeeping) x envs per second.
+        scan_env_steps_per_s: the scan alone, env-scans per second.
+        step_ms / scan_ms: mean time of one batched step / scan [ms].
+        plant: the plant used; note: remark (e.g. fallback plant).
+        compiled: whether torch.compile kernels were enabled.
+        threads: torch intra-op threads.
+    """
+
+    env_steps_per_s: float
+    scan_env_steps_per_s: float
+    step_ms: float
+    scan_ms: float
+    collisions: int
+    goals: int
+    plant: str
+    note: str
+    compiled: bool
+    threads: int
+    k: int
+    config: dict
+
+    def to_dict(self) -> dict:
+        """JSON-ready dict."""
+        return asdict(self)
+
+
+def _make_plant(robot: str, envs: int, seed: int) -> tuple[Plant, str]:
+    try:
+        from cenav.embodiments import make_plant
+    except ImportError:
+        return IdealPlant(envs), "cenav.embodiments.make_plant missing: IdealPlant used"
+    return make_plant(robot, envs, seed=seed), ""
+
+
+def _free_points(world: World, n: int, radius: float, gen: torch.Generator) -> tuple[Tensor, Tensor]:
+    """n uniform points per world with clearance > radius: (W, n, 2) and (W, n) bool free."""
+    W = world.num_worlds
+    pts = torch.rand(W, n, 2, generator=gen) * world.extent[:, None, :]
+    wi = torch.arange(W)
+    free = world.clearance(pts, wi, cap=radius + 0.5) > radius + 0.05
+    return pts, free
+
+
+def run_sim_benchmark(cfg: SimBenchConfig) -> SimBenchResult:
+    """Time `cfg.steps` NavSim steps under random commands; done envs are reset to random
+    free start/goal points each step (bookkeeping included in the timing)."""
+    world = obstacle_forest(cfg.worlds, cfg.size, cfg.obstacles, seed=cfg.seed)
+    plant, note = _make_plant(cfg.robot, cfg.envs, cfg.seed)
+    sim = NavSim(world, plant, SimParams())
+    gen = torch.Generator().manual_seed(cfg.seed)
+    pool, free = _free_points(world, 256, plant.radius, gen)
+    # per world, free pool points first: order by ~free so index < count picks free ones
+    order = torch.argsort((~free).to(torch.int8), dim=1, stable=True)
+    pool = torch.gather(pool, 1, order[..., None].expand(-1, -1, 2))
+    counts = free.sum(1).clamp(min=1)
+    E = cfg.envs
+    lim = plant.limits.as_tensor()
+
+    def draw(wi: Tensor) -> Tensor:
+        j = (torch.rand(wi.shape[0], generator=gen) * counts[wi]).long()
+        return pool[wi, j]
+
+    wi = torch.randint(0, cfg.worlds, (E,), generator=gen)
+    sim.reset(draw(wi), torch.rand(E, generator=gen) * 6.283, draw(wi), wi)
+    commands = (torch.rand(cfg.warmup + cfg.steps, E, 3, generator=gen) * 2 - 1) * lim
+    collisions = goals = 0
+    t_total = 0.0
+    for i in range(cfg.warmup + cfg.steps):  # time steps, batched over envs
+        t0 = time.perf_counter()
+        res = sim.step(commands[i])
+        done = res.collided | res.reached
+        if bool(done.any()):
+            w = sim.world_idx[done]
+            sim.reset(draw(w), torch.rand(w.shape[0], generator=gen) * 6.283, draw(w), w, mask=done)
+        dt = time.perf_counter() - t0
+        if i >= cfg.warmup:
+            t_total += dt
+            collisions += int(res.collided.sum())
+            goals += int(res.reached.sum())
+    pose = sim.pose
+    t0 = time.perf_counter()
+    for _ in range(cfg.steps):
+        world.scan(pose[:, :2], pose[:, 2], sim.world_idx)
+    t_scan = time.perf_counter() - t0
+    return SimBenchResult(
+        env_steps_per_s=E * cfg.steps / t_total,
+        scan_env_steps_per_s=E * cfg.steps / t_scan,
+        step_ms=1e3 * t_total / cfg.steps,
+        scan_ms=1e3 * t_scan / cfg.steps,
+        collisions=collisions,
+        goals=goals,
+        plant=getattr(plant, "name", type(plant).__name__),
+        note=note,
+        compiled=compile_enabled(),
+        threads=torch.get_num_threads(),
+        k=world.index.k,
+        config=asdict(cfg),
+    )

@@ -1,0 +1,443 @@
+"""The viser 3-D viewer: worlds, evaluation rollouts and the decision point (paper Fig. 4).
+
+`start_viewer(host, port, ...)` starts viser's own web server (its own thread and port, so the
+API is never blocked) and returns a `Viewer` handle with `.stop()`. Data go to the browser
+once (all trajectories as one line-segment node, all obstacles as one batched mesh); playback
+only updates the robots' batched transforms and the selected robot's rays per frame.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import math
+import threading
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import torch
+import viser
+
+from cenav.errors import ConfigError
+from cenav.sim.observation import NUM_RAYS, SCAN_RANGE
+from cenav.viz.decision_point import (
+    DecisionPoint,
+    DecisionPointParams,
+    Sampler,
+    body_state,
+    decision_point,
+    decision_point_world,
+    two_means,
+)
+from cenav.viz.rollouts import RolloutSet, find_runs, load_rollouts
+from cenav.viz.scene import (
+    SceneStyle,
+    add_world,
+    outcome_colors,
+    ray_segments,
+    robot_instances,
+    trajectory_segments,
+    unit_box_mesh,
+)
+from cenav.world.world import World
+
+__all__ = ["Viewer", "ViewerConfig", "start_viewer"]
+
+_log = logging.getLogger("cenav.viz")
+
+CLUSTER_COLORS = np.array([[37, 99, 235], [219, 39, 119]], dtype=np.uint8)  # left blue, right magenta
+RAY_COLOR = (250, 204, 21)
+
+
+@dataclass(frozen=True)
+class ViewerConfig:
+    """What the viewer can show.
+
+    Attributes:
+        runs_root: folder searched (recursively) for run folders with `trajectories.npz`.
+        experts: expert name -> checkpoint path or an object with `.sample(scan, state, n)`.
+        refiner: deployed refiner `act(scan, state) -> (E, 3)` for v_final, or None.
+        robot_radius: drawn robot radius [m] (paper DWA radius 0.2 m, Table tab:dwa_params).
+        fps: playback frame rate [1/s].
+        decision: decision-point scene parameters.
+        style: drawing style.
+    """
+
+    runs_root: Path | None = None
+    experts: Mapping[str, Any] = field(default_factory=dict)
+    refiner: Callable[[torch.Tensor, torch.Tensor], torch.Tensor] | None = None
+    robot_radius: float = 0.2  # [m] Table tab:dwa_params
+    fps: float = 20.0  # [1/s]
+    decision: DecisionPointParams = field(default_factory=DecisionPointParams)
+    style: SceneStyle = field(default_factory=SceneStyle)
+
+
+def _ground_hit(origin: tuple[float, float, float], direction: tuple[float, float, float]) -> np.ndarray | None:
+    """Intersection (x, y) of a click ray with the floor z = 0: p = o + t d, t = -o_z / d_z."""
+    o, d = np.asarray(origin, np.float64), np.asarray(direction, np.float64)
+    if abs(d[2]) < 1e-9:
+        return None
+    t = -o[2] / d[2]
+    return None if t < 0 else (o + t * d)[:2]
+
+
+class Viewer:
+    """Handle of a running viewer: the viser server plus the scene state it shows."""
+
+    def __init__(self, server: viser.ViserServer, config: ViewerConfig) -> None:
+        self.server = server
+        self.config = config
+        self._lock = threading.RLock()
+        self._stop = threading.Event()
+        self._playing = threading.Event()
+        self._rollouts: RolloutSet | None = None
+        self._episodes = np.zeros(0, np.int64)  # episodes of the shown world
+        self._world_index = 0
+        self._robots: viser.BatchedMeshHandle | None = None
+        self._rays: viser.LineSegmentsHandle | None = None
+        self._experts: dict[str, Any] = {}
+        self._decision: DecisionPoint | None = None
+        self._place: list[np.ndarray] = []
+        self._build_gui()
+        self._thread = threading.Thread(target=self._play_loop, name="cenav-viewer-play", daemon=True)
+        self._thread.start()
+
+    # ------------------------------------------------------------------ public API
+    @property
+    def url(self) -> str:
+        host = self.server.get_host()
+        return f"http://{'127.0.0.1' if host in ('0.0.0.0', '') else host}:{self.server.get_port()}"
+
+    @property
+    def port(self) -> int:
+        return self.server.get_port()
+
+    def node_names(self) -> list[str]:
+        """Names of the scene nodes currently in the scene (server side)."""
+        return sorted(self.server.scene._handle_from_node_name.keys())
+
+    def stop(self) -> None:
+        """Stop playback and the viser server."""
+        self._stop.set()
+        self._playing.clear()
+        self._thread.join(timeout=2.0)
+        self.server.stop()
+
+    def show_rollouts(self, rollouts: RolloutSet, world_index: int | None = None) -> None:
+        """Show one world of `rollouts` with all its episodes (paths coloured by outcome)."""
+        with self._lock:
+            self._rollouts = rollouts
+            w = int(rollouts.world_idx[0]) if world_index is None else int(world_index)
+            self._world_index = w
+            self._episodes = np.flatnonzero(rollouts.world_idx == w)
+            self._clear("/rollout", "/decision", "/world", "/place")
+            add_world(self.server.scene, rollouts.world, w, style=self.config.style)
+            ep = self._episodes
+            seg, owner = trajectory_segments(
+                rollouts.poses[ep], rollouts.lengths[ep], z=self.config.style.trajectory_z
+            )
+            colors = outcome_colors(rollouts.outcomes[ep])[owner]
+            if len(seg):
+                self.server.scene.add_line_segments(
+                    "/rollout/paths", seg, np.repeat(colors[:, None], 2, axis=1),
+                    thickness=self.config.style.trajectory_thickness,
+                )
+            goals = np.concatenate([rollouts.goals[ep], np.full((len(ep), 1), 0.05, np.float32)], axis=1)
+            self.server.scene.add_point_cloud(
+                "/rollout/goals", goals, outcome_colors(rollouts.outcomes[ep]),
+                point_size=self.config.style.goal_size, point_shape="diamond",
+            )
+            pos, wxyz, scales = robot_instances(rollouts.pose_at(0, ep), self.config.robot_radius, self.config.style.robot_height)
+            v, f = unit_box_mesh()
+            self._robots = self.server.scene.add_batched_meshes_simple(
+                "/rollout/robots", v, f, batched_wxyzs=wxyz, batched_positions=pos,
+                batched_scales=scales, batched_colors=outcome_colors(rollouts.outcomes[ep]), lod="off",
+            )
+            self._rays = None
+            self._step.max = max(rollouts.num_steps - 1, 1)
+            self._step.value = 0
+            self._episode.max = max(len(ep) - 1, 1)
+            self._episode.value = 0
+            counts = np.bincount(rollouts.outcomes[ep].astype(np.int64), minlength=4)
+            self._info.content = (
+                f"**{len(ep)} episodes** in world {w}: {counts[1]} success, "
+                f"{counts[2]} collision, {counts[3]} timeout"
+            )
+            self._render_step(0)
+
+    def show_decision_point(self, expert: str | Any | None = None) -> DecisionPoint:
+        """Run and show the decision-point experiment (Fig. 4) with an expert (a name of
+        `config.experts` or an object with `.sample`); the first expert when None."""
+        sampler = self._sampler(expert)
+        dp = decision_point(sampler, self.config.refiner, self.config.decision)
+        with self._lock:
+            self._playing.clear()
+            self._decision = dp
+            self._rollouts = None
+            world = decision_point_world(self.config.decision)
+            self._clear("/rollout", "/decision", "/world", "/place")
+            add_world(self.server.scene, world, 0, style=self.config.style)
+            n, t = dp.poses.shape[:2]
+            seg, owner = trajectory_segments(dp.poses, np.full(n, t), z=self.config.style.trajectory_z)
+            side_colors = CLUSTER_COLORS[(dp.side < 0).astype(np.int64)][owner]
+            self.server.scene.add_line_segments(
+                "/decision/paths", seg, np.repeat(side_colors[:, None], 2, axis=1),
+                thickness=self.config.style.trajectory_thickness,
+            )
+            origin_ref, origin_final = self._velocity_panels(world)
+            self._add_velocity_cloud("/decision/v_ref", dp.v_ref, dp.v_ref_labels, origin_ref, "v_ref (expert)")
+            if dp.v_final is not None and dp.v_final_labels is not None:
+                self._add_velocity_cloud("/decision/v_final", dp.v_final, dp.v_final_labels, origin_final, "v_final (refiner)")
+            left = float((dp.side > 0).mean())
+            self._dp_text.content = (
+                f"**{n} robots**: {left:.0%} pass left, {1 - left:.0%} right.  \n"
+                f"v_ref cluster weights: left **{dp.weights[0]:.2f}**, right **{dp.weights[1]:.2f}**  \n"
+                f"separation (Ashman D): **{dp.separation:.1f}** (> 2: two modes)  \n"
+                f"centres (vx, vy, vyaw): {np.round(dp.centres, 2).tolist()}"
+            )
+        return dp
+
+    # ------------------------------------------------------------------ GUI
+    def _build_gui(self) -> None:
+        gui = self.server.gui
+        tabs = gui.add_tab_group()
+        with tabs.add_tab("Rollouts"):
+            runs = self._run_options()
+            self._run = gui.add_dropdown("run", ["(none)", *runs], initial_value="(none)")
+            self._refresh = gui.add_button("refresh runs")
+            self._level = gui.add_dropdown("level / world", ["0"], initial_value="0")
+            self._episode = gui.add_slider("episode", 0, 1, 1, 0)
+            self._step = gui.add_slider("step", 0, 1, 1, 0)
+            self._play = gui.add_button("play / pause")
+            self._speed = gui.add_slider("speed [steps/frame]", 1, 10, 1, 1)
+            self._info = gui.add_markdown("no run loaded")
+        with tabs.add_tab("Decision point"):
+            names = list(self._expert_sources()) or ["(no expert)"]
+            self._expert = gui.add_dropdown("expert", names, initial_value=names[0])
+            self._dp_run = gui.add_button("run decision point")
+            self._place_mode = gui.add_checkbox("place robot (click point, then heading)", False)
+            self._dp_text = gui.add_markdown("pick an expert and run")
+
+        self._run.on_update(lambda _: self._on_run())
+        self._refresh.on_click(lambda _: self._on_refresh())
+        self._level.on_update(lambda _: self._on_level())
+        self._episode.on_update(lambda _: self._render_step(int(self._step.value)))
+        self._step.on_update(lambda _: self._render_step(int(self._step.value)))
+        self._play.on_click(lambda _: self._toggle_play())
+        self._dp_run.on_click(lambda _: self._safe(lambda: self.show_decision_point(self._expert.value)))
+        self._place_mode.on_update(lambda _: self._place.clear())
+        self.server.scene.on_click()(self._on_scene_click)
+
+    def _safe(self, fn: Callable[[], Any]) -> None:
+        try:
+            fn()
+        except Exception as err:  # a GUI action must not kill the server thread
+            _log.exception("viewer action failed")
+            self._dp_text.content = f"error: {err}"
+
+    def _run_options(self) -> list[str]:
+        return list(find_runs(self.config.runs_root))
+
+    def _expert_sources(self) -> dict[str, Any]:
+        """Configured experts plus `expert.pt` checkpoints found below `runs_root`."""
+        found: dict[str, Any] = {}
+        root = self.config.runs_root
+        if root is not None and Path(root).is_dir():
+            for p in sorted(Path(root).rglob("expert.pt")):
+                found[str(p.parent.relative_to(root))] = p
+        return {**found, **self.config.experts}
+
+    def _on_refresh(self) -> None:
+        self._run.options = ["(none)", *self._run_options()]
+        self._expert.options = list(self._expert_sources()) or ["(no expert)"]
+
+    def _on_run(self) -> None:
+        name = self._run.value
+        runs = find_runs(self.config.runs_root)
+        if name not in runs:
+            return
+        try:
+            rs = load_rollouts(runs[name])
+        except ConfigError as err:
+            self._info.content = f"error: {err}"
+            return
+        report = runs[name] / "report.json"
+        robot = ""
+        if report.is_file():
+            try:
+                robot = str(json.loads(report.read_text()).get("robot", ""))
+            except (OSError, ValueError):
+                robot = ""
+        worlds = sorted({int(w) for w in rs.world_idx})
+        levels = {int(w): int(lv) for w, lv in zip(rs.world_idx, rs.levels, strict=True)}
+        self._level.options = [f"{w}" if not levels.get(w) else f"{w} (N_o={levels[w]})" for w in worlds]
+        self.show_rollouts(rs, worlds[0])
+        if robot:
+            self._info.content = f"robot **{robot}** — " + self._info.content
+
+    def _on_level(self) -> None:
+        if self._rollouts is None:
+            return
+        w = int(str(self._level.value).split()[0])
+        if w != self._world_index and w in set(self._rollouts.world_idx.tolist()):
+            self.show_rollouts(self._rollouts, w)
+
+    def _toggle_play(self) -> None:
+        if self._playing.is_set():
+            self._playing.clear()
+        else:
+            self._playing.set()
+
+    def _play_loop(self) -> None:
+        """Playback thread: advance the step slider at `fps` while playing."""
+        while not self._stop.wait(1.0 / self.config.fps):
+            if not self._playing.is_set() or self._rollouts is None:
+                continue
+            step = int(self._step.value) + int(self._speed.value)
+            self._step.value = step if step <= self._step.max else 0
+            self._render_step(int(self._step.value))
+
+    def _render_step(self, step: int) -> None:
+        """Move all robots to `step` (one batched update) and redraw the selected robot's rays."""
+        with self._lock:
+            rs = self._rollouts
+            if rs is None or self._robots is None or not len(self._episodes):
+                return
+            ep = self._episodes
+            pose = rs.pose_at(step, ep)
+            pos, wxyz, _ = robot_instances(pose, self.config.robot_radius, self.config.style.robot_height)
+            self._robots.batched_positions = pos
+            self._robots.batched_wxyzs = wxyz
+            sel = int(np.clip(self._episode.value, 0, len(ep) - 1))
+            p = torch.as_tensor(pose[sel : sel + 1], dtype=torch.float32)
+            scan = rs.world.scan(p[:, :2], p[:, 2], torch.tensor([self._world_index]), NUM_RAYS, SCAN_RANGE)
+            seg = ray_segments(pose[sel], scan[0].numpy(), z=self.config.style.ray_z)
+            if self._rays is None:
+                self._rays = self.server.scene.add_line_segments(
+                    "/rollout/rays", seg, RAY_COLOR, thickness=self.config.style.ray_thickness
+                )
+            else:
+                self._rays.points = seg
+
+    # ------------------------------------------------------------------ decision point
+    def _sampler(self, expert: str | Any | None) -> Sampler:
+        sources = self._expert_sources()
+        if expert is None:
+            if not sources:
+                raise ConfigError("no expert configured for the decision point")
+            expert = next(iter(sources))
+        if isinstance(expert, str):
+            if expert not in sources:
+                raise ConfigError(f"unknown expert {expert!r} (known: {', '.join(sources) or 'none'})")
+            if expert not in self._experts:
+                spec = sources[expert]
+                if isinstance(spec, str | Path):
+                    from cenav.models.checkpoint import load_expert
+
+                    spec = load_expert(Path(spec))
+                self._experts[expert] = spec
+            model = self._experts[expert]
+        else:
+            model = expert
+        return lambda scan, state, n: model.sample(scan, state, n)
+
+    def _velocity_panels(self, world: World) -> tuple[np.ndarray, np.ndarray]:
+        """Origins of the v_ref and v_final velocity-space panels, beside the world."""
+        ex, ey = (float(v) for v in world.extent[0])
+        return np.array([ex + 4.0, 0.75 * ey, 1.0]), np.array([ex + 4.0, 0.15 * ey, 1.0])
+
+    def _add_velocity_cloud(self, name: str, v: np.ndarray, labels: np.ndarray, origin: np.ndarray, title: str) -> None:
+        """Point cloud of commands in velocity space: position = origin + 2.5 (vx, vy, vyaw)
+        [2.5 m per m/s or rad/s]."""
+        scene = self.server.scene
+        scene.add_frame(f"{name}/axes", axes_length=2.5, axes_radius=0.02, position=tuple(origin))
+        scene.add_label(f"{name}/title", title, position=tuple(origin + np.array([0.0, 0.0, 3.0])))
+        scene.add_point_cloud(
+            f"{name}/points", 2.5 * np.asarray(v, np.float32), CLUSTER_COLORS[np.asarray(labels, np.int64)],
+            point_size=0.08, point_shape="circle", position=tuple(origin),
+        )
+
+    def _on_scene_click(self, event: viser.SceneClickEvent) -> None:
+        """Place-robot mode: first click = position, second = heading; then show v_ref there."""
+        if not self._place_mode.value:
+            return
+        hit = _ground_hit(event.ray_origin, event.ray_direction)
+        if hit is None:
+            return
+        self._place.append(hit)
+        if len(self._place) == 1:
+            self.server.scene.add_icosphere("/place/robot", radius=0.15, color=(250, 204, 21), position=(hit[0], hit[1], 0.15))
+            return
+        start, toward = self._place[0], self._place[1]
+        self._place.clear()
+        yaw = math.atan2(toward[1] - start[1], toward[0] - start[0])
+        self._safe(lambda: self.show_v_ref_at(start, yaw))
+
+    def show_v_ref_at(self, xy: np.ndarray, yaw: float, samples: int = 400) -> np.ndarray:
+        """v_ref distribution (samples, 3) of the current expert for a robot at (x, y, yaw)
+        in the shown world, with the goal of the decision-point scene (or the selected
+        episode's goal)."""
+        sampler = self._sampler(self._expert.value if self._expert_sources() else None)
+        if self._rollouts is not None:
+            world, w = self._rollouts.world, self._world_index
+            sel = self._episodes[int(np.clip(self._episode.value, 0, len(self._episodes) - 1))]
+            goal = torch.as_tensor(self._rollouts.goals[sel : sel + 1], dtype=torch.float32)
+        else:
+            world, w = decision_point_world(self.config.decision), 0
+            goal = torch.tensor([[self.config.decision.goal_x, self.config.decision.obstacle[1]]])
+        pose = torch.tensor([[float(xy[0]), float(xy[1]), float(yaw)]])
+        scan = world.scan(pose[:, :2], pose[:, 2], torch.tensor([w]), NUM_RAYS, SCAN_RANGE)
+        v = sampler(scan, body_state(pose, torch.zeros(1, 3), goal), samples)[0]
+        labels, _, sep = two_means(v)
+        self.server.scene.add_line_segments(
+            "/place/heading",
+            np.array([[[xy[0], xy[1], 0.2], [xy[0] + 0.6 * math.cos(yaw), xy[1] + 0.6 * math.sin(yaw), 0.2]]], np.float32),
+            (250, 204, 21), thickness=0.05,
+        )
+        origin = np.array([float(xy[0]), float(xy[1]), 1.5])
+        self._add_velocity_cloud("/place/v_ref", v.numpy(), labels.numpy(), origin, "v_ref here")
+        w0 = float((labels == 0).float().mean())
+        self._dp_text.content = f"placed robot: weights left {w0:.2f} / right {1 - w0:.2f}, separation {sep:.1f}"
+        return v.numpy()
+
+    def _clear(self, *prefixes: str) -> None:
+        names = [n for n in self.server.scene._handle_from_node_name if n.startswith(prefixes)]
+        for name in names:
+            handle = self.server.scene._handle_from_node_name.get(name)
+            if handle is not None:
+                handle.remove()
+        if "/rollout" in prefixes:
+            self._robots = None
+            self._rays = None
+
+
+def start_viewer(
+    host: str = "127.0.0.1",
+    port: int = 8080,
+    runs_root: Path | str | None = None,
+    experts: Mapping[str, Any] | None = None,
+    refiner: Callable[[torch.Tensor, torch.Tensor], torch.Tensor] | None = None,
+    config: ViewerConfig | None = None,
+    verbose: bool = False,
+) -> Viewer:
+    """Start the viewer's own viser server (own thread, own port) and return its handle.
+
+    Args:
+        host, port: where viser listens (port 0 is not supported by viser; pick a free one).
+        runs_root: folder with run folders holding `trajectories.npz` (see cenav.viz.rollouts).
+        experts: name -> checkpoint path (or a loaded expert) for the decision-point view.
+        refiner: deployed refiner `act(scan, state)` for v_final.
+        config: full configuration (overrides the three arguments above when given).
+        verbose: let viser log its start-up banner.
+    """
+    cfg = config or ViewerConfig(
+        runs_root=Path(runs_root) if runs_root is not None else None,
+        experts=dict(experts or {}),
+        refiner=refiner,
+    )
+    server = viser.ViserServer(host=host, port=port, label="CE-Nav viewer", verbose=verbose)
+    server.scene.set_up_direction("+z")
+    return Viewer(server, cfg)

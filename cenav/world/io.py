@@ -1,0 +1,146 @@
+"""Worlds from user files: a JSON list of boxes, or an occupancy grid (PNG image / .npy array).
+
+Grids follow the image convention: row 0 is the top (largest y), column 0 the left
+(x = 0); cell (row, col) covers x in [col, col + 1) * res, y in [H - 1 - row, H - row) * res.
+Occupied cells are merged into rectangles (row runs, then identical runs of consecutive
+rows), so a 400 x 400 map becomes a few hundred boxes, not 160 000. A grid world is closed
+by boundary walls; a JSON world is taken as given.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from cenav.errors import ConfigError
+from cenav.world.walls import boundary_walls
+from cenav.world.world import World
+
+__all__ = ["grid_to_boxes", "grid_world", "load_world", "save_world"]
+
+
+def grid_to_boxes(occupied: np.ndarray, resolution: float) -> np.ndarray:
+    """Merge the occupied cells of a (H, W) bool grid (image convention) into (N, 5) boxes
+    (cx, cy, hx, hy, 0) [m] covering exactly the occupied cells."""
+    H, W = occupied.shape
+    pad = np.zeros((H, W + 2), dtype=np.int8)
+    pad[:, 1:-1] = occupied
+    diff = np.diff(pad, axis=1)
+    rows_s, cols_s = np.nonzero(diff == 1)  # run starts (inclusive)
+    _, cols_e = np.nonzero(diff == -1)  # run ends (exclusive), same order
+    rects: list[tuple[int, int, int, int]] = []  # (row0, row1 excl, col0, col1 excl)
+    open_runs: dict[tuple[int, int], int] = {}
+    r_prev = -1
+    bounds = np.searchsorted(rows_s, np.arange(H + 1))
+    for r in range(H):  # one pass over rows at load time
+        runs = set(zip(cols_s[bounds[r] : bounds[r + 1]].tolist(), cols_e[bounds[r] : bounds[r + 1]].tolist(), strict=True))
+        for key in [k for k in open_runs if k not in runs]:
+            rects.append((open_runs.pop(key), r, *key))
+        for key in runs:
+            open_runs.setdefault(key, r)
+        r_prev = r
+    for key, r0 in open_runs.items():
+        rects.append((r0, r_prev + 1, *key))
+    if not rects:
+        return np.zeros((0, 5), dtype=np.float32)
+    a = np.asarray(rects, dtype=np.float64)
+    r0, r1, c0, c1 = a.T
+    cx = 0.5 * (c0 + c1) * resolution
+    cy = (H - 0.5 * (r0 + r1)) * resolution
+    return np.stack([cx, cy, 0.5 * (c1 - c0) * resolution, 0.5 * (r1 - r0) * resolution, np.zeros_like(cx)], 1).astype(np.float32)
+
+
+def grid_world(occupied: np.ndarray, resolution: float) -> World:
+    """One World from a (H, W) bool occupancy grid with `resolution` [m/cell], closed by walls."""
+    if occupied.ndim != 2 or min(occupied.shape) < 1:
+        raise ConfigError(f"occupancy grid must be 2-D, got shape {occupied.shape}")
+    if not resolution or resolution <= 0:
+        raise ConfigError("an occupancy grid needs resolution > 0 (metres per cell)")
+    H, W = occupied.shape
+    ex, ey = W * resolution, H * resolution
+    boxes = np.concatenate([grid_to_boxes(occupied.astype(bool), resolution), boundary_walls(ex, ey)])
+    return World(
+        torch.from_numpy(boxes)[None],
+        torch.ones(1, len(boxes), dtype=torch.bool),
+        torch.tensor([[ex, ey]], dtype=torch.float32),
+    )
+
+
+def _load_json(path: Path) -> World:
+    try:
+        data = json.loads(path.read_text())
+    except (OSError, json.JSONDecodeError) as exc:
+        raise ConfigError(f"cannot read world file {path}: {exc}") from exc
+    if not isinstance(data, dict) or "extent" not in data or "boxes" not in data:
+        raise ConfigError(f"{path}: world JSON needs keys 'extent' [x, y] and 'boxes' [[cx, cy, hx, hy, yaw], ...]")
+    try:
+        extent = np.asarray(data["extent"], dtype=np.float32)
+        boxes = np.asarray(data["boxes"], dtype=np.float32)
+    except (TypeError, ValueError) as exc:
+        raise ConfigError(f"{path}: 'extent' and 'boxes' must be numbers: {exc}") from exc
+    if extent.shape != (2,) or not np.all(extent > 0):
+        raise ConfigError(f"{path}: 'extent' must be two positive numbers [x, y], got {data['extent']}")
+    if boxes.ndim != 2 or boxes.shape[0] == 0 or boxes.shape[1] != 5:
+        raise ConfigError(f"{path}: 'boxes' must be a non-empty list of [cx, cy, hx, hy, yaw]")
+    if not np.all(np.isfinite(boxes)) or np.any(boxes[:, 2:4] < 0):
+        raise ConfigError(f"{path}: boxes must be finite with non-negative half-sizes")
+    return World(
+        torch.from_numpy(boxes)[None], torch.ones(1, len(boxes), dtype=torch.bool), torch.from_numpy(extent)[None]
+    )
+
+
+def _load_png(path: Path) -> np.ndarray:
+    from PIL import Image, UnidentifiedImageError
+
+    try:
+        img = Image.open(path).convert("L")
+    except (OSError, UnidentifiedImageError) as exc:
+        raise ConfigError(f"cannot read image {path}: {exc}") from exc
+    return np.asarray(img) < 128  # dark pixel = occupied
+
+
+def _load_npy(path: Path) -> np.ndarray:
+    try:
+        arr = np.load(path, allow_pickle=False)
+    except (OSError, ValueError) as exc:
+        raise ConfigError(f"cannot read array {path}: {exc}") from exc
+    if arr.ndim != 2:
+        raise ConfigError(f"{path}: occupancy array must be 2-D, got shape {arr.shape}")
+    if arr.dtype != bool and not (np.issubdtype(arr.dtype, np.number) and np.isin(arr, (0, 1)).all()):
+        raise ConfigError(f"{path}: occupancy array must be bool or 0/1 values")
+    return arr.astype(bool)
+
+
+def load_world(path: str | Path, resolution: float | None = None) -> World:
+    """Load one world from a file.
+
+    Args:
+        path: `.json` ({"extent": [x, y], "boxes": [[cx, cy, hx, hy, yaw], ...]}, metres and
+            radians), `.png` (dark pixel = occupied) or `.npy` (2-D bool or 0/1 grid).
+        resolution: metres per grid cell (required for PNG / .npy, ignored for JSON).
+    Returns:
+        World with W = 1.
+    Raises:
+        ConfigError: unreadable file, unknown suffix, bad shape or values.
+    """
+    path = Path(path)
+    if not path.is_file():
+        raise ConfigError(f"world file not found: {path}")
+    suffix = path.suffix.lower()
+    if suffix == ".json":
+        return _load_json(path)
+    if suffix not in (".png", ".npy"):
+        raise ConfigError(f"unknown world file type {suffix!r} (use .json, .png or .npy)")
+    if resolution is None or resolution <= 0:
+        raise ConfigError(f"{path}: an occupancy grid needs --resolution > 0 (metres per cell)")
+    grid = _load_png(path) if suffix == ".png" else _load_npy(path)
+    return grid_world(grid, resolution)
+
+
+def save_world(world: World, path: str | Path, w: int = 0) -> None:
+    """Write world `w` as JSON (valid boxes only), readable by `load_world`."""
+    boxes = world.boxes[w][world.valid[w]].tolist()
+    Path(path).write_text(json.dumps({"extent": world.extent[w].tolist(), "boxes": boxes}))

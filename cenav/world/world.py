@@ -1,0 +1,221 @@
+"""World: a batch of 2-D worlds made of oriented boxes, with exact scan/clearance/collision.
+
+Queries go through a uniform-grid spatial index (`cenav.world.index`): each query reads
+the K boxes listed for its cell and is certified exact by r_cert = D_{K+1} - ||q - p_c||;
+queries that fail the certificate are recomputed against every box of their world in one
+batched gather (see `cenav.world.index` for the argument). Results are therefore exact up
+to float32 rounding, in dense worlds too.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import torch
+from torch import Tensor
+
+from cenav.errors import ConfigError
+from cenav.world.index import SpatialIndex, build_index
+from cenav.world.kernels import clearance_lists, points_geom, ray_directions, rays_geom, scan_lists
+
+__all__ = ["World", "concat_worlds"]
+
+# Fallback evaluations held in memory at once (flagged queries x boxes).
+_FALLBACK_CHUNK = 4_000_000
+
+
+@dataclass(frozen=True)
+class World:
+    """W worlds of oriented boxes; the walls closing each world are boxes too.
+
+    Attributes:
+        boxes: (W, B, 5) float32 boxes (cx, cy [m], hx, hy half-sizes [m], yaw [rad]);
+            padding rows are invalid.
+        valid: (W, B) bool, which rows are real boxes.
+        extent: (W, 2) float32, world w spans [0, extent_x] x [0, extent_y] [m].
+        cell_size: spatial-index grid pitch [m].
+        k: boxes listed per cell (None: chosen from the box density, see `auto_k`).
+        index: the spatial index, built at construction when not given.
+    """
+
+    boxes: Tensor
+    valid: Tensor
+    extent: Tensor
+    cell_size: float = 1.0
+    k: int | None = None
+    index: SpatialIndex = field(default=None, repr=False, compare=False)  # type: ignore[assignment]
+
+    def __post_init__(self) -> None:
+        b, v, e = self.boxes, self.valid, self.extent
+        if b.ndim != 3 or b.shape[-1] != 5:
+            raise ConfigError(f"world boxes must have shape (W, B, 5), got {tuple(b.shape)}")
+        if v.shape != b.shape[:2] or v.dtype != torch.bool:
+            raise ConfigError(f"world valid must be a bool tensor of shape {tuple(b.shape[:2])}")
+        if e.shape != (b.shape[0], 2):
+            raise ConfigError(f"world extent must have shape ({b.shape[0]}, 2), got {tuple(e.shape)}")
+        if b.shape[1] == 0:
+            raise ConfigError("a world needs at least one box")
+        if not bool(torch.isfinite(b).all()) or bool((b[..., 2:4] < 0).any()):
+            raise ConfigError("world boxes must be finite with non-negative half-sizes")
+        object.__setattr__(self, "boxes", b.float())
+        object.__setattr__(self, "extent", e.float())
+        if self.index is None:
+            index = build_index(self.boxes, v, self.extent, self.cell_size, self.k)
+            object.__setattr__(self, "index", index)
+
+    @property
+    def num_worlds(self) -> int:
+        """W."""
+        return int(self.boxes.shape[0])
+
+    @property
+    def device(self) -> torch.device:
+        """Device of the tensors."""
+        return self.boxes.device
+
+    def to(self, device: torch.device | str) -> World:
+        """Copy of the world (and its index) on `device`."""
+        return World(
+            self.boxes.to(device),
+            self.valid.to(device),
+            self.extent.to(device),
+            self.cell_size,
+            self.k,
+            self.index.to(device),
+        )
+
+    def subset(self, idx: Tensor) -> World:
+        """The worlds `idx` ((W',) long) as a new World, index reused."""
+        idx = idx.to(self.device).long()
+        return World(
+            self.boxes[idx], self.valid[idx], self.extent[idx], self.cell_size, self.k, self.index.subset(idx)
+        )
+
+    # ----------------------------------------------------------------- queries
+    def _lists(self, x: Tensor, y: Tensor, world_idx: Tensor) -> tuple[Tensor, Tensor, Tensor, Tensor]:
+        """Listed boxes (E, K, 6), flat cell (E,), and the cell centre (cx, cy) of points (E,)."""
+        ind = self.index
+        cell = ind.cell_of(x, y)
+        listed = ind.cell_boxes[world_idx, cell]  # (E, K)
+        geom = ind.packed[world_idx[:, None], listed]  # (E, K, 6)
+        ccx, ccy = ind.cell_centre(cell)
+        return geom, cell, ccx, ccy
+
+    def scan(
+        self,
+        pos: Tensor,
+        yaw: Tensor,
+        world_idx: Tensor,
+        num_rays: int = 144,
+        max_range: float = 4.0,
+    ) -> Tensor:
+        """Exact 2-D LiDAR scan (paper §3.3.2: 144 rays over 360 deg, 4 m range).
+
+        Ray i points at body angle 2*pi*i/R (CCW, ray 0 along the heading); its value is
+        the distance to the first box surface along it, clipped to max_range (0 when the
+        origin is inside a box).
+
+        Args:
+            pos: (E, 2) origins [m]; yaw: (E,) headings [rad]; world_idx: (E,) long.
+            num_rays: R; max_range: [m].
+        Returns:
+            (E, R) float32 distances [m].
+        """
+        world_idx = world_idx.long()
+        x, y = pos[:, 0].float(), pos[:, 1].float()
+        yaw = yaw.float()
+        geom, cell, ccx, ccy = self._lists(x, y, world_idx)
+        t = scan_lists(x, y, yaw, geom, num_rays, max_range)
+        # r_cert = D_{K+1} - ||q - p_c||: hits beyond it may hide an unlisted box.
+        off = torch.hypot(x - ccx, y - ccy)
+        flagged = t > (self.index.cert[world_idx, cell] - off)[:, None]
+        if bool(flagged.any()):
+            env, ray = flagged.nonzero(as_tuple=True)
+            dx, dy = ray_directions(yaw, num_rays)
+            t[env, ray] = self._rays_tier2(
+                x[env], y[env], dx[env, ray], dy[env, ray], world_idx[env], cell[env], off[env], max_range
+            )
+        return t
+
+    def _rays_tier2(
+        self, x: Tensor, y: Tensor, dx: Tensor, dy: Tensor, w: Tensor, cell: Tensor, off: Tensor, max_range: float
+    ) -> Tensor:
+        """Rays (M,) not certified by tier 1: tier-2 list, then all boxes where still needed."""
+        ind = self.index
+        t = rays_geom(x, y, dx, dy, ind.packed[w[:, None], ind.cell_boxes2[w, cell]], max_range)
+        flagged = t > ind.cert2[w, cell] - off
+        if bool(flagged.any()):
+            (m,) = flagged.nonzero(as_tuple=True)
+            t[m] = self._chunked_all(rays_geom, w[m], x[m], y[m], dx[m], dy[m], max_range)
+        return t
+
+    def _points_tier2(self, px: Tensor, py: Tensor, w: Tensor, cell: Tensor, off: Tensor, cap: float) -> Tensor:
+        """Points (M,) not certified by tier 1: tier-2 list, then all boxes where still needed."""
+        ind = self.index
+        c = points_geom(px, py, ind.packed[w[:, None], ind.cell_boxes2[w, cell]], cap)
+        flagged = c > ind.cert2[w, cell] - off
+        if bool(flagged.any()):
+            (m,) = flagged.nonzero(as_tuple=True)
+            c[m] = self._chunked_all(points_geom, w[m], px[m], py[m], cap)
+        return c
+
+    def _chunked_all(self, fn: Callable[..., Tensor], w: Tensor, *args: Any) -> Tensor:
+        """fn(*query_args, all boxes of the query's world, last_arg) over memory chunks -> (M,)."""
+        *qs, last = args
+        step = max(1, _FALLBACK_CHUNK // self.index.packed.shape[1])
+        out = torch.empty_like(qs[0])
+        for i in range(0, w.shape[0], step):  # memory chunks of flagged queries
+            s = slice(i, i + step)
+            out[s] = fn(*(q[s] for q in qs), self.index.packed[w[s]], last)
+        return out
+
+    def clearance(self, points: Tensor, world_idx: Tensor, cap: float = 2.0) -> Tensor:
+        """Distance from points to the nearest box surface, 0 inside a box.
+
+        Each env's points share the box list of the cell holding their mean; each point is
+        certified by r_cert(q) = D_{K+1} - ||q - p_c|| and recomputed against all boxes when
+        its value exceeds it, so the result is exact wherever it is below `cap`.
+
+        Args:
+            points: (E, P, 2) [m]; world_idx: (E,) long; cap: [m].
+        Returns:
+            (E, P) float32 clearance [m], min(true clearance, cap).
+        """
+        world_idx = world_idx.long()
+        points = points.float()
+        ref = points.mean(1)
+        geom, cell, ccx, ccy = self._lists(ref[:, 0], ref[:, 1], world_idx)
+        c = clearance_lists(points, geom, cap)
+        off = torch.hypot(points[..., 0] - ccx[:, None], points[..., 1] - ccy[:, None])  # (E, P)
+        flagged = c > self.index.cert[world_idx, cell][:, None] - off
+        if bool(flagged.any()):
+            env, pt = flagged.nonzero(as_tuple=True)
+            c[env, pt] = self._points_tier2(
+                points[env, pt, 0], points[env, pt, 1], world_idx[env], cell[env], off[env, pt], cap
+            )
+        return c
+
+    def collides(self, pos: Tensor, radius: float | Tensor, world_idx: Tensor) -> Tensor:
+        """Whether a disc of `radius` [m] (float or (E,)) centred at pos (E, 2) overlaps a box:
+        clearance(pos) < radius. Returns (E,) bool."""
+        r = torch.as_tensor(radius, dtype=torch.float32, device=pos.device)
+        cap = float(r.max()) + 1.0
+        c = self.clearance(pos[:, None, :], world_idx, cap=cap)[:, 0]
+        return c < r
+
+
+def concat_worlds(worlds: list[World], cell_size: float = 1.0, k: int | None = None) -> World:
+    """Stack worlds (padding box lists to the longest) into one World; the index is rebuilt."""
+    if not worlds:
+        raise ConfigError("concat_worlds needs at least one world")
+    B = max(w.boxes.shape[1] for w in worlds)
+    boxes, valid = [], []
+    for w in worlds:  # over input batches, not envs
+        pad = B - w.boxes.shape[1]
+        boxes.append(torch.nn.functional.pad(w.boxes, (0, 0, 0, pad)))
+        valid.append(torch.nn.functional.pad(w.valid, (0, pad), value=False))
+    extent = torch.cat([w.extent for w in worlds])
+    return World(torch.cat(boxes), torch.cat(valid), extent, cell_size, k)
+

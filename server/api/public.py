@@ -1,0 +1,41 @@
+"""Database rows → API models (JobPublic ...), with URLs from the settings."""
+
+from __future__ import annotations
+
+import datetime as dt
+
+from server.db.models import Job
+from server.schemas import JobPublic
+from server.settings import Settings
+
+__all__ = ["job_public", "mlflow_public_url"]
+
+
+def _aware(t: dt.datetime | None) -> dt.datetime | None:
+    if t is not None and t.tzinfo is None:
+        return t.replace(tzinfo=dt.UTC)
+    return t
+
+
+def mlflow_public_url(settings: Settings) -> str:
+    """MLflow UI address as a browser on this machine reaches it."""
+    if settings.mlflow_uri:
+        return settings.mlflow_uri.rstrip("/")
+    return f"http://{settings.public_host or settings.host}:{settings.mlflow_port}"
+
+
+def job_public(job: Job, settings: Settings) -> JobPublic:
+    """The API view of a job row; `ett_h = ett_s / 3600`."""
+    url = None
+    if job.mlflow_run_id and job.mlflow_experiment_id:
+        url = f"{mlflow_public_url(settings)}/#/experiments/{job.mlflow_experiment_id}/runs/{job.mlflow_run_id}"
+    return JobPublic(
+        id=job.id, kind=job.kind, state=job.state, spec=job.spec or {}, progress=job.progress or 0.0,  # type: ignore[arg-type]
+        message=job.message or "", error=job.error, submitted_by=job.submitted_by,
+        created_at=_aware(job.created_at), started_at=_aware(job.started_at),  # type: ignore[arg-type]
+        finished_at=_aware(job.finished_at), mlflow_run_id=job.mlflow_run_id, mlflow_url=url,
+        parent_id=job.parent_id, depends_on=list(job.depends_on or []),
+        artifacts=list(job.artifacts or []), metrics=dict(job.metrics or {}),
+        ett_h=(job.ett_s / 3600.0) if job.ett_s is not None else None,
+        result=job.result, retry_of=job.retry_of,
+    )

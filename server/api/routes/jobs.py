@@ -1,0 +1,247 @@
+"""/api/jobs: submit, list, show, cancel, retry, logs, events (SSE), metrics, artifacts."""
+
+from __future__ import annotations
+
+import asyncio
+import json
+from pathlib import Path
+from typing import Annotated, Literal
+
+import anyio
+from fastapi import APIRouter, Body, Header, HTTPException, Query, Request, Response
+from fastapi.responses import FileResponse, JSONResponse, StreamingResponse
+from sqlalchemy.exc import IntegrityError
+
+from server.api.deps import DispatcherDep, PlannerDep, SettingsDep, StoreDep, TokenDep
+from server.api.public import job_public
+from server.db.models import FINAL_STATES, Job
+from server.db.store import JobDraft, new_id
+from server.planning import RefusedError
+from server.schemas import ArtifactList, JobCreate, JobList, JobPublic, LogLines, MetricHistory
+
+router = APIRouter(prefix="/api/jobs", tags=["jobs"])
+
+_SSE_POLL_S = 0.5
+_SSE_HEARTBEAT_S = 15.0
+State = Literal["queued", "running", "succeeded", "failed", "cancelled"]
+Kind = Literal["pretrain", "adapt", "evaluate", "experiment"]
+
+
+def _get(store: StoreDep, job_id: str) -> Job:
+    job = store.get_job(job_id)
+    if job is None:
+        raise HTTPException(status_code=404, detail=f"no job '{job_id}'")
+    return job
+
+
+def _refused(exc: RefusedError) -> JSONResponse:
+    loc = ["body", "spec", *exc.loc] if exc.loc != ("kind",) else ["body", "kind"]
+    return JSONResponse(status_code=422, content={"detail": [{"loc": loc, "msg": exc.msg, "type": "value_error"}]})
+
+
+@router.post("", status_code=201, response_model=JobPublic, dependencies=[TokenDep],
+             responses={200: {"model": JobPublic, "description": "repeated Idempotency-Key"},
+                        401: {"description": "missing or wrong token"}})
+def submit_job(
+    create: Annotated[JobCreate, Body()],
+    store: StoreDep,
+    settings: SettingsDep,
+    planner: PlannerDep,
+    dispatcher: DispatcherDep,
+    idempotency_key: Annotated[str | None, Header(max_length=255)] = None,
+) -> Response | JobPublic:
+    """Submit a job; chains a pretrain or expands an experiment into child jobs."""
+    if idempotency_key:
+        existing = store.find_idempotent(idempotency_key)
+        if existing is not None:
+            return JSONResponse(status_code=200, content=job_public(existing, settings).model_dump(mode="json"))
+    try:
+        plan = planner.plan(create.kind, create.spec, create.submitted_by, idempotency_key)
+    except RefusedError as exc:
+        return _refused(exc)
+    try:
+        rows = store.create_jobs(plan.drafts)
+    except IntegrityError:
+        existing = store.find_idempotent(idempotency_key or "")
+        if existing is None:
+            raise
+        return JSONResponse(status_code=200, content=job_public(existing, settings).model_dump(mode="json"))
+    if dispatcher is not None:
+        dispatcher.wake()
+    return job_public(rows[-1], settings)
+
+
+@router.get("", response_model=JobList)
+def list_jobs(
+    store: StoreDep,
+    settings: SettingsDep,
+    kind: Kind | None = None,
+    robot: Annotated[str | None, Query(max_length=64)] = None,
+    state: State | None = None,
+    parent_id: Annotated[str | None, Query(max_length=32)] = None,
+    limit: Annotated[int, Query(ge=1, le=500)] = 50,
+    offset: Annotated[int, Query(ge=0, le=10**9)] = 0,
+) -> JobList:
+    """Jobs, newest first, filtered by kind / robot / state, paginated."""
+    items, total = store.list_jobs(kind=kind, robot=robot, state=state, limit=limit, offset=offset,
+                                   parent_id=parent_id)
+    return JobList(items=[job_public(j, settings) for j in items], total=total)
+
+
+@router.get("/{job_id}", response_model=JobPublic, responses={404: {"description": "no such job"}})
+def show_job(job_id: str, store: StoreDep, settings: SettingsDep) -> JobPublic:
+    """One job."""
+    return job_public(_get(store, job_id), settings)
+
+
+@router.post("/{job_id}/cancel", response_model=JobPublic, dependencies=[TokenDep],
+             responses={404: {"description": "no such job"}, 401: {"description": "missing or wrong token"}})
+def cancel_job(job_id: str, store: StoreDep, settings: SettingsDep, dispatcher: DispatcherDep) -> JobPublic:
+    """Ask a job to stop: a queued job is cancelled at once, a running one within seconds."""
+    _get(store, job_id)
+    job = store.request_cancel(job_id)
+    if dispatcher is not None:
+        dispatcher.wake()
+    return job_public(job, settings)  # type: ignore[arg-type]
+
+
+@router.post("/{job_id}/retry", response_model=JobPublic, status_code=201, dependencies=[TokenDep],
+             responses={404: {"description": "no such job"}, 409: {"description": "job not failed/cancelled"},
+                        401: {"description": "missing or wrong token"}})
+def retry_job(job_id: str, store: StoreDep, settings: SettingsDep, dispatcher: DispatcherDep) -> JobPublic:
+    """A new job with the same kind, spec and inputs as a failed or cancelled one."""
+    job = _get(store, job_id)
+    if job.state not in ("failed", "cancelled"):
+        raise HTTPException(status_code=409, detail=f"job '{job_id}' is {job.state}; only failed or "
+                                                    "cancelled jobs can be retried")
+    deps = [d for d in job.depends_on or []]
+    dep_rows = {d.id: d for d in store.get_jobs(deps)}
+    bad = [d for d in deps if d not in dep_rows or dep_rows[d].state in ("failed", "cancelled")]
+    if bad and job.kind != "experiment":
+        raise HTTPException(status_code=409, detail=f"dependency {bad[0]} did not succeed; retry it first")
+    draft = JobDraft(kind=job.kind, spec=job.spec, id=new_id(), robot=job.robot,
+                     submitted_by=job.submitted_by, depends_on=tuple(deps), parent_id=job.parent_id,
+                     retry_of=job.id, inputs=job.inputs)
+    (row,) = store.create_jobs([draft])
+    if dispatcher is not None:
+        dispatcher.wake()
+    return job_public(row, settings)
+
+
+def _log_path(settings: SettingsDep, job_id: str) -> Path:
+    return settings.jobs_dir / job_id / "job.log"
+
+
+def _tail(path: Path, n: int) -> list[str]:
+    if not path.exists():
+        return []
+    with path.open("rb") as fh:
+        fh.seek(0, 2)
+        size = fh.tell()
+        block = min(size, max(4096, 200 * n))
+        fh.seek(size - block)
+        data = fh.read().decode("utf-8", errors="replace")
+    lines = data.splitlines()
+    if block < size:
+        lines = lines[1:]
+    return lines[-n:]
+
+
+@router.get("/{job_id}/logs", response_model=LogLines, responses={404: {"description": "no such job"}})
+def job_logs(job_id: str, store: StoreDep, settings: SettingsDep,
+             tail: Annotated[int, Query(ge=1, le=100_000)] = 200) -> LogLines:
+    """The last `tail` lines of the job's log file."""
+    _get(store, job_id)
+    return LogLines(lines=_tail(_log_path(settings, job_id), tail))
+
+
+def _sse(event: str, data: object) -> str:
+    return f"event: {event}\ndata: {json.dumps(data, default=str)}\n\n"
+
+
+@router.get("/{job_id}/events", responses={200: {"content": {"text/event-stream": {}}},
+                                            404: {"description": "no such job"}})
+async def job_events(job_id: str, request: Request, store: StoreDep, settings: SettingsDep) -> StreamingResponse:
+    """SSE: `event: job` on every change, `event: log` per new log line; ends when final."""
+    job = await anyio.to_thread.run_sync(store.get_job, job_id)
+    if job is None:
+        raise HTTPException(status_code=404, detail=f"no job '{job_id}'")
+    log_path = _log_path(settings, job_id)
+
+    async def stream():  # type: ignore[no-untyped-def]
+        cursor = await anyio.to_thread.run_sync(store.last_event_id)
+        offset = 0
+        current = job
+        yield _sse("job", job_public(current, settings).model_dump(mode="json"))
+        last_beat = asyncio.get_running_loop().time()
+        while True:
+            if log_path.exists():
+                with log_path.open("rb") as fh:
+                    fh.seek(offset)
+                    chunk = fh.read()
+                end = chunk.rfind(b"\n") + 1
+                for line in chunk[:end].decode("utf-8", errors="replace").splitlines():
+                    yield _sse("log", {"line": line})
+                offset += end
+            if current.state in FINAL_STATES:
+                return
+            events = await anyio.to_thread.run_sync(store.events_after, cursor, job_id)
+            if events:
+                cursor = events[-1].id
+                current = await anyio.to_thread.run_sync(store.get_job, job_id) or current
+                yield _sse("job", job_public(current, settings).model_dump(mode="json"))
+                continue
+            now = asyncio.get_running_loop().time()
+            if now - last_beat > _SSE_HEARTBEAT_S:
+                last_beat = now
+                yield ": keepalive\n\n"
+            if await request.is_disconnected():
+                return
+            await asyncio.sleep(_SSE_POLL_S)
+
+    return StreamingResponse(stream(), media_type="text/event-stream",
+                             headers={"Cache-Control": "no-cache", "X-Accel-Buffering": "no"})
+
+
+@router.get("/{job_id}/metrics", response_model=MetricHistory,
+            responses={404: {"description": "no such job"}, 503: {"description": "MLflow unreachable"}})
+def job_metrics(job_id: str, store: StoreDep, settings: SettingsDep) -> MetricHistory:
+    """Step-indexed metric histories of the job's MLflow run."""
+    from server.mlflow_client import MlflowUnavailableError, metric_history
+
+    job = _get(store, job_id)
+    if not job.mlflow_run_id:
+        return MetricHistory(metrics={})
+    try:
+        return MetricHistory(metrics=metric_history(settings.tracking_uri, job.mlflow_run_id))  # type: ignore[arg-type]
+    except MlflowUnavailableError as exc:
+        raise HTTPException(status_code=503, detail=str(exc)) from exc
+
+
+def _job_files(settings: SettingsDep, job_id: str) -> Path:
+    return settings.jobs_dir / job_id
+
+
+@router.get("/{job_id}/artifacts", response_model=ArtifactList, responses={404: {"description": "no such job"}})
+def job_artifacts(job_id: str, store: StoreDep, settings: SettingsDep) -> ArtifactList:
+    """Files the job left (log, outputs, checkpoints), relative to its folder."""
+    _get(store, job_id)
+    root = _job_files(settings, job_id)
+    files = sorted(p for p in root.rglob("*") if p.is_file()) if root.exists() else []
+    return ArtifactList(artifacts=[{"path": str(p.relative_to(root)), "size": p.stat().st_size}  # type: ignore[misc]
+                                   for p in files])
+
+
+@router.get("/{job_id}/artifacts/{path:path}", response_class=FileResponse,
+            responses={404: {"description": "no such job or file"}})
+def download_artifact(job_id: str, path: str, store: StoreDep, settings: SettingsDep) -> FileResponse:
+    """Download one file of the job."""
+    _get(store, job_id)
+    root = _job_files(settings, job_id).resolve()
+    try:
+        target = (root / path).resolve()
+    except (OSError, ValueError) as exc:
+        raise HTTPException(status_code=404, detail="no such file") from exc
+    if not target.is_relative_to(root) or not target.is_file():
+        raise HTTPException(status_code=404, detail=f"no file '{path}' in job '{job_id}'")
+    return FileResponse(target)

@@ -1,0 +1,75 @@
+"""The FastAPI application: REST API (docs/API.md), SSE, and the dashboard's static files.
+
+`create_app(settings)` migrates the database (`alembic upgrade head`), builds the store and
+planner, and (when `settings.dispatch`) starts the dispatcher, which joins Ray and reconciles
+jobs left running by a previous instance.
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import AsyncIterator
+from contextlib import asynccontextmanager
+from pathlib import Path
+
+from fastapi import FastAPI
+
+from server.api.routes import events, experts, health, jobs, results, robots
+from server.db.session import upgrade_schema
+from server.db.store import Store
+from server.dispatcher import Dispatcher
+from server.planning import Planner
+from server.settings import Settings, get_settings
+from workers.context import WorkerContext
+
+__all__ = ["create_app"]
+
+_log = logging.getLogger("server.app")
+
+
+def _static_dir() -> Path | None:
+    """`web/static` of the installed `web` package (it sits beside `server/`)."""
+    d = Path(__file__).resolve().parent.parent / "web" / "static"
+    return d if (d / "index.html").exists() else None
+
+
+def create_app(settings: Settings | None = None) -> FastAPI:
+    """The API app for `settings` (default: from the `CENAV_*` environment)."""
+    settings = settings or get_settings()
+
+    @asynccontextmanager
+    async def lifespan(app: FastAPI) -> AsyncIterator[None]:
+        settings.data_dir.mkdir(parents=True, exist_ok=True)
+        settings.jobs_dir.mkdir(parents=True, exist_ok=True)
+        upgrade_schema(settings.db_url)
+        store = Store(settings.db_url)
+        app.state.store = store
+        app.state.settings = settings
+        app.state.planner = Planner(store, lambda: robots.known_robots(store), settings.chain_pretrain_preset)
+        app.state.dispatcher = None
+        if settings.dispatch:
+            ctx = WorkerContext(database_url=settings.db_url, tracking_uri=settings.tracking_uri,
+                                experiment=settings.experiment, jobs_dir=str(settings.jobs_dir))
+            dispatcher = Dispatcher(store, ctx, max_running=settings.max_running_jobs,
+                                    cancel_grace_s=settings.cancel_grace_s,
+                                    poll_interval_s=settings.poll_interval_s,
+                                    ray_address=settings.ray_address, ray_num_cpus=settings.ray_num_cpus)
+            dispatcher.start()
+            app.state.dispatcher = dispatcher
+        try:
+            yield
+        finally:
+            if app.state.dispatcher is not None:
+                app.state.dispatcher.stop()
+            store.dispose()
+
+    app = FastAPI(title="CE-Nav service", version="0.1.0", lifespan=lifespan,
+                  description="Jobs (pretrain, adapt, evaluate, experiment), robots, experts, results.")
+    for module in (jobs, events, robots, experts, results, health):
+        app.include_router(module.router)
+    static = _static_dir()
+    if static is not None:
+        from fastapi.staticfiles import StaticFiles
+
+        app.mount("/", StaticFiles(directory=static, html=True), name="dashboard")
+    return app

@@ -1,0 +1,315 @@
+"""The store: every read and write of job state goes through here (API, dispatcher, workers).
+
+Each method is one short transaction, so the API process and the Ray worker processes can
+share one SQLite file (WAL) or one PostgreSQL database.
+"""
+
+from __future__ import annotations
+
+import uuid
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+from sqlalchemy import Engine, func, select, update
+
+from server.db.models import FINAL_STATES, Expert, Job, JobEvent, RobotProfileRow, utcnow
+from server.db.session import make_engine, make_session_factory
+
+__all__ = ["JobDraft", "Store", "new_id"]
+
+
+def new_id(prefix: str = "j") -> str:
+    """A short unique id, e.g. `j-3f9a0c1b2d4e`."""
+    return f"{prefix}-{uuid.uuid4().hex[:12]}"
+
+
+@dataclass(frozen=True)
+class JobDraft:
+    """A job to insert; `depends_on` may name ids of drafts inserted in the same call."""
+
+    kind: str
+    spec: dict[str, Any]
+    id: str = ""
+    robot: str | None = None
+    submitted_by: str | None = None
+    depends_on: tuple[str, ...] = ()
+    parent_id: str | None = None
+    idempotency_key: str | None = None
+    retry_of: str | None = None
+    inputs: dict[str, Any] | None = None
+
+
+class Store:
+    """Job, event, robot-profile and expert persistence over one SQLAlchemy engine."""
+
+    def __init__(self, url: str | None = None, engine: Engine | None = None) -> None:
+        if engine is None:
+            if url is None:
+                raise ValueError("Store needs a url or an engine")
+            engine = make_engine(url)
+        self.engine = engine
+        self.session = make_session_factory(engine)
+
+    def dispose(self) -> None:
+        """Close the pooled connections."""
+        self.engine.dispose()
+
+    # ---- jobs -------------------------------------------------------------------------
+    def create_jobs(self, drafts: Sequence[JobDraft]) -> list[Job]:
+        """Insert `drafts` in one transaction (all or nothing); returns them in order.
+
+        Raises `IntegrityError` when an idempotency key is already taken.
+        """
+        rows = []
+        with self.session.begin() as s:
+            for d in drafts:
+                job = Job(
+                    id=d.id or new_id(),
+                    kind=d.kind,
+                    state="queued",
+                    spec=d.spec,
+                    robot=d.robot,
+                    progress=0.0,
+                    message="queued",
+                    submitted_by=d.submitted_by,
+                    created_at=utcnow(),
+                    depends_on=list(d.depends_on),
+                    inputs=dict(d.inputs or {}),
+                    parent_id=d.parent_id,
+                    artifacts=[],
+                    metrics={},
+                    idempotency_key=d.idempotency_key,
+                    retry_of=d.retry_of,
+                )
+                s.add(job)
+                s.flush()
+                s.add(JobEvent(job_id=job.id, type="state", data={"state": "queued"}, created_at=utcnow()))
+                rows.append(job)
+        return rows
+
+    def get_job(self, job_id: str) -> Job | None:
+        """The job with `job_id`, or None."""
+        with self.session() as s:
+            return s.get(Job, job_id)
+
+    def get_jobs(self, ids: Sequence[str]) -> list[Job]:
+        """Jobs with these ids (any order; missing ids are skipped)."""
+        if not ids:
+            return []
+        with self.session() as s:
+            return list(s.scalars(select(Job).where(Job.id.in_(list(ids)))))
+
+    def find_idempotent(self, key: str) -> Job | None:
+        """The job submitted earlier with Idempotency-Key `key`, or None."""
+        with self.session() as s:
+            return s.scalars(select(Job).where(Job.idempotency_key == key)).first()
+
+    def list_jobs(
+        self,
+        kind: str | None = None,
+        robot: str | None = None,
+        state: str | None = None,
+        limit: int = 50,
+        offset: int = 0,
+        parent_id: str | None = None,
+    ) -> tuple[list[Job], int]:
+        """Jobs matching the filters, newest first, and the total count that match."""
+        conds = []
+        if kind:
+            conds.append(Job.kind == kind)
+        if robot:
+            conds.append(Job.robot == robot)
+        if state:
+            conds.append(Job.state == state)
+        if parent_id:
+            conds.append(Job.parent_id == parent_id)
+        with self.session() as s:
+            total = s.scalar(select(func.count()).select_from(Job).where(*conds)) or 0
+            q = select(Job).where(*conds).order_by(Job.created_at.desc(), Job.id.desc())
+            items = list(s.scalars(q.limit(limit).offset(offset)))
+        return items, int(total)
+
+    def jobs_in_states(self, states: Sequence[str]) -> list[Job]:
+        """All jobs whose state is one of `states`, oldest first (dispatcher scan)."""
+        with self.session() as s:
+            q = select(Job).where(Job.state.in_(list(states))).order_by(Job.created_at, Job.id)
+            return list(s.scalars(q))
+
+    def _update(self, job_id: str, where_states: Sequence[str] | None, event: dict[str, Any] | None,
+                **values: Any) -> bool:
+        """UPDATE one job (only while its state is in `where_states`), plus an event row."""
+        with self.session.begin() as s:
+            q = update(Job).where(Job.id == job_id)
+            if where_states is not None:
+                q = q.where(Job.state.in_(list(where_states)))
+            n = s.execute(q.values(**values)).rowcount
+            if n and event is not None:
+                s.add(JobEvent(job_id=job_id, type=event.pop("type"), data=event, created_at=utcnow()))
+        return bool(n)
+
+    def mark_dispatched(self, job_id: str, worker: str) -> bool:
+        """Record that the job was handed to Ray (it stays queued until the worker starts)."""
+        return self._update(job_id, ["queued"], None, dispatched_at=utcnow(), worker=worker)
+
+    def clear_dispatched(self, job_id: str) -> bool:
+        """Forget a dispatch (the worker never started), so the job is dispatched again."""
+        return self._update(job_id, ["queued"], None, dispatched_at=None, worker=None)
+
+    def mark_running(self, job_id: str, mlflow_run_id: str | None) -> bool:
+        """queued → running (the worker started the entry point)."""
+        return self._update(
+            job_id, ["queued"], {"type": "state", "state": "running"},
+            state="running", started_at=utcnow(), message="running", mlflow_run_id=mlflow_run_id,
+        )
+
+    def set_progress(self, job_id: str, fraction: float, message: str) -> bool:
+        """Progress of a running job, in [0, 1]."""
+        fraction = min(max(float(fraction), 0.0), 1.0)
+        return self._update(
+            job_id, ["running"], {"type": "progress", "progress": fraction, "message": message},
+            progress=fraction, message=message[:500],
+        )
+
+    def set_metrics(self, job_id: str, metrics: dict[str, float]) -> None:
+        """Merge latest scalar metrics into the job row (no event: progress carries them)."""
+        with self.session.begin() as s:
+            job = s.get(Job, job_id)
+            if job is not None:
+                job.metrics = {**(job.metrics or {}), **metrics}
+
+    def add_artifact(self, job_id: str, path: str, kind: str) -> None:
+        """Remember an artifact the worker kept (relative to the job's output folder)."""
+        with self.session.begin() as s:
+            job = s.get(Job, job_id)
+            if job is not None:
+                job.artifacts = [*(job.artifacts or []), {"path": path, "kind": kind}]
+
+    def set_run_id(self, job_id: str, run_id: str, experiment_id: str) -> None:
+        """Attach the MLflow run (and its experiment) to the job."""
+        self._update(job_id, None, None, mlflow_run_id=run_id, mlflow_experiment_id=experiment_id)
+
+    def finish(
+        self,
+        job_id: str,
+        state: str,
+        error: str | None = None,
+        message: str | None = None,
+        result: dict[str, Any] | None = None,
+        metrics: dict[str, float] | None = None,
+        ett_s: float | None = None,
+    ) -> bool:
+        """Move a non-final job to a final `state`; False if it was already final."""
+        if state not in FINAL_STATES:
+            raise ValueError(f"not a final state: {state}")
+        values: dict[str, Any] = {"state": state, "finished_at": utcnow(), "error": error,
+                                  "message": message or state}
+        if state == "succeeded":
+            values["progress"] = 1.0
+        if result is not None:
+            values["result"] = result
+        if ett_s is not None:
+            values["ett_s"] = ett_s
+        with self.session.begin() as s:
+            job = s.get(Job, job_id, with_for_update=True)
+            if job is None or job.state in FINAL_STATES:
+                return False
+            for k, v in values.items():
+                setattr(job, k, v)
+            if metrics:
+                job.metrics = {**(job.metrics or {}), **metrics}
+            s.add(JobEvent(job_id=job_id, type="state", created_at=utcnow(),
+                           data={"state": state, "error": error}))
+        return True
+
+    def request_cancel(self, job_id: str) -> Job | None:
+        """Flag a cancel; a queued job that no worker has started is cancelled at once."""
+        with self.session.begin() as s:
+            job = s.get(Job, job_id, with_for_update=True)
+            if job is None or job.state in FINAL_STATES:
+                return job
+            if job.cancel_requested_at is None:
+                job.cancel_requested_at = utcnow()
+            if job.state == "queued" and job.dispatched_at is None:
+                job.state, job.finished_at, job.message = "cancelled", utcnow(), "cancelled before start"
+            s.add(JobEvent(job_id=job_id, type="state", created_at=utcnow(),
+                           data={"state": job.state, "cancel_requested": True}))
+        return self.get_job(job_id)
+
+    def cancel_requested(self, job_id: str) -> bool:
+        """True once a cancel was asked for (workers poll this)."""
+        with self.session() as s:
+            return s.scalar(select(Job.cancel_requested_at).where(Job.id == job_id)) is not None
+
+    # ---- events -----------------------------------------------------------------------
+    def add_event(self, job_id: str, type_: str, data: dict[str, Any]) -> None:
+        """Append an event row (e.g. a log line)."""
+        with self.session.begin() as s:
+            s.add(JobEvent(job_id=job_id, type=type_, data=data, created_at=utcnow()))
+
+    def last_event_id(self) -> int:
+        """Id of the newest event (0 when none): SSE streams start after it."""
+        with self.session() as s:
+            return int(s.scalar(select(func.max(JobEvent.id))) or 0)
+
+    def events_after(self, cursor: int, job_id: str | None = None, limit: int = 500) -> list[JobEvent]:
+        """Events with id > cursor (of one job when `job_id`), oldest first."""
+        with self.session() as s:
+            q = select(JobEvent).where(JobEvent.id > cursor)
+            if job_id is not None:
+                q = q.where(JobEvent.job_id == job_id)
+            return list(s.scalars(q.order_by(JobEvent.id).limit(limit)))
+
+    # ---- robots -----------------------------------------------------------------------
+    def add_robot(self, name: str, document: dict[str, Any]) -> RobotProfileRow:
+        """Store (or replace) a user robot profile document."""
+        with self.session.begin() as s:
+            row = s.get(RobotProfileRow, name)
+            if row is None:
+                row = RobotProfileRow(name=name, document=document, created_at=utcnow())
+                s.add(row)
+            else:
+                row.document = document
+        return row
+
+    def list_robots(self) -> list[RobotProfileRow]:
+        """User-added robot profiles, by name."""
+        with self.session() as s:
+            return list(s.scalars(select(RobotProfileRow).order_by(RobotProfileRow.name)))
+
+    def get_robot(self, name: str) -> RobotProfileRow | None:
+        """A user-added profile by name, or None."""
+        with self.session() as s:
+            return s.get(RobotProfileRow, name)
+
+    # ---- experts ----------------------------------------------------------------------
+    def add_expert(self, kind: str, path: str, job_id: str | None, metrics: dict[str, Any]) -> Expert:
+        """Register a trained stage-1 model."""
+        with self.session.begin() as s:
+            row = Expert(id=new_id("e"), kind=kind, path=path, job_id=job_id, metrics=metrics,
+                         created_at=utcnow())
+            s.add(row)
+        return row
+
+    def list_experts(self) -> list[Expert]:
+        """Trained experts, newest first."""
+        with self.session() as s:
+            return list(s.scalars(select(Expert).order_by(Expert.created_at.desc())))
+
+    def get_expert(self, expert_id: str) -> Expert | None:
+        """An expert by id, or None."""
+        with self.session() as s:
+            return s.get(Expert, expert_id)
+
+    def latest_expert(self, kind: str) -> Expert | None:
+        """The newest expert of `kind` (velflow | regression | diffusion), or None."""
+        with self.session() as s:
+            q = select(Expert).where(Expert.kind == kind).order_by(Expert.created_at.desc())
+            return s.scalars(q).first()
+
+    def expert_of_job(self, job_id: str) -> Expert | None:
+        """The expert a pretrain job produced, or None."""
+        with self.session() as s:
+            return s.scalars(select(Expert).where(Expert.job_id == job_id)).first()
+
+

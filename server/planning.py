@@ -1,0 +1,210 @@
+"""Turn one validated submission into the jobs to insert (chained pretrains, experiment DAGs).
+
+A submission is refused (HTTP 422 naming the field) before anything is written when a robot
+is unknown, an expert id does not exist, a policy cannot be resolved, or the entry point of a
+job kind is not built yet.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+from server.db.models import FINAL_STATES
+from server.db.store import JobDraft, Store, new_id
+from server.experiments import expand_experiment
+from server.schemas import AdaptSpec, EvaluateSpec, ExperimentSpec, PretrainSpec
+
+__all__ = ["ENTRY_POINTS", "EXPERT_OF_VARIANT", "Planner", "RefusedError", "kind_unavailable"]
+
+# job kind -> (module, function) of the `cenav` entry point its worker calls
+ENTRY_POINTS: dict[str, tuple[str, str]] = {
+    "pretrain": ("cenav.expert.pretrain", "pretrain"),
+    "adapt": ("cenav.rl.adapt", "adapt"),
+    "evaluate": ("cenav.eval.runner", "run_evaluation"),
+}
+# stage-2 variant -> the stage-1 expert that guides it (None: unguided RL), paper §ablation
+EXPERT_OF_VARIANT: dict[str, str | None] = {
+    "cenav": "velflow",
+    "lambda-0.5": "velflow",
+    "regr-rl": "regression",
+    "dp-rl": "diffusion",
+    "pure-rl": None,
+    "navrl": None,
+}
+EXPERT_POLICIES = ("velflow", "regression", "diffusion")
+
+
+class RefusedError(Exception):
+    """A submission that cannot run; `loc` is the offending field below `body.spec`."""
+
+    def __init__(self, loc: tuple[str, ...], msg: str) -> None:
+        super().__init__(msg)
+        self.loc = loc
+        self.msg = msg
+
+
+def kind_unavailable(kind: str) -> str | None:
+    """Why job `kind` cannot run here (its entry-point module is missing), or None."""
+    if kind == "experiment":
+        return None
+    module, _ = ENTRY_POINTS[kind]
+    try:
+        found = importlib.util.find_spec(module) is not None
+    except (ImportError, ValueError) as exc:
+        return f"job kind '{kind}' is not available: {exc}"
+    if not found:
+        return f"job kind '{kind}' is not available: {module} is not built yet"
+    return None
+
+
+@dataclass
+class Plan:
+    """Drafts to insert, the submitted job last."""
+
+    drafts: list[JobDraft] = field(default_factory=list)
+
+    @property
+    def main(self) -> JobDraft:
+        return self.drafts[-1]
+
+
+class Planner:
+    """Resolve references (robots, experts, policies) and expand chains and experiments."""
+
+    def __init__(self, store: Store, known_robots: Callable[[], set[str]], chain_preset: str) -> None:
+        self.store = store
+        self.known_robots = known_robots
+        self.chain_preset = chain_preset
+
+    def plan(self, kind: str, spec: Any, submitted_by: str | None, idempotency_key: str | None) -> Plan:
+        """The jobs for one submission; raises `RefusedError` when it cannot run."""
+        plan = Plan()
+        self._require(kind, ("kind",))
+        if kind == "pretrain":
+            main = self._pretrain(spec, submitted_by)
+        elif kind == "adapt":
+            main = self._adapt(plan, spec, submitted_by)
+        elif kind == "evaluate":
+            main = self._evaluate(plan, spec, submitted_by)
+        else:
+            main = self._experiment(plan, spec, submitted_by)
+        plan.drafts.append(_with(main, idempotency_key=idempotency_key))
+        return plan
+
+    # ---- per kind ---------------------------------------------------------------------
+    def _require(self, kind: str, loc: tuple[str, ...]) -> None:
+        reason = kind_unavailable(kind)
+        if reason is not None:
+            raise RefusedError(loc, reason)
+
+    def _check_robot(self, robot: str) -> None:
+        known = self.known_robots()
+        if robot not in known:
+            raise RefusedError(("robot",), f"unknown robot '{robot}'; known: {', '.join(sorted(known)) or 'none'}")
+
+    def _pretrain(self, spec: PretrainSpec, submitted_by: str | None) -> JobDraft:
+        return JobDraft(kind="pretrain", spec=spec.model_dump(), id=new_id(), submitted_by=submitted_by)
+
+    def _expert_source(self, plan: Plan, expert_kind: str, seed: int, submitted_by: str | None) -> tuple[
+        dict[str, Any], str | None
+    ]:
+        """Inputs naming the newest `expert_kind` expert, else a pretrain job to wait for."""
+        existing = self.store.latest_expert(expert_kind)
+        if existing is not None:
+            return {"expert_id": existing.id}, None
+        for d in plan.drafts:  # one chained pretrain per expert kind within a submission
+            if d.kind == "pretrain" and d.spec["expert"] == expert_kind:
+                return {"expert_from_job": d.id}, d.id
+        for job in self.store.jobs_in_states(["queued", "running"]):
+            if job.kind == "pretrain" and job.spec.get("expert") == expert_kind:
+                return {"expert_from_job": job.id}, job.id
+        self._require("pretrain", ("expert",))
+        spec = PretrainSpec(preset=self.chain_preset, expert=expert_kind, seed=seed)  # type: ignore[arg-type]
+        draft = JobDraft(kind="pretrain", spec=spec.model_dump(), id=new_id(), submitted_by=submitted_by)
+        plan.drafts.append(draft)
+        return {"expert_from_job": draft.id}, draft.id
+
+    def _adapt(self, plan: Plan, spec: AdaptSpec, submitted_by: str | None) -> JobDraft:
+        self._check_robot(spec.robot)
+        inputs: dict[str, Any] = {}
+        deps: list[str] = []
+        expert_kind = EXPERT_OF_VARIANT[spec.variant]
+        if spec.expert is not None:
+            expert = self.store.get_expert(spec.expert)
+            if expert is None:
+                raise RefusedError(("expert",), f"unknown expert '{spec.expert}' (see GET /api/experts)")
+            inputs = {"expert_id": expert.id}
+        elif expert_kind is not None:
+            inputs, dep = self._expert_source(plan, expert_kind, spec.seed, submitted_by)
+            deps += [dep] if dep else []
+        return JobDraft(kind="adapt", spec=spec.model_dump(), id=new_id(), robot=spec.robot,
+                        submitted_by=submitted_by, depends_on=tuple(deps), inputs=inputs)
+
+    def _evaluate(self, plan: Plan, spec: EvaluateSpec, submitted_by: str | None) -> JobDraft:
+        self._check_robot(spec.robot)
+        inputs: dict[str, Any] = {}
+        deps: list[str] = []
+        policy = spec.policy
+        if policy == "dwa":
+            pass
+        elif policy in EXPERT_POLICIES:
+            inputs, dep = self._expert_source(plan, policy, spec.seed, submitted_by)
+            deps += [dep] if dep else []
+        elif policy in EXPERT_OF_VARIANT:
+            jobs, _ = self.store.list_jobs(kind="adapt", robot=spec.robot, state="succeeded", limit=200)
+            match = [j for j in jobs if j.spec.get("variant") == policy]
+            if not match:
+                raise RefusedError(("policy",), f"no succeeded '{policy}' adapt job for robot "
+                                           f"'{spec.robot}'; submit one or pass its job id")
+            inputs = {"policy_from_job": match[0].id}
+        else:
+            job = self.store.get_job(policy)
+            if job is None or job.kind not in ("adapt", "pretrain"):
+                raise RefusedError(("policy",), f"policy '{policy}' is neither dwa|velflow|regression|"
+                                           "diffusion, an adapt variant, nor an adapt/pretrain job id")
+            if job.state in FINAL_STATES and job.state != "succeeded":
+                raise RefusedError(("policy",), f"job '{policy}' ended {job.state}; it has no policy")
+            inputs = {"policy_from_job": job.id}
+            deps += [] if job.state == "succeeded" else [job.id]
+        return JobDraft(kind="evaluate", spec=spec.model_dump(), id=new_id(), robot=spec.robot,
+                        submitted_by=submitted_by, depends_on=tuple(deps), inputs=inputs)
+
+    def _experiment(self, plan: Plan, spec: ExperimentSpec, submitted_by: str | None) -> JobDraft:
+        self._check_robot(spec.robot)
+        parent_id = new_id()
+        children, layout = expand_experiment(spec, parent_id, self, plan, submitted_by)
+        return JobDraft(kind="experiment", spec=spec.model_dump(), id=parent_id, robot=spec.robot,
+                        submitted_by=submitted_by, depends_on=tuple(children),
+                        inputs={"layout": layout})
+
+    # used by server.experiments
+    def child_adapt(self, plan: Plan, spec: AdaptSpec, parent_id: str, submitted_by: str | None) -> str:
+        """Plan one adapt child of an experiment; returns its id."""
+        self._require("adapt", ("table",))
+        d = _with(self._adapt(plan, spec, submitted_by), parent_id=parent_id)
+        plan.drafts.append(d)
+        return d.id
+
+    def child_evaluate(self, plan: Plan, spec: EvaluateSpec, parent_id: str, submitted_by: str | None,
+                       policy_job: str | None = None) -> str:
+        """Plan one evaluate child (of a policy job planned in this call when `policy_job`)."""
+        self._require("evaluate", ("table",))
+        if policy_job is not None:
+            self._check_robot(spec.robot)
+            d = JobDraft(kind="evaluate", spec=spec.model_copy(update={"policy": policy_job}).model_dump(),
+                         id=new_id(), robot=spec.robot, submitted_by=submitted_by,
+                         depends_on=(policy_job,), inputs={"policy_from_job": policy_job},
+                         parent_id=parent_id)
+        else:
+            d = _with(self._evaluate(plan, spec, submitted_by), parent_id=parent_id)
+        plan.drafts.append(d)
+        return d.id
+
+
+def _with(d: JobDraft, **changes: Any) -> JobDraft:
+    from dataclasses import replace
+
+    return replace(d, **changes)

@@ -1,0 +1,66 @@
+"""`cenav-cli robots` and `cenav-cli tracking-error`."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import yaml
+from typer.testing import CliRunner
+
+from cenav.cli.main import _app
+from cenav.embodiments import get_profile
+from cenav.embodiments.profiles import profile_to_dict
+from cenav.errors import ConfigError
+
+runner = CliRunner()
+
+
+def test_robots_lists_the_five_profiles_with_measured_and_paper_errors() -> None:
+    result = runner.invoke(_app, ["robots", "--json"])
+    assert result.exit_code == 0, result.output
+    rows = json.loads(result.output)["robots"]
+    assert [r["name"] for r in rows] == ["go2", "spot", "magicdog", "h1", "hummingbird"]
+    for r in rows:
+        assert abs(r["relative_to_paper"]) <= 0.15
+        assert r["limits"]["vx"] > 0 and r["radius_m"] > 0
+    table = runner.invoke(_app, ["robots"])
+    assert table.exit_code == 0 and "hummingbird" in table.output and "1.56" in table.output
+
+
+def test_tracking_error_measures_one_robot_or_a_profile_file(tmp_path: Path) -> None:
+    result = runner.invoke(_app, ["tracking-error", "--robot", "h1", "--json", "--trials", "64"])
+    assert result.exit_code == 0, result.output
+    row = json.loads(result.output)
+    assert row["name"] == "h1" and row["paper_tracking_error_m"] == 1.56
+    path = tmp_path / "bot.json"
+    path.write_text(json.dumps(profile_to_dict(get_profile("go2")) | {"name": "bot"}))
+    custom = runner.invoke(_app, ["tracking-error", "--profile", str(path), "--json"])
+    assert custom.exit_code == 0, custom.output
+    assert json.loads(custom.output)["paper_tracking_error_m"] is None
+
+
+def test_unknown_robot_and_bad_profile_are_config_errors(tmp_path: Path) -> None:
+    result = runner.invoke(_app, ["tracking-error", "--robot", "xyz"])
+    assert isinstance(result.exception, ConfigError)
+    assert "unknown robot 'xyz'; known: go2, spot" in str(result.exception)
+    bad = tmp_path / "bad.yaml"
+    data = profile_to_dict(get_profile("go2"))
+    data["limits"]["vx"] = -1
+    bad.write_text(yaml.safe_dump(data))
+    result = runner.invoke(_app, ["tracking-error", "--profile", str(bad)])
+    assert "profile field 'limits.vx' must be > 0, got -1" in str(result.exception)
+
+
+def test_the_console_script_prints_one_line_and_exits_2_on_an_unknown_robot() -> None:
+    proc = subprocess.run(
+        [sys.executable, "-c", "from cenav.cli.main import app; app()",
+         "tracking-error", "--robot", "xyz"],
+        capture_output=True, text=True, timeout=60,
+    )
+    assert proc.returncode == 2
+    assert proc.stderr.strip().splitlines() == [
+        "error: unknown robot 'xyz'; known: go2, spot, magicdog, h1, hummingbird"
+    ]

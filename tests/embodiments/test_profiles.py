@@ -1,0 +1,119 @@
+"""Profiles: the five built-ins, file round trips, and validation messages naming the field."""
+
+from __future__ import annotations
+
+import copy
+import json
+import re
+from pathlib import Path
+from typing import Any
+
+import pytest
+import yaml
+
+from cenav.embodiments import builtin_profiles, get_profile, load_profile
+from cenav.embodiments.profiles import profile_to_dict
+from cenav.errors import ConfigError
+
+
+def _go2() -> dict[str, Any]:
+    return copy.deepcopy(profile_to_dict(get_profile("go2")))
+
+
+def test_the_five_builtin_profiles_load_in_table_order_with_sources() -> None:
+    profiles = builtin_profiles()
+    assert list(profiles) == ["go2", "spot", "magicdog", "h1", "hummingbird"]
+    for p in profiles.values():
+        assert p.source.strip()
+        assert 0.1 < p.radius < 1.0
+        assert p.limits.vx > 0 and p.limits.vy > 0 and p.limits.vyaw > 0
+    assert profiles["spot"].limits.vx == 1.6  # Boston Dynamics specification
+
+
+@pytest.mark.parametrize("suffix", [".yaml", ".json"])
+def test_a_profile_round_trips_through_yaml_and_json_files(tmp_path: Path, suffix: str) -> None:
+    data = _go2() | {"name": "mine"}
+    path = tmp_path / f"mine{suffix}"
+    path.write_text(json.dumps(data) if suffix == ".json" else yaml.safe_dump(data))
+    loaded = get_profile(str(path))
+    assert loaded == load_profile(data)
+    assert profile_to_dict(loaded) == data
+
+
+def test_controller_fields_may_be_omitted_and_default_to_an_ideal_tracker() -> None:
+    p = load_profile({"name": "r", "radius": 0.2, "limits": {"vx": 1, "vy": 1, "vyaw": 1},
+                      "controller": {"latency": 0.05}})
+    assert p.controller.latency == 0.05
+    assert p.controller.time_constant.vx == 0.0 and p.controller.tracking_gain.vyaw == 1.0
+
+
+def _set(data: dict[str, Any], path: str, value: Any) -> dict[str, Any]:
+    *parents, leaf = path.split(".")
+    node = data
+    for key in parents:
+        node = node[key]
+    if value is _DELETE:
+        del node[leaf]
+    else:
+        node[leaf] = value
+    return data
+
+
+_DELETE = object()
+
+
+@pytest.mark.parametrize(
+    ("path", "value", "message"),
+    [
+        ("limits.vx", -1, "profile field 'limits.vx' must be > 0, got -1"),
+        ("limits.vyaw", 0, "profile field 'limits.vyaw' must be > 0, got 0"),
+        ("radius", 0.0, "profile field 'radius' must be > 0, got 0.0"),
+        ("limits.vy", _DELETE, "profile field 'limits.vy' is missing"),
+        ("name", _DELETE, "profile field 'name' is missing"),
+        ("radius", "big", "profile field 'radius' must be a number, got 'big'"),
+        ("limits.vx", True, "profile field 'limits.vx' must be a number, got True"),
+        ("limits.vx", float("nan"), "profile field 'limits.vx' must be finite, got nan"),
+        ("name", 3, "profile field 'name' must be a string, got 3"),
+        ("controller.latency", -0.1, "profile field 'controller.latency' must be >= 0, got -0.1"),
+        ("controller.noise_std.vy", -1.0,
+         "profile field 'controller.noise_std.vy' must be >= 0, got -1.0"),
+        ("controller.tracking_gain.vx", 0.0,
+         "profile field 'controller.tracking_gain.vx' must be > 0, got 0.0"),
+        ("controller.substeps", 2.5, "profile field 'controller.substeps' must be an integer"),
+        ("controller.time_constant.vz", 0.1,
+         "profile field 'controller.time_constant.vz' is unknown; known: vx, vy, vyaw"),
+        ("controller.time_constant.vyaw", _DELETE,
+         "profile field 'controller.time_constant.vyaw' is missing"),
+        ("controller.foo", 1, "profile field 'controller.foo' is unknown"),
+        ("colour", "red", "profile field 'colour' is unknown"),
+        ("limits", [1, 2, 3], "profile field 'limits' must be a mapping"),
+    ],
+)
+def test_a_bad_profile_is_refused_with_a_message_naming_the_field(path: str, value: Any,
+                                                                  message: str) -> None:
+    with pytest.raises(ConfigError, match=re.escape(message)):
+        load_profile(_set(_go2(), path, value))
+
+
+def test_infinite_acceleration_limit_is_allowed_but_infinite_speed_limit_is_not() -> None:
+    assert load_profile(_set(_go2(), "controller.accel_limit.vx", float("inf")))
+    with pytest.raises(ConfigError, match=re.escape("'limits.vx' must be finite")):
+        load_profile(_set(_go2(), "limits.vx", float("inf")))
+
+
+def test_a_bad_file_is_refused_with_its_name_and_the_field(tmp_path: Path) -> None:
+    path = tmp_path / "bad.yaml"
+    path.write_text(yaml.safe_dump(_set(_go2(), "limits.vx", -1)))
+    with pytest.raises(ConfigError, match=r"bad.yaml: profile field 'limits.vx' must be > 0"):
+        get_profile(str(path))
+    path.write_text("name: [unclosed")
+    with pytest.raises(ConfigError, match="not valid YAML/JSON"):
+        load_profile(path)
+    with pytest.raises(ConfigError, match="cannot read profile file"):
+        load_profile(tmp_path / "missing.yaml")
+
+
+def test_an_unknown_robot_name_lists_the_known_ones() -> None:
+    with pytest.raises(ConfigError, match=re.escape(
+            "unknown robot 'xyz'; known: go2, spot, magicdog, h1, hummingbird")):
+        get_profile("xyz")

@@ -1,0 +1,63 @@
+"""Decision-point modes report: two detours are found, a unimodal spread is not."""
+
+from __future__ import annotations
+
+import torch
+
+from cenav.expert.modes import decision_point_modes, decision_point_observation, dip_ratio
+from cenav.models.encoder import EncoderParams
+from cenav.models.expert import ExpertBatch
+from cenav.models.regression import RegressionExpert, RegressionParams
+from cenav.models.velflow import VelFlow, VelFlowParams
+
+ENC = EncoderParams(channels=(4, 4, 4), hidden=32, embed_dim=32)
+
+
+def test_scene_scan_sees_the_box_ahead_and_nothing_behind() -> None:
+    scan, state = decision_point_observation()
+    assert abs(float(scan[0, 0]) - 1.5) < 1e-4  # near face 1.5 m ahead
+    assert float(scan[0, 72]) == 4.0  # behind: max range
+    torch.testing.assert_close(state[0, :2], torch.tensor([1.0, 0.0]))
+    assert float(state[0, 6]) == 4.0
+
+
+def _fit(model: torch.nn.Module, steps: int) -> None:
+    """Train on the decision-point observation: expert detours left or right (vy = +-1)."""
+    scan, state = decision_point_observation()
+    torch.manual_seed(0)
+    opt = torch.optim.Adam(model.parameters(), lr=3e-3)
+    for _ in range(steps):
+        side = torch.randint(0, 2, (128,)).float() * 2 - 1
+        action = torch.stack([torch.full((128,), 0.8), side, 0.8 * side], 1)
+        loss = model.loss(ExpertBatch(scan.expand(128, -1), state.expand(128, -1), action))
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+
+
+def test_trained_flow_is_bimodal_and_regression_lies_between() -> None:
+    torch.set_num_threads(1)
+    flow = VelFlow(VelFlowParams(num_layers=4, hidden=32, encoder=ENC))
+    reg = RegressionExpert(RegressionParams(hidden=32, depth=2, encoder=ENC))
+    _fit(flow, 250)
+    _fit(reg, 150)
+    report = decision_point_modes(flow, n=256, seed=0, regression=reg)
+    assert report.bimodal, report.to_dict()
+    left, right = report.clusters
+    assert left.centre[1] > 0.5 and right.centre[1] < -0.5
+    assert report.regression_between is True
+
+
+def test_untrained_flow_gaussian_is_not_called_bimodal() -> None:
+    torch.manual_seed(0)
+    report = decision_point_modes(VelFlow(VelFlowParams(num_layers=2, hidden=16, encoder=ENC)), n=512)
+    assert min(c.weight for c in report.clusters) > 0.3  # symmetric split...
+    assert not report.bimodal  # ...but no dip in the middle
+    assert report.regression_between is None
+
+
+def test_dip_ratio_separates_two_bumps_from_one() -> None:
+    g = torch.Generator().manual_seed(0)
+    two = torch.cat([torch.randn(500, generator=g) * 0.1 + 1, torch.randn(500, generator=g) * 0.1 - 1])
+    one = torch.randn(1000, generator=g) * 0.6
+    assert dip_ratio(two) < 0.2 and dip_ratio(one) > 0.8

@@ -1,0 +1,129 @@
+"""Bad input is refused with 4xx naming the field, and nothing is written; auth; idempotency."""
+
+from __future__ import annotations
+
+import importlib.util
+
+import pytest
+from fastapi.testclient import TestClient
+
+
+def _total(client: TestClient) -> int:
+    return client.get("/api/jobs").json()["total"]
+
+
+def _locs(resp) -> list[str]:  # type: ignore[no-untyped-def]
+    return [".".join(str(p) for p in d["loc"]) + ": " + d["msg"] for d in resp.json()["detail"]]
+
+
+def _adapt(**spec: object) -> dict[str, object]:
+    return {"kind": "adapt", "spec": {"robot": "go2", "variant": "pure-rl", "iterations": 5, **spec}}
+
+
+@pytest.mark.parametrize(
+    ("body", "field"),
+    [
+        (_adapt(robot="robby"), "robot"),
+        (_adapt(minutes=-3.0, iterations=None), "minutes"),
+        (_adapt(variant="super-rl"), "variant"),
+        (_adapt(num_envs=0), "num_envs"),
+        (_adapt(colour="red"), "colour"),
+        ({"kind": "evaluate", "spec": {"robot": "go2", "suite": "huge"}}, "suite"),
+        ({"kind": "dance", "spec": {}}, "kind"),
+    ],
+)
+def test_bad_job_specs_are_refused_naming_the_field_and_nothing_is_written(
+    client: TestClient, body: dict[str, object], field: str
+) -> None:
+    resp = client.post("/api/jobs", json=body)
+    assert resp.status_code == 422, resp.text
+    assert any(field in loc for loc in _locs(resp)), _locs(resp)
+    assert _total(client) == 0
+
+
+def test_both_budgets_are_refused_with_a_message_naming_them(client: TestClient) -> None:
+    resp = client.post("/api/jobs", json=_adapt(minutes=5.0, iterations=5))
+    assert resp.status_code == 422
+    assert "minutes" in resp.text and "iterations" in resp.text
+    assert _total(client) == 0
+
+
+def test_malformed_robot_profile_is_refused_naming_the_field(client: TestClient) -> None:
+    resp = client.post("/api/robots", json={"name": "wheelie", "radius": -1.0,
+                                            "limits": {"vx": 1.0, "vy": 0.5, "vyaw": 1.0}})
+    assert resp.status_code == 422
+    assert "radius" in resp.text
+    names = [r["name"] for r in client.get("/api/robots").json()["items"]]
+    assert "wheelie" not in names
+
+
+def test_user_robot_profile_is_added_and_becomes_a_known_robot(client: TestClient) -> None:
+    doc = {"name": "wheelie", "radius": 0.3, "limits": {"vx": 1.0, "vy": 0.5, "vyaw": 1.0}}
+    resp = client.post("/api/robots", json=doc)
+    assert resp.status_code == 201, resp.text
+    assert resp.json()["builtin"] is False
+    robots = {r["name"]: r for r in client.get("/api/robots").json()["items"]}
+    assert robots["go2"]["paper_tracking_error_m"] == 0.52
+    assert "wheelie" in robots
+
+
+def test_missing_or_wrong_token_is_401_and_writes_nothing(token_client: TestClient) -> None:
+    body = _adapt()
+    assert token_client.post("/api/jobs", json=body).status_code == 401
+    bad = {"Authorization": "Bearer nope"}
+    assert token_client.post("/api/jobs", json=body, headers=bad).status_code == 401
+    assert token_client.post("/api/jobs/x/cancel", headers=bad).status_code == 401
+    assert _total(token_client) == 0
+    assert token_client.get("/api/jobs").status_code == 200  # reads need no token
+
+
+needs_adapt = pytest.mark.skipif(importlib.util.find_spec("cenav.rl.adapt") is None,
+                                 reason="cenav.rl.adapt not built")
+
+
+@needs_adapt
+def test_good_token_submits_and_repeated_idempotency_key_returns_the_same_job(
+    token_client: TestClient,
+) -> None:
+    headers = {"Authorization": "Bearer s3cret", "Idempotency-Key": "abc-1"}
+    first = token_client.post("/api/jobs", json=_adapt(), headers=headers)
+    again = token_client.post("/api/jobs", json=_adapt(seed=3), headers=headers)
+    assert first.status_code == 201, first.text
+    assert again.status_code == 200
+    assert again.json()["id"] == first.json()["id"]
+    assert first.json()["state"] == "queued"
+    assert _total(token_client) == 1
+
+
+@needs_adapt
+def test_guided_adapt_without_expert_chains_a_pretrain_or_is_refused_clearly(client: TestClient) -> None:
+    resp = client.post("/api/jobs", json=_adapt(variant="cenav"))
+    if importlib.util.find_spec("cenav.expert.pretrain") is None:
+        assert resp.status_code == 422
+        assert "job kind 'pretrain' is not available" in resp.text
+        assert _total(client) == 0
+        return
+    assert resp.status_code == 201, resp.text
+    job = resp.json()
+    assert len(job["depends_on"]) == 1
+    dep = client.get(f"/api/jobs/{job['depends_on'][0]}").json()
+    assert dep["kind"] == "pretrain" and dep["spec"]["expert"] == "velflow"
+
+
+def test_unknown_job_is_404_and_retry_of_a_queued_job_is_409(client: TestClient) -> None:
+    assert client.get("/api/jobs/j-nothere").status_code == 404
+    assert client.post("/api/jobs/j-nothere/cancel").status_code == 404
+    if importlib.util.find_spec("cenav.rl.adapt") is not None:
+        job = client.post("/api/jobs", json=_adapt()).json()
+        assert client.post(f"/api/jobs/{job['id']}/retry").status_code == 409
+        cancelled = client.post(f"/api/jobs/{job['id']}/cancel").json()
+        assert cancelled["state"] == "cancelled"  # never dispatched: cancelled at once
+        retried = client.post(f"/api/jobs/{job['id']}/retry")
+        assert retried.status_code == 201 and retried.json()["retry_of"] == job["id"]
+
+
+def test_results_table_lists_the_paper_rows_with_paper_values(client: TestClient) -> None:
+    table = client.get("/api/results", params={"table": "main"}).json()
+    assert table["columns"] == ["msr", "mspl", "ett_h"]
+    ours = next(r for r in table["rows"] if r["method"] == "Ours")
+    assert ours["cells"]["msr"] == {"value": None, "paper": 0.8575, "job_id": None}

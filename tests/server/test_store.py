@@ -1,0 +1,97 @@
+"""The store on SQLite (WAL) and on PostgreSQL when `CENAV_TEST_POSTGRES_URL` reaches one."""
+
+from __future__ import annotations
+
+import os
+import uuid
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+from sqlalchemy import create_engine, text
+from sqlalchemy.exc import IntegrityError
+
+from server.db.session import upgrade_schema
+from server.db.store import JobDraft, Store
+
+PG_URL = os.environ.get("CENAV_TEST_POSTGRES_URL")
+
+
+def _pg_schema_url() -> Iterator[str]:
+    if not PG_URL:
+        pytest.skip("no PostgreSQL: set CENAV_TEST_POSTGRES_URL=postgresql+psycopg://user:pw@127.0.0.1/db")
+    schema = f"t_{uuid.uuid4().hex[:8]}"
+    engine = create_engine(PG_URL)
+    try:
+        with engine.begin() as conn:
+            conn.execute(text(f"CREATE SCHEMA {schema}"))
+    except Exception as exc:
+        pytest.skip(f"PostgreSQL at CENAV_TEST_POSTGRES_URL unreachable: {exc}")
+    sep = "&" if "?" in PG_URL else "?"
+    yield f"{PG_URL}{sep}options=-csearch_path%3D{schema}"
+    with engine.begin() as conn:
+        conn.execute(text(f"DROP SCHEMA {schema} CASCADE"))
+    engine.dispose()
+
+
+@pytest.fixture(params=["sqlite", pytest.param("postgresql", marks=pytest.mark.postgres)])
+def store(request: pytest.FixtureRequest, tmp_path: Path) -> Iterator[Store]:
+    if request.param == "sqlite":
+        url = f"sqlite:///{tmp_path / 'jobs.db'}"
+        upgrade_schema(url)
+        s = Store(url)
+        yield s
+        s.dispose()
+        return
+    gen = _pg_schema_url()
+    url = next(gen)
+    upgrade_schema(url)
+    s = Store(url)
+    yield s
+    s.dispose()
+    next(gen, None)
+
+
+def test_sqlite_store_runs_in_wal_mode(tmp_path: Path) -> None:
+    url = f"sqlite:///{tmp_path / 'w.db'}"
+    upgrade_schema(url)
+    with Store(url).engine.connect() as conn:
+        assert conn.execute(text("PRAGMA journal_mode")).scalar() == "wal"
+
+
+def test_job_lifecycle_records_states_events_and_final_fields(store: Store) -> None:
+    (job,) = store.create_jobs([JobDraft(kind="evaluate", spec={"robot": "go2"}, robot="go2")])
+    assert store.mark_running(job.id, "run-1")
+    assert store.set_progress(job.id, 0.5, "half")
+    assert store.finish(job.id, "succeeded", metrics={"msr": 0.7}, result={"metrics": {"msr": 0.7}})
+    assert not store.finish(job.id, "failed", error="late")  # final states are final
+    done = store.get_job(job.id)
+    assert done is not None and done.state == "succeeded" and done.progress == 1.0
+    assert done.metrics == {"msr": 0.7} and done.error is None
+    types = [(e.type, e.data.get("state")) for e in store.events_after(0, job.id)]
+    assert types == [("state", "queued"), ("state", "running"), ("progress", None), ("state", "succeeded")]
+
+
+def test_list_filters_paginates_newest_first_and_idempotency_key_is_unique(store: Store) -> None:
+    drafts = [JobDraft(kind="adapt" if i % 2 else "evaluate", spec={"i": i}, robot="go2" if i < 3 else "spot")
+              for i in range(5)]
+    for d in drafts:
+        store.create_jobs([d])
+    items, total = store.list_jobs(kind="evaluate")
+    assert total == 3 and [j.spec["i"] for j in items] == [4, 2, 0]
+    items, total = store.list_jobs(robot="spot", limit=1)
+    assert total == 2 and len(items) == 1
+    store.create_jobs([JobDraft(kind="pretrain", spec={}, idempotency_key="k1")])
+    with pytest.raises(IntegrityError):
+        store.create_jobs([JobDraft(kind="pretrain", spec={}, idempotency_key="k1")])
+    found = store.find_idempotent("k1")
+    assert found is not None and found.kind == "pretrain"
+    assert store.list_jobs()[1] == 6  # the refused duplicate wrote nothing
+
+
+def test_cancel_of_an_undispatched_job_is_immediate_and_of_a_dispatched_one_is_a_flag(store: Store) -> None:
+    a, b = store.create_jobs([JobDraft(kind="adapt", spec={}), JobDraft(kind="adapt", spec={})])
+    assert store.request_cancel(a.id).state == "cancelled"  # type: ignore[union-attr]
+    store.mark_dispatched(b.id, "actor-b")
+    flagged = store.request_cancel(b.id)
+    assert flagged is not None and flagged.state == "queued" and store.cancel_requested(b.id)

@@ -1,0 +1,99 @@
+"""The viewer: scene nodes for worlds, rollouts and the decision point; playback is cheap."""
+
+from __future__ import annotations
+
+import time
+import urllib.request
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+from tiny_experts import MODES
+
+from cenav.viz.decision_point import DecisionPointParams, decision_point_world
+from cenav.viz.rollouts import RolloutSet
+from cenav.viz.viewer import ViewerConfig, start_viewer
+
+
+class TwoModeSampler:
+    """Stand-in expert with two modes that steers toward the goal (no training needed)."""
+
+    def sample(self, scan: torch.Tensor, state: torch.Tensor, n: int = 1) -> torch.Tensor:
+        mode = torch.randint(0, 2, (scan.shape[0], n))
+        v = MODES[mode].clone()
+        v[..., 2] += 0.3 * torch.atan2(state[:, 1], state[:, 0])[:, None]
+        return v + 0.05 * torch.randn_like(v)
+
+
+def big_rollouts(n: int = 100, t: int = 600) -> RolloutSet:
+    """100 robots x 600 steps (60 s at 0.1 s): the size the viewer must stream."""
+    s = np.linspace(0.0, 1.0, t, dtype=np.float32)
+    poses = np.zeros((n, t, 3), np.float32)
+    poses[..., 0] = 1.0 + 11.0 * s
+    poses[..., 1] = np.linspace(1.0, 9.0, n, dtype=np.float32)[:, None]
+    outcomes = (np.arange(n) % 3 + 1).astype(np.int8)
+    return RolloutSet(decision_point_world(), poses, np.full(n, t), outcomes, poses[:, -1, :2].copy(),
+                      np.zeros(n, np.int64), np.zeros(n, np.int64))
+
+
+@pytest.fixture
+def viewer(free_port: int, tmp_path: Path):
+    big_rollouts().save(tmp_path / "runs" / "job-7")
+    cfg = ViewerConfig(
+        runs_root=tmp_path / "runs",
+        experts={"two-mode": TwoModeSampler()},
+        refiner=lambda scan, state: TwoModeSampler().sample(scan, state, 1)[:, 0],
+        decision=DecisionPointParams(num_robots=30, steps=30, samples_per_robot=10),
+    )
+    v = start_viewer(port=free_port, config=cfg)
+    yield v
+    v.stop()
+
+
+def test_viewer_serves_its_web_client_on_its_own_port(viewer) -> None:
+    with urllib.request.urlopen(viewer.url, timeout=10) as resp:
+        assert resp.status == 200
+        assert b"<html" in resp.read(2000).lower()
+
+
+def test_a_100_robot_60_s_rollout_set_is_sent_as_a_few_nodes_and_plays_cheaply(viewer) -> None:
+    rs = big_rollouts()
+    t0 = time.perf_counter()
+    viewer.show_rollouts(rs)
+    build_s = time.perf_counter() - t0
+    names = set(viewer.node_names())
+    assert {"/world/floor", "/world/obstacles", "/rollout/paths", "/rollout/robots", "/rollout/rays", "/rollout/goals"} <= names
+    assert len([n for n in names if n.startswith("/rollout/")]) == 4  # not one node per robot
+    t0 = time.perf_counter()
+    for step in range(0, 600, 30):
+        viewer._step.value = step
+        viewer._render_step(step)
+    frame_s = (time.perf_counter() - t0) / 20
+    robots = viewer.server.scene._handle_from_node_name["/rollout/robots"]
+    np.testing.assert_allclose(robots.batched_positions[:, :2], rs.pose_at(570)[:, :2], atol=1e-5)
+    assert build_s < 5.0 and frame_s < 0.2
+
+
+def test_picking_a_run_in_the_gui_loads_its_rollouts(viewer) -> None:
+    assert "job-7" in viewer._run.options
+    viewer._run.value = "job-7"
+    deadline = time.time() + 10
+    while "/rollout/paths" not in viewer.node_names() and time.time() < deadline:
+        time.sleep(0.05)
+    assert "/rollout/paths" in viewer.node_names()
+
+
+def test_decision_point_view_shows_both_clouds_and_the_weights(viewer) -> None:
+    dp = viewer.show_decision_point("two-mode")
+    names = set(viewer.node_names())
+    assert {"/decision/paths", "/decision/v_ref/points", "/decision/v_final/points"} <= names
+    assert not any(n.startswith("/rollout/") for n in names)
+    assert "weights" in viewer._dp_text.content and f"{dp.weights[0]:.2f}" in viewer._dp_text.content
+
+
+def test_placing_a_robot_shows_its_v_ref_distribution(viewer) -> None:
+    viewer.show_decision_point("two-mode")
+    v = viewer.show_v_ref_at(np.array([5.0, 5.0]), 0.0, samples=200)
+    assert v.shape == (200, 3)
+    assert "/place/v_ref/points" in viewer.node_names()

@@ -1,0 +1,100 @@
+"""Jobs on a real Ray instance with a real MLflow server: run, cancel, worker death, reconcile."""
+
+from __future__ import annotations
+
+import os
+import signal
+import time
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+from fastapi.testclient import TestClient
+
+from server.app import create_app
+from server.db.session import upgrade_schema
+from server.db.store import JobDraft, Store
+from server.dispatcher import Dispatcher
+from server.settings import Settings
+from workers.context import WorkerContext
+
+
+def _adapt_ready() -> bool:
+    try:
+        import cenav.rl.adapt  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+needs_adapt = pytest.mark.skipif(not _adapt_ready(), reason="cenav.rl.adapt (and its imports) not built")
+
+
+def test_reconcile_fails_a_job_the_db_says_running_that_ray_does_not_run(
+    ray_session: None, tmp_path: Path
+) -> None:
+    url = f"sqlite:///{tmp_path / 'jobs.db'}"
+    upgrade_schema(url)
+    store = Store(url)
+    running, dispatched = store.create_jobs([JobDraft(kind="adapt", spec={}), JobDraft(kind="adapt", spec={})])
+    store.mark_running(running.id, None)
+    store.mark_dispatched(dispatched.id, "gone")
+    ctx = WorkerContext(url, "http://127.0.0.1:9", "cenav", str(tmp_path / "jobs"))
+    lost = Dispatcher(store, ctx).reconcile()
+    assert lost == [running.id]
+    failed = store.get_job(running.id)
+    assert failed is not None and failed.state == "failed" and "worker lost" in (failed.error or "")
+    again = store.get_job(dispatched.id)
+    assert again is not None and again.state == "queued" and again.dispatched_at is None  # re-dispatched
+
+
+@pytest.fixture
+def live(ray_session: None, mlflow_uri: str, tmp_path: Path) -> Iterator[TestClient]:
+    settings = Settings(data_dir=tmp_path / "data", mlflow_uri=mlflow_uri, dispatch=True, api_token=None,
+                        max_running_jobs=2, cancel_grace_s=5.0, poll_interval_s=0.2)
+    with TestClient(create_app(settings)) as client:
+        yield client
+        client.app.state.dispatcher.stop(kill_running=True)  # type: ignore[attr-defined]
+
+
+def _wait_state(client: TestClient, job_id: str, states: set[str], timeout: float) -> dict:
+    deadline = time.monotonic() + timeout
+    job = client.get(f"/api/jobs/{job_id}").json()
+    while job["state"] not in states and time.monotonic() < deadline:
+        time.sleep(0.3)
+        job = client.get(f"/api/jobs/{job_id}").json()
+    return job
+
+
+def _long_adapt(client: TestClient) -> dict:
+    body = {"kind": "adapt", "spec": {"robot": "go2", "variant": "pure-rl", "iterations": 100000, "num_envs": 8}}
+    resp = client.post("/api/jobs", json=body)
+    assert resp.status_code == 201, resp.text
+    return resp.json()
+
+
+@needs_adapt
+def test_cancel_of_a_running_job_ends_it_cancelled_within_10_s_keeping_its_logs(live: TestClient) -> None:
+    job = _long_adapt(live)
+    assert _wait_state(live, job["id"], {"running"}, 120)["state"] == "running"
+    asked = time.monotonic()
+    live.post(f"/api/jobs/{job['id']}/cancel")
+    done = _wait_state(live, job["id"], {"cancelled", "failed", "succeeded"}, 15)
+    assert done["state"] == "cancelled"
+    assert time.monotonic() - asked < 10.0
+    assert live.get(f"/api/jobs/{job['id']}/logs").json()["lines"]
+
+
+@needs_adapt
+def test_killing_the_worker_process_fails_the_job_with_the_reason(live: TestClient) -> None:
+    import ray
+
+    from workers.actor import NAMESPACE, actor_name
+
+    job = _long_adapt(live)
+    assert _wait_state(live, job["id"], {"running"}, 120)["state"] == "running"
+    actor = ray.get_actor(actor_name(job["id"]), namespace=NAMESPACE)
+    os.kill(ray.get(actor.pid.remote(), timeout=30), signal.SIGKILL)
+    done = _wait_state(live, job["id"], {"cancelled", "failed", "succeeded"}, 30)
+    assert done["state"] == "failed"
+    assert "worker lost" in done["error"]

@@ -1,0 +1,79 @@
+// Dashboard entry point: hash router, shared context (robots, experts, config) and the one
+// EventSource on /api/events that keeps every view live without reloading.
+
+import { api } from "./api.js";
+import { clear, h, hideBanner, showBanner } from "./dom.js";
+import { renderJob } from "./job.js";
+import { renderJobs } from "./jobs.js";
+import { renderResults, renderRobots } from "./results.js";
+
+const listeners = new Set();
+let cleanups = [];
+
+const ctx = {
+  robots: [],
+  experts: [],
+  config: null,
+  /** Subscribe to job changes from the SSE stream; returns the unsubscribe function. */
+  onJob(fn) {
+    listeners.add(fn);
+    return () => listeners.delete(fn);
+  },
+  addCleanup(fn) {
+    cleanups.push(fn);
+  },
+};
+
+function connectEvents() {
+  const live = document.getElementById("live");
+  if (!window.EventSource) return;
+  const es = new EventSource(api.eventsUrl());
+  es.onopen = () => { live.textContent = "live"; live.classList.add("on"); };
+  es.onerror = () => { live.textContent = "reconnecting…"; live.classList.remove("on"); };
+  es.addEventListener("job", (ev) => {
+    let job;
+    try { job = JSON.parse(ev.data); } catch { return; }
+    for (const fn of listeners) fn(job);
+  });
+}
+
+async function loadContext() {
+  const [robots, experts, config] = await Promise.allSettled([api.robots(), api.experts(), api.config()]);
+  if (robots.status === "fulfilled") ctx.robots = (robots.value.items || []).map((r) => r.name);
+  if (experts.status === "fulfilled") ctx.experts = experts.value.items || [];
+  if (config.status === "fulfilled") {
+    ctx.config = config.value;
+    const link = document.getElementById("viewer-link");
+    if (ctx.config.viewer_url) { link.href = ctx.config.viewer_url; link.hidden = false; }
+  }
+  const failed = [robots, experts, config].filter((r) => r.status === "rejected");
+  if (failed.length) showBanner(`server error: ${failed[0].reason.message}`);
+}
+
+async function route() {
+  for (const fn of cleanups) fn();
+  cleanups = [];
+  const main = document.getElementById("main");
+  const hash = location.hash || "#/jobs";
+  const parts = hash.replace(/^#\/?/, "").split("/");
+  for (const a of document.querySelectorAll("nav a[data-route]")) {
+    if (a.dataset.route === parts[0]) a.setAttribute("aria-current", "page");
+    else a.removeAttribute("aria-current");
+  }
+  try {
+    if (parts[0] === "jobs" && parts[1]) await renderJob(main, decodeURIComponent(parts[1]), ctx);
+    else if (parts[0] === "results") await renderResults(main);
+    else if (parts[0] === "robots") await renderRobots(main);
+    else await renderJobs(main, ctx);
+  } catch (err) {
+    clear(main).appendChild(h("p", { class: "error-text" }, "This page failed to render."));
+    showBanner(`error: ${err.message}`);
+  }
+}
+
+document.getElementById("banner-close").addEventListener("click", hideBanner);
+window.addEventListener("hashchange", route);
+window.addEventListener("unhandledrejection", (ev) => showBanner(`error: ${ev.reason?.message ?? ev.reason}`));
+const ready = Promise.race([loadContext(), new Promise((r) => setTimeout(r, 3000))]);
+connectEvents();
+ready.then(route);

@@ -1,0 +1,290 @@
+// Jobs view (#/jobs): live table with filters and pagination, submit form, cancel / retry.
+
+import { api, ApiError } from "./api.js";
+import { age, clear, fmtNum, h, hideBanner, showBanner } from "./dom.js";
+import {
+  BUILTIN_POLICIES,
+  EXPERT_KINDS,
+  FIELDS,
+  KINDS,
+  PRESETS,
+  SUITES,
+  TABLES,
+  VARIANTS,
+  validateSpec,
+} from "./validate.js";
+
+const PAGE = 50;
+const STATES = ["queued", "running", "succeeded", "failed", "cancelled"];
+const FINAL = new Set(["succeeded", "failed", "cancelled"]);
+
+export function stateBadge(state) {
+  return h("span", { class: `state state-${state}` }, state);
+}
+
+export function progressBar(job) {
+  const p = Math.max(0, Math.min(1, Number(job.progress) || 0));
+  return h(
+    "span",
+    { class: "progress-cell" },
+    h("progress", { max: 1, value: p, "aria-label": `progress ${Math.round(p * 100)}%` }),
+    h("span", { class: "pct" }, `${Math.round(p * 100)}%`),
+  );
+}
+
+/** Buttons for the actions a job's state allows. */
+export function jobActions(job, onChanged) {
+  const act = async (fn, label) => {
+    try {
+      const updated = await fn(job.id);
+      hideBanner();
+      onChanged(updated);
+      showBanner(`${label} ${job.id}: ${updated.id === job.id ? updated.state : `new job ${updated.id}`}`, "info");
+    } catch (err) {
+      showBanner(`${label} failed: ${err.message}`);
+    }
+  };
+  const out = [];
+  if (!FINAL.has(job.state)) {
+    out.push(h("button", { type: "button", class: "btn-small", "data-action": "cancel", onclick: () => act(api.cancel, "cancel") }, "Cancel"));
+  }
+  if (job.state === "failed" || job.state === "cancelled") {
+    out.push(h("button", { type: "button", class: "btn-small", "data-action": "retry", onclick: () => act(api.retry, "retry") }, "Retry"));
+  }
+  return out;
+}
+
+function ett(job) {
+  return job.ett_h === null || job.ett_h === undefined ? "–" : `${fmtNum(job.ett_h, 2)} h`;
+}
+
+function rowCells(job, onChanged) {
+  const spec = job.spec || {};
+  return [
+    h("td", {}, h("a", { href: `#/jobs/${encodeURIComponent(job.id)}` }, String(job.id))),
+    h("td", {}, job.kind),
+    h("td", {}, spec.robot ?? "–"),
+    h("td", {}, spec.variant ?? (job.kind === "evaluate" ? spec.policy : null) ?? "–"),
+    h("td", {}, stateBadge(job.state)),
+    h("td", {}, progressBar(job)),
+    h("td", { class: "age", "data-created": job.created_at || "" }, age(job.created_at)),
+    h("td", {}, ett(job)),
+    h("td", { class: "actions" }, jobActions(job, onChanged)),
+  ];
+}
+
+/** Fields of the submit form: label and input widget for each spec key. */
+function fieldWidget(name, ctx, kind) {
+  const select = (options, value) =>
+    h("select", { id: `f-${name}`, name, "aria-describedby": `err-${name}` },
+      options.map(([v, label]) => h("option", { value: v, selected: v === value }, label)));
+  const text = (value, mode, placeholder) =>
+    h("input", { id: `f-${name}`, name, type: "text", inputmode: mode, value, placeholder, autocomplete: "off", "aria-describedby": `err-${name}` });
+  const opts = (xs) => xs.map((x) => [x, x]);
+  switch (name) {
+    case "robot": {
+      const robots = kind === "experiment" ? ["go2"] : ctx.robots.length ? ctx.robots : ["go2"];
+      return ["robot", select(opts(robots), robots.includes("go2") ? "go2" : robots[0])];
+    }
+    case "variant":
+      return ["variant", select(opts(VARIANTS), "cenav")];
+    case "expert":
+      return ["expert", select([["", "none (train one first)"], ...ctx.experts.map((e) => [String(e.id), `${e.id} (${e.kind})`])], "")];
+    case "expert_kind":
+      return ["expert", select(opts(EXPERT_KINDS), "velflow")];
+    case "preset":
+      return ["preset", select(opts(PRESETS), "quick")];
+    case "minutes":
+      return ["minutes", text(kind === "adapt" || kind === "experiment" ? "10" : "", "decimal", "e.g. 10")];
+    case "iterations":
+      return ["iterations", text("", "numeric", "or iterations")];
+    case "seed":
+      return ["seed", text("0", "numeric")];
+    case "num_envs":
+      return ["num_envs", text("1024", "numeric")];
+    case "policy": {
+      const list = h("datalist", { id: "policy-options" }, BUILTIN_POLICIES.map((p) => h("option", { value: p })));
+      const input = text("dwa", "text", "dwa, velflow, regression or a job id");
+      input.setAttribute("list", "policy-options");
+      return ["policy", h("span", {}, input, list)];
+    }
+    case "suite":
+      return ["suite", select(opts(SUITES), "quick")];
+    case "table":
+      return ["table", select(opts(TABLES), "main")];
+    default:
+      return [name, text("", "text")];
+  }
+}
+
+function submitForm(ctx, onSubmitted) {
+  const kindSel = h("select", { id: "f-kind", name: "kind" }, KINDS.map((k) => h("option", { value: k }, k)));
+  const fieldsBox = h("div", { class: "fields" });
+  const status = h("p", { class: "form-status", "aria-live": "polite" });
+
+  const renderFields = () => {
+    clear(fieldsBox);
+    for (const name of FIELDS[kindSel.value]) {
+      const [label, widget] = fieldWidget(name, ctx, kindSel.value);
+      fieldsBox.appendChild(
+        h("div", { class: "field", "data-field": name },
+          h("label", { for: `f-${name}` }, label),
+          widget,
+          h("span", { class: "field-error", id: `err-${name}`, role: "alert" })),
+      );
+    }
+  };
+  kindSel.addEventListener("change", renderFields);
+
+  const form = h("form", { id: "submit-form", class: "card", novalidate: true, "aria-labelledby": "submit-title" },
+    h("h2", { id: "submit-title" }, "Submit a job"),
+    h("div", { class: "field" }, h("label", { for: "f-kind" }, "kind"), kindSel),
+    fieldsBox,
+    h("button", { type: "submit", id: "submit-btn" }, "Submit"),
+    status,
+  );
+
+  const showErrors = (errors) => {
+    for (const span of form.querySelectorAll(".field-error")) span.textContent = "";
+    for (const input of form.querySelectorAll("[aria-invalid]")) input.removeAttribute("aria-invalid");
+    for (const [field, msg] of Object.entries(errors)) {
+      const span = form.querySelector(`#err-${CSS.escape(field)}`) || form.querySelector("#err-kind");
+      const input = form.querySelector(`#f-${CSS.escape(field)}`);
+      if (input) input.setAttribute("aria-invalid", "true");
+      if (span) span.textContent = msg;
+      else status.textContent = `${field}: ${msg}`;
+    }
+  };
+
+  form.addEventListener("submit", async (ev) => {
+    ev.preventDefault();
+    const kind = kindSel.value;
+    const raw = {};
+    for (const el of fieldsBox.querySelectorAll("input, select")) if (el.name) raw[el.name] = el.value;
+    const { spec, errors } = validateSpec(kind, raw, { robots: ctx.robots });
+    showErrors(errors);
+    status.textContent = "";
+    if (Object.keys(errors).length) {
+      const first = form.querySelector("[aria-invalid]");
+      if (first) first.focus();
+      return;
+    }
+    const btn = form.querySelector("#submit-btn");
+    btn.disabled = true;
+    try {
+      const job = await api.submit(kind, spec, crypto.randomUUID ? crypto.randomUUID() : String(Math.random()));
+      status.textContent = `submitted ${kind} job ${job.id}`;
+      onSubmitted(job);
+    } catch (err) {
+      if (err instanceof ApiError && err.status === 422) {
+        const fe = err.fieldErrors();
+        if (fe.expert && kind === "pretrain") fe.expert_kind = fe.expert;
+        showErrors(fe);
+        status.textContent = `rejected by the server: ${err.message}`;
+      } else {
+        showBanner(`submit failed: ${err.message}`);
+      }
+    } finally {
+      btn.disabled = false;
+    }
+  });
+  renderFields();
+  return form;
+}
+
+/**
+ * Render the jobs view into `root`.
+ * @param {HTMLElement} root
+ * @param {{robots: string[], experts: any[], onJob: (fn) => () => void, addCleanup: (fn) => void}} ctx
+ */
+export async function renderJobs(root, ctx) {
+  const state = { offset: 0, total: 0, filters: { kind: "", robot: "", state: "" } };
+  const rows = new Map();
+  const tbody = h("tbody");
+  const totalEl = h("span", { class: "muted", id: "jobs-total" });
+  const prev = h("button", { type: "button", class: "btn-small", id: "page-prev" }, "‹ Newer");
+  const next = h("button", { type: "button", class: "btn-small", id: "page-next" }, "Older ›");
+
+  const matches = (job) => {
+    const f = state.filters;
+    return (!f.kind || job.kind === f.kind) && (!f.state || job.state === f.state) && (!f.robot || (job.spec || {}).robot === f.robot);
+  };
+
+  const upsert = (job, { prepend = false } = {}) => {
+    const existing = rows.get(String(job.id));
+    if (existing) {
+      clear(existing).append(...rowCells(job, upsert));
+      existing.className = `row-${job.state}`;
+      return;
+    }
+    if (!prepend || state.offset !== 0 || !matches(job)) return;
+    const tr = h("tr", { "data-id": String(job.id), class: `row-${job.state}` }, rowCells(job, upsert));
+    rows.set(String(job.id), tr);
+    tbody.insertBefore(tr, tbody.firstChild);
+    state.total += 1;
+    while (tbody.children.length > PAGE) {
+      const last = tbody.lastElementChild;
+      rows.delete(last.dataset.id);
+      last.remove();
+    }
+    updatePager();
+  };
+
+  const updatePager = () => {
+    const end = Math.min(state.offset + PAGE, state.total);
+    totalEl.textContent = state.total ? `${state.offset + 1}–${end} of ${state.total}` : "no jobs";
+    prev.disabled = state.offset === 0;
+    next.disabled = end >= state.total;
+  };
+
+  const load = async () => {
+    try {
+      const page = await api.jobs({ ...state.filters, limit: PAGE, offset: state.offset });
+      rows.clear();
+      const frag = document.createDocumentFragment();
+      for (const job of page.items) {
+        const tr = h("tr", { "data-id": String(job.id), class: `row-${job.state}` }, rowCells(job, upsert));
+        rows.set(String(job.id), tr);
+        frag.appendChild(tr);
+      }
+      clear(tbody).appendChild(frag);
+      state.total = page.total;
+      updatePager();
+    } catch (err) {
+      showBanner(`could not load jobs: ${err.message}`);
+    }
+  };
+
+  const filterSel = (name, options) =>
+    h("label", { class: "filter" }, name,
+      h("select", { id: `filter-${name}`, name, onchange: (ev) => { state.filters[name] = ev.target.value; state.offset = 0; load(); } },
+        h("option", { value: "" }, "all"), options.map((o) => h("option", { value: o }, o))));
+
+  prev.addEventListener("click", () => { state.offset = Math.max(0, state.offset - PAGE); load(); });
+  next.addEventListener("click", () => { state.offset += PAGE; load(); });
+
+  const table = h("table", { class: "jobs", id: "jobs-table" },
+    h("caption", { class: "sr-only" }, "Jobs, newest first"),
+    h("thead", {}, h("tr", {}, ["id", "kind", "robot", "variant / policy", "state", "progress", "age", "ETT", ""].map((c) => h("th", { scope: "col" }, c)))),
+    tbody);
+
+  clear(root).append(
+    h("h1", {}, "Jobs"),
+    h("div", { class: "jobs-layout" },
+      h("section", { class: "jobs-list", "aria-label": "Job list" },
+        h("form", { class: "filters", onsubmit: (e) => e.preventDefault() },
+          filterSel("kind", KINDS), filterSel("robot", ctx.robots), filterSel("state", STATES)),
+        h("div", { class: "table-wrap" }, table),
+        h("div", { class: "pager" }, prev, totalEl, next)),
+      submitForm(ctx, (job) => upsert(job, { prepend: true }))),
+  );
+
+  // a job we have not seen is new only when it is queued (an update of an older job
+  // on another page must not be prepended)
+  ctx.addCleanup(ctx.onJob((job) => upsert(job, { prepend: job.state === "queued" })));
+  const timer = setInterval(() => {
+    for (const td of tbody.querySelectorAll("td.age")) td.textContent = age(td.dataset.created);
+  }, 10000);
+  ctx.addCleanup(() => clearInterval(timer));
+  await load();
+}

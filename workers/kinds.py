@@ -1,0 +1,178 @@
+"""One adapter per job kind: job spec ─► one call of the `cenav` entry point ─► an outcome.
+
+Entry points are imported here, lazily, inside the worker process; the service never
+imports the method.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from server.db.models import Job
+from server.db.store import Store
+from workers.reporter import ServiceReporter
+
+__all__ = ["JobOutcome", "run_kind"]
+
+
+@dataclass
+class JobOutcome:
+    """What a finished entry-point call left: final metrics, result record, artifacts."""
+
+    metrics: dict[str, float] = field(default_factory=dict)
+    result: dict[str, Any] = field(default_factory=dict)
+    ett_s: float | None = None
+    files: list[Path] = field(default_factory=list)
+    error: str | None = None  # set: the job fails with this reason but keeps its result
+
+
+def _float_metrics(metrics: Any) -> dict[str, float]:
+    out = {}
+    for k, v in dict(metrics or {}).items():
+        try:
+            out[str(k)] = float(v)
+        except (TypeError, ValueError):
+            continue
+    return out
+
+
+def _jsonable(obj: Any) -> Any:
+    """Best-effort JSON form of a result object (tensors and arrays become lists)."""
+    for name in ("to_dict", "as_dict"):
+        fn = getattr(obj, name, None)
+        if callable(fn):
+            obj = fn()
+            break
+    if dataclasses.is_dataclass(obj) and not isinstance(obj, type):
+        obj = {f.name: getattr(obj, f.name) for f in dataclasses.fields(obj)}
+    if isinstance(obj, dict):
+        return {str(k): _jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [_jsonable(v) for v in obj]
+    if hasattr(obj, "tolist"):
+        return obj.tolist()
+    if isinstance(obj, str | int | float | bool) or obj is None:
+        return obj
+    return str(obj)
+
+
+def _write_report(out_dir: Path, report: Any) -> Path:
+    path = out_dir / "report.json"
+    path.write_text(json.dumps(_jsonable(report), indent=2, default=str))
+    return path
+
+
+def _robot_arg(store: Store, robot: str, out_dir: Path) -> str:
+    """A built-in robot by name; a user profile as a YAML file written beside the job."""
+    row = store.get_robot(robot)
+    if row is None:
+        return robot
+    import yaml
+
+    path = out_dir / f"robot_{robot}.yaml"
+    path.write_text(yaml.safe_dump(row.document))
+    return str(path)
+
+
+def _expert_path(store: Store, job: Job) -> str | None:
+    inputs = job.inputs or {}
+    if "expert_id" in inputs:
+        expert = store.get_expert(inputs["expert_id"])
+        if expert is None:
+            raise RuntimeError(f"expert {inputs['expert_id']} no longer exists")
+        return expert.path
+    if "expert_from_job" in inputs:
+        expert = store.expert_of_job(inputs["expert_from_job"])
+        if expert is None:
+            raise RuntimeError(f"pretrain job {inputs['expert_from_job']} registered no expert")
+        return expert.path
+    return None
+
+
+def _policy_arg(store: Store, job: Job) -> str:
+    """The evaluate `policy` argument: a name, or the checkpoint of a pretrain/adapt job."""
+    inputs = job.inputs or {}
+    if "policy_from_job" in inputs:
+        src = store.get_job(inputs["policy_from_job"])
+        if src is None or src.state != "succeeded":
+            raise RuntimeError(f"policy job {inputs['policy_from_job']} has not succeeded")
+        key = "checkpoint_path" if src.kind == "adapt" else "expert_path"
+        path = (src.result or {}).get(key)
+        if not path:
+            raise RuntimeError(f"policy job {src.id} recorded no {key}")
+        return str(path)
+    expert = _expert_path(store, job)
+    return expert if expert is not None else str(job.spec["policy"])
+
+
+def run_pretrain(job: Job, store: Store, reporter: ServiceReporter, out_dir: Path) -> JobOutcome:
+    """`cenav.expert.pretrain.pretrain(PretrainConfig(preset, expert, seed), out_dir, reporter)`."""
+    from cenav.expert.pretrain import PretrainConfig, pretrain
+
+    spec = job.spec
+    res = pretrain(PretrainConfig(preset=spec["preset"], expert=spec["expert"], seed=spec["seed"]),
+                   out_dir, reporter)
+    expert_path = str(Path(res.expert_path).resolve())
+    metrics = _float_metrics(getattr(res, "metrics", {}))
+    expert = store.add_expert(spec["expert"], expert_path, job.id, metrics)
+    return JobOutcome(metrics=metrics, result={"expert_path": expert_path, "expert_id": expert.id},
+                      files=[Path(expert_path), _write_report(out_dir, res)])
+
+
+def run_adapt(job: Job, store: Store, reporter: ServiceReporter, out_dir: Path) -> JobOutcome:
+    """`cenav.rl.adapt.adapt(AdaptConfig(robot, variant, expert, minutes, iterations, seed, num_envs), out_dir, reporter)`."""
+    from cenav.rl.adapt import AdaptConfig, adapt
+
+    spec = job.spec
+    cfg = AdaptConfig(robot=_robot_arg(store, spec["robot"], out_dir), variant=spec["variant"],
+                      expert=_expert_path(store, job), minutes=float(spec["minutes"] or 0.0),
+                      iterations=int(spec["iterations"] or 0), seed=spec["seed"], num_envs=spec["num_envs"])
+    res = adapt(cfg, out_dir, reporter)
+    ckpt = str(Path(getattr(res, "checkpoint", None) or res.checkpoint_path).resolve())
+    ett_s = float(res.ett_s)
+    metrics = {**_float_metrics(getattr(res, "metrics", {})), "ett_h": ett_s / 3600.0}
+    return JobOutcome(metrics=metrics, result={"checkpoint_path": ckpt}, ett_s=ett_s,
+                      files=[Path(ckpt), _write_report(out_dir, res)])
+
+
+def run_evaluate(job: Job, store: Store, reporter: ServiceReporter, out_dir: Path) -> JobOutcome:
+    """`cenav.eval.runner.run_evaluation(EvalRequest(robot, policy, suite, seed), out_dir, reporter)`."""
+    from cenav.eval.runner import EvalRequest, run_evaluation
+
+    spec = job.spec
+    req = EvalRequest(robot=_robot_arg(store, spec["robot"], out_dir), policy=_policy_arg(store, job),
+                      suite=spec["suite"], seed=spec["seed"])
+    report = run_evaluation(req, out_dir, reporter)
+    metrics = _float_metrics(report.metrics)
+    return JobOutcome(metrics=metrics, result={"metrics": metrics},
+                      files=[_write_report(out_dir, report)])
+
+
+def run_experiment(job: Job, store: Store, reporter: ServiceReporter, out_dir: Path) -> JobOutcome:
+    """Fill the experiment's table from its children (they have all finished)."""
+    from server.experiments import fill_table
+
+    layout = (job.inputs or {}).get("layout", [])
+    children = {j.id: j for j in store.get_jobs(job.depends_on)}
+    table = fill_table(job.spec["table"], layout, children)
+    failed = [j.id for j in children.values() if j.state != "succeeded"]
+    path = out_dir / "table.json"
+    path.write_text(json.dumps(table, indent=2))
+    reporter.progress(1.0, "table filled")
+    error = None
+    if failed:
+        error = f"child jobs did not succeed: {', '.join(sorted(failed))}; table partly filled"
+    return JobOutcome(result={"table": table}, files=[path], error=error)
+
+
+RUNNERS = {"pretrain": run_pretrain, "adapt": run_adapt, "evaluate": run_evaluate,
+           "experiment": run_experiment}
+
+
+def run_kind(job: Job, store: Store, reporter: ServiceReporter, out_dir: Path) -> JobOutcome:
+    """Dispatch on `job.kind`."""
+    return RUNNERS[job.kind](job, store, reporter, out_dir)
