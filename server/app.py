@@ -11,9 +11,12 @@ import logging
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
 from pathlib import Path
+from typing import Any
 
+import anyio
 from fastapi import FastAPI
 
+from server.api.hub import EventHub
 from server.api.routes import events, experts, health, jobs, results, robots
 from server.db.session import upgrade_schema
 from server.db.store import Store
@@ -33,8 +36,12 @@ def _static_dir() -> Path | None:
     return d if (d / "index.html").exists() else None
 
 
-def create_app(settings: Settings | None = None) -> FastAPI:
-    """The API app for `settings` (default: from the `CENAV_*` environment)."""
+def create_app(settings: Settings | None = None, viewer: Any = None) -> FastAPI:
+    """The API app for `settings` (default: from the `CENAV_*` environment).
+
+    `viewer` is the running `cenav.viz.viewer.Viewer` of the launcher (or None): `/viewer?run=ID`
+    tells it to load that run before redirecting the browser to it.
+    """
     settings = settings or get_settings()
 
     @asynccontextmanager
@@ -47,6 +54,12 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         app.state.settings = settings
         app.state.planner = Planner(store, lambda: robots.known_robots(store), settings.chain_pretrain_preset)
         app.state.dispatcher = None
+        # separate thread budgets: reads (GET /api/jobs, SSE polls) never queue behind a burst of
+        # submissions, and a burst of submissions (SQLite serialises writers anyway) does not
+        # flood the GIL with runnable threads
+        app.state.read_limiter = anyio.CapacityLimiter(settings.read_threads)
+        app.state.write_limiter = anyio.CapacityLimiter(settings.write_threads)
+        app.state.event_hub = EventHub(store, settings, limiter=lambda: app.state.read_limiter)
         if settings.dispatch:
             ctx = WorkerContext(database_url=settings.db_url, tracking_uri=settings.tracking_uri,
                                 experiment=settings.experiment, jobs_dir=str(settings.jobs_dir))
@@ -59,12 +72,14 @@ def create_app(settings: Settings | None = None) -> FastAPI:
         try:
             yield
         finally:
+            await app.state.event_hub.close()
             if app.state.dispatcher is not None:
                 app.state.dispatcher.stop()
             store.dispose()
 
     app = FastAPI(title="CE-Nav service", version="0.1.0", lifespan=lifespan,
                   description="Jobs (pretrain, adapt, evaluate, experiment), robots, experts, results.")
+    app.state.viewer = viewer
     for module in (jobs, events, robots, experts, results, health):
         app.include_router(module.router)
     static = _static_dir()

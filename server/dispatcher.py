@@ -23,6 +23,8 @@ __all__ = ["Dispatcher"]
 
 _log = logging.getLogger("server.dispatcher")
 
+_MIN_TICK_GAP_S = 0.2  # [s] shortest time between two ticks (a tick reads every active job)
+
 
 @dataclass
 class _Tracked:
@@ -94,6 +96,7 @@ class Dispatcher:
             except Exception:
                 _log.exception("dispatcher tick failed")
             self._wake.wait(self.poll_interval_s)
+            self._stop.wait(_MIN_TICK_GAP_S)  # a burst of wake()s (submissions) coalesces into one tick
             self._wake.clear()
 
     # ---- one pass ---------------------------------------------------------------------

@@ -38,6 +38,8 @@ class Settings(BaseSettings):
     cancel_grace_s: float = 5.0  # [s] after a cancel, the worker is killed if still running
     poll_interval_s: float = 0.2  # [s] dispatcher loop period
     chain_pretrain_preset: str = "quick"  # preset of a pretrain chained by an adapt/evaluate
+    read_threads: int = 8  # worker threads for database reads of the API (GET routes, SSE)
+    write_threads: int = 2  # worker threads for submissions (writes serialise in SQLite)
     dispatch: bool = True  # run the dispatcher (off: the API only records jobs)
 
     @property

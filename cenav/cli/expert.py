@@ -35,6 +35,7 @@ def pretrain_cmd(
     batch_size: Annotated[int, typer.Option(help="Pairs per step.")] = 512,
     threads: Annotated[int | None, typer.Option(help="torch threads (default: all cores).")] = None,
     time_budget: Annotated[float | None, typer.Option(help="Stop training after this many seconds.")] = None,
+    dataset: Annotated[Path | None, typer.Option(help="Dataset folder (default OUT/dataset); share one between experts.")] = None,
     json_out: Annotated[bool, typer.Option("--json", help="Print the result as JSON.")] = False,
 ) -> None:
     """Generate (or reuse) the DWA expert dataset and train a stage-1 expert on it."""
@@ -43,6 +44,7 @@ def pretrain_cmd(
     config = PretrainConfig(
         preset=preset, expert=expert, seed=seed, device=device, steps=steps,
         batch_size=batch_size, num_threads=threads, time_budget_s=time_budget,
+        dataset_dir=str(dataset) if dataset else None,
     )
     with ProgressReporter(f"pretrain {expert}", quiet=json_out) as rep:
         result = pretrain(config, out, rep)

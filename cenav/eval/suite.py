@@ -63,7 +63,7 @@ class SuiteSpec:
     pairs_per_level: int = 100  # paper §4
     seed: int = 2025
     agent_radius: float = 0.2  # [m] Table tab:dwa_params
-    endpoint_clearance: float = 0.6  # [m] Spot's radius (cenav/embodiments/profiles/spot.yaml)
+    endpoint_clearance: float = 0.4  # [m] >= every built-in radius but Spot (0.60; see module doc)
     min_distance: float = 10.0  # [m] DESIGN §3
     margin: float = 0.7  # [m]
 

@@ -211,7 +211,9 @@ class DWAPlanner:
         heading_cost  = |wrap(atan2(g - p_T) - yaw_T)|          [rad], end of the rollout;
                         min_k ||p_k - g|| [m] when the rollout enters the goal disc
                         (goal_tolerance), whose later points are then ignored (it stops)
-        speed_cost    = v_fwd_max - vx                         [m/s], v_fwd_max = forward limit
+        speed_cost    = |v_des - vx|                           [m/s], v_des = min(v_fwd_max,
+                        ||g - p_0|| / predict_time): full forward speed (v_fwd_max = the
+                        forward limit) until the goal is within one horizon, then slower
         obstacle_cost = 1 / min_k clearance(p_k)                [1/m], clearance capped at 2 m
         cost = to_goal_cost_gain·heading_cost + speed_cost_gain·speed_cost
                + obstacle_cost_gain·obstacle_cost
@@ -262,7 +264,11 @@ class DWAPlanner:
         # A rollout that reaches the goal costs its closest approach [m] instead (<= 0.4),
         # which also avoids orbiting a goal inside the full-speed turning circle.
         heading = torch.where(reaches, goal_gap.amin(dim=-1), heading)
-        speed = self._forward_max - cand[..., 0]
+        # Target forward speed: full speed, but no faster than reaching the goal within
+        # the horizon, v_des = min(v_fwd_max, ||g - p_0|| / predict_time).
+        dist = torch.linalg.vector_norm(obs.goal - obs.pose[:, :2], dim=-1)  # (E,)
+        v_des = torch.clamp(dist / p.predict_time, max=self._forward_max)
+        speed = (v_des[:, None] - cand[..., 0]).abs()
         obstacle = 1.0 / min_clear.clamp_min(1e-6)
         cost = (
             p.to_goal_cost_gain * heading

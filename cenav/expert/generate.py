@@ -51,7 +51,8 @@ class DatasetPreset:
         name: preset name.
         num_pairs: target state-action pairs over all shards (paper §3.3.1: 10 M).
         pairs_per_shard: a shard's rollout stops starting episodes once this many pairs are
-            committed or in flight, then lets the running episodes finish.
+            committed or in flight, then lets the running ones finish (no bias against
+            long episodes); shards are added until `num_pairs` is reached.
         heldout_shards: trailing shards kept out of training (validation NLL / MSE).
         num_envs: parallel agents per shard rollout.
         forest_levels: obstacle counts N_o of the forests of a shard (one world per level
@@ -74,22 +75,22 @@ class DatasetPreset:
     forest_repeats: int = 2
     corridors: int = 2
     min_goal_distance: float = 6.0  # [m]
-    max_episode_steps: int = 400  # 40 s at 0.1 s
+    max_episode_steps: int = 200  # 20 s at 0.1 s (>= 6 m at 1.5 m/s with detours)
     max_shard_steps: int = 4000
 
     @property
-    def num_shards(self) -> int:
-        """ceil(num_pairs / pairs_per_shard)."""
-        return max(1, math.ceil(self.num_pairs / self.pairs_per_shard))
+    def min_shards(self) -> int:
+        """At least one training shard besides the held-out ones."""
+        return self.heldout_shards + 1
 
 
 PRESETS: dict[str, DatasetPreset] = {
     "tiny": DatasetPreset(
-        "tiny", num_pairs=6_000, pairs_per_shard=2_000, num_envs=16, forest_levels=(60,),
-        forest_size=12.0, forest_repeats=1, corridors=1, min_goal_distance=3.0,
-        max_episode_steps=200, max_shard_steps=600,
+        "tiny", num_pairs=1_000, pairs_per_shard=500, num_envs=2, forest_levels=(8,),
+        forest_size=6.0, forest_repeats=2, corridors=0, min_goal_distance=2.0,
+        max_episode_steps=60, max_shard_steps=120,
     ),
-    "quick": DatasetPreset("quick", num_pairs=200_000, pairs_per_shard=40_000),
+    "quick": DatasetPreset("quick", num_pairs=200_000, pairs_per_shard=40_000, num_envs=32),
     "paper": DatasetPreset(
         "paper", num_pairs=10_000_000, pairs_per_shard=500_000, num_envs=1024,
         forest_repeats=8, corridors=8,
@@ -172,8 +173,9 @@ def _new_episodes(
 def rollout_shard(
     preset: DatasetPreset, dwa: DWAParams, seed: int, device: torch.device | str = "cpu"
 ) -> ShardRollout:
-    """Generate one shard: batched DWA episodes until `pairs_per_shard` pairs are committed
-    or in flight, then finish the running episodes; keep only the successful ones."""
+    """Generate one shard: batched DWA episodes (envs batched, loop over time steps); new
+    episodes start until `pairs_per_shard` pairs are committed or in flight, then the running
+    ones finish (or time out). Only successful episodes are kept."""
     gen = torch.Generator().manual_seed(seed)
     world = shard_worlds(preset, seed).to(device)
     E = preset.num_envs
@@ -191,6 +193,7 @@ def rollout_shard(
     ep_pairs = torch.zeros(E, dtype=torch.long, device=device)
     scans, states, state_ep, actions, action_rows, succeeded = [], [], [], [], [], []
     committed, rows, episodes, successes, steps = 0, 0, 0, 0, 0
+    target = preset.pairs_per_shard
     while steps < preset.max_shard_steps and bool(active.any()):  # over time; envs batched
         steps += 1
         plan = planner.plan(obs)
@@ -214,7 +217,7 @@ def rollout_shard(
         successes += int(won.sum())
         # stop opening episodes once the target is committed or in flight (drain phase)
         in_flight = int(ep_pairs[active & ~done].sum())
-        restart = done & (committed + in_flight < preset.pairs_per_shard)
+        restart = done & (committed + in_flight < target)
         active = active & ~(done & ~restart)
         if bool(restart.any()):
             m = int(restart.sum())
@@ -268,8 +271,9 @@ def generate_dataset(
 ) -> tuple[ShardedDataset, GenerationStats]:
     """Generate (or resume, or reuse) the expert dataset of `preset` in `out_dir`.
 
-    Shards already listed in the manifest (same parameters) are kept; generation restarts
-    at the next shard with its own seed `shard_seed(seed, k)`. Raises ConfigError when
+    Shards are added until `preset.num_pairs` pairs (and `preset.min_shards` shards) are
+    stored. Shards already listed in the manifest (same parameters) are kept; generation
+    restarts at the next shard with its own seed `shard_seed(seed, k)`. Raises ConfigError when
     `out_dir` holds a dataset with other parameters (unless `overwrite`), and Cancelled when
     `reporter.should_stop()` turns true (after the current shard was written).
     """
@@ -277,7 +281,8 @@ def generate_dataset(
     writer = DatasetWriter(out_dir, generation_params(preset, dwa, seed), overwrite=overwrite)
     stats = GenerationStats(shards_reused=len(writer.shards))
     t0 = time.perf_counter()
-    for k in range(len(writer.shards), preset.num_shards):
+    k = len(writer.shards)
+    while writer.num_pairs < preset.num_pairs or k < preset.min_shards:
         if reporter.should_stop():
             raise Cancelled("dataset generation cancelled")
         ts = time.perf_counter()
@@ -289,20 +294,20 @@ def generate_dataset(
                 f"({roll.episodes} episodes); the preset's worlds may be too dense"
             )
         writer.write_shard(roll.scan, roll.state, roll.action, roll.action_state, s)
-        dt = time.perf_counter() - ts
+        k += 1
         stats.shards_written += 1
         stats.pairs += len(roll.action)
         stats.states += len(roll.state)
         stats.episodes += roll.episodes
         stats.successes += roll.successes
         stats.env_steps += roll.env_steps
-        stats.shard_seconds.append(dt)
+        stats.shard_seconds.append(time.perf_counter() - ts)
         stats.seconds = time.perf_counter() - t0
         reporter.metric("dataset/pairs_per_s", stats.pairs_per_second, step=writer.num_pairs)
         reporter.metric("dataset/success_rate", roll.successes / max(roll.episodes, 1), step=k)
         reporter.progress(
-            (k + 1) / preset.num_shards,
-            f"dataset shard {k + 1}/{preset.num_shards}: {writer.num_pairs} pairs "
+            min(writer.num_pairs / preset.num_pairs, 1.0),
+            f"dataset shard {k}: {writer.num_pairs}/{preset.num_pairs} pairs "
             f"({stats.pairs_per_second:.0f} pairs/s)",
         )
     writer.finish()

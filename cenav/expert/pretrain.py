@@ -27,7 +27,7 @@ _log = logging.getLogger(__name__)
 
 LOSS_NAMES = {"velflow": "nll", "regression": "mse", "diffusion": "denoise"}
 # optimisation steps per preset when PretrainConfig.steps is None
-TRAIN_STEPS = {"tiny": 30, "quick": 3000, "paper": 200_000}
+TRAIN_STEPS = {"tiny": 30, "quick": 1500, "paper": 200_000}
 
 
 @dataclass(frozen=True)
@@ -51,6 +51,8 @@ class PretrainConfig:
         val_batches: held-out batches per validation.
         grad_clip: max gradient norm.
         time_budget_s: stop training after this many seconds (None: no limit).
+        dataset_dir: dataset folder (None: out_dir/dataset); lets several experts share one
+            generated dataset.
     """
 
     preset: str = "quick"
@@ -68,6 +70,7 @@ class PretrainConfig:
     val_batches: int = 16
     grad_clip: float = 1.0
     time_budget_s: float | None = None
+    dataset_dir: str | None = None
 
     @property
     def train_steps(self) -> int:
@@ -191,8 +194,9 @@ def pretrain(config: PretrainConfig, out_dir: Path | str, reporter: Reporter | N
     reporter.params({f"pretrain.{k}": v for k, v in asdict(config).items()})
     preset = get_preset(config.preset)
 
+    data_dir = Path(config.dataset_dir) if config.dataset_dir else out_dir / "dataset"
     ds, gen_stats = generate_dataset(
-        preset, out_dir / "dataset", seed=config.seed, reporter=_Scaled(reporter, 0.0, 0.3)
+        preset, data_dir, seed=config.seed, reporter=_Scaled(reporter, 0.0, 0.3)
     )
     train_shards, val_shards = _split(ds, preset.heldout_shards)
 
@@ -217,7 +221,7 @@ def pretrain(config: PretrainConfig, out_dir: Path | str, reporter: Reporter | N
         torch.nn.utils.clip_grad_norm_(model.parameters(), config.grad_clip)
         opt.step()
         step += 1
-        running, n_run = running + float(loss), n_run + 1
+        running, n_run = running + float(loss.detach()), n_run + 1
         if step % config.log_every == 0 or step == config.train_steps:
             train_loss = running / n_run
             running, n_run = 0.0, 0
@@ -242,7 +246,7 @@ def pretrain(config: PretrainConfig, out_dir: Path | str, reporter: Reporter | N
     reporter.artifact(expert_path, "checkpoint")
     reporter.artifact(out_dir / "metrics.json", "metrics")
     reporter.progress(1.0, f"done: val/{name} {val:.3f}")
-    return PretrainResult(expert_path, out_dir / "dataset", metrics, step)
+    return PretrainResult(expert_path, data_dir, metrics, step)
 
 
 def _final_metrics(

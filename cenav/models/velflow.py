@@ -83,7 +83,7 @@ class AffineCoupling(nn.Module):
         hid = F.silu(F.linear(x * self.mask, self.inp.weight) + ctx)
         hid = F.silu(F.linear(hid, self.hidden.weight, self.hidden.bias))
         # the affine update and log-det stay in float32 under bf16 autocast
-        out = F.linear(hid, self.out.weight, self.out.bias).float() * self.free2
+        out = F.linear(hid, self.out.weight, self.out.bias).to(x.dtype) * self.free2
         t, s_raw = out.chunk(2, dim=-1)
         return t, self.scale_bound * torch.tanh(s_raw)
 

@@ -67,6 +67,8 @@ class AdaptConfig:
         reward_scale: the PPO sees reward * reward_scale (ours: keeps values O(10); the
             logged reward terms are unscaled).
         estimate_after: iterations timed before a minutes budget fixes the planned N.
+        expert_bf16: sample v_ref under bf16 autocast on CPU (ours: ~1.5x faster VelFlow
+            sampling during training; deployment samples in fp32).
         env: environment settings; ppo: PPO hyper-parameters; refiner: network settings.
     """
 
@@ -86,6 +88,7 @@ class AdaptConfig:
     world_refresh_every: int = 50
     reward_scale: float = 0.02  # ours
     estimate_after: int = 3
+    expert_bf16: bool = True  # ours
     env: EnvParams = field(default_factory=EnvParams)
     ppo: PPOConfig = field(default_factory=PPOConfig)
     refiner: RefinerParams = field(default_factory=RefinerParams)
@@ -187,7 +190,7 @@ class TrainingRun:
         payload: dict[str, Any] = {
             "robot": cfg.robot, "variant": cfg.variant,
             "limits": (self.plant.limits.vx, self.plant.limits.vy, self.plant.limits.vyaw),
-            "refiner_params": self.model.params,
+            "refiner_params": dataclasses.asdict(self.model.params),
             "model": self.model.state_dict(), "optimizer": self.ppo.optimizer.state_dict(),
             "iteration": self.iteration, "planned_iterations": self.planned,
             "schedule": dataclasses.asdict(self.schedule) if self.schedule else None,
@@ -236,6 +239,12 @@ class TrainingRun:
             return LambdaSchedule().start if self.variant.curriculum else self.variant.static_lambda
         return self.schedule(self.iteration)
 
+    def reference(self, scan: torch.Tensor, state: torch.Tensor) -> torch.Tensor:
+        """v_ref (E, 3) from the frozen expert, one fresh sample per env (zeros without)."""
+        use_bf16 = self.config.expert_bf16 and torch.device(self.config.device).type == "cpu"
+        with torch.autocast("cpu", dtype=torch.bfloat16, enabled=use_bf16):
+            return sample_reference(self.expert, scan, state, self.ref_generator).float()
+
     def collect(self) -> dict[str, float]:
         """One rollout of T steps x E envs; returns mean reward terms and episode stats."""
         env, ppo, cfg = self.env, self.ppo, self.config
@@ -244,7 +253,7 @@ class TrainingRun:
         ended = successes = collisions = 0
         ep_return = 0.0
         for _ in range(cfg.steps_per_iteration):  # loop over time; envs are batched
-            v_ref = sample_reference(self.expert, scan, state, self.ref_generator)
+            v_ref = self.reference(scan, state)
             command = ppo.act(scan, state, v_ref)
             out = env.step(command)
             truncated = out.timeout | (out.reached if self.variant.reward == "navrl" else torch.zeros_like(out.reached))
@@ -258,8 +267,7 @@ class TrainingRun:
                 collisions += int(out.collided.sum())
                 ep_return += float(out.episode_return[out.done].sum())
             scan, state = out.scan, out.state
-        v_ref = sample_reference(self.expert, scan, state, self.ref_generator)
-        ppo.compute_returns(scan, state, v_ref)
+        ppo.compute_returns(scan, state, self.reference(scan, state))
         T = cfg.steps_per_iteration
         stats = {f"reward/{k}": v / T for k, v in sums.items()}
         stats["reward/total"] = sum(stats.values())

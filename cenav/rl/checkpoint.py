@@ -7,7 +7,8 @@ A checkpoint is one torch file (written atomically) holding a dict:
     schedule (LambdaSchedule fields or None), elapsed_s (training wall-clock so far),
     rng (torch CPU RNG + env / PPO generator states), world_seed, history (validation
     points), expert_file (file name next to the checkpoint, or None), config (AdaptConfig
-    as a dict).
+    as a dict). Only tensors and plain containers are stored, so loading uses
+    `weights_only=True` and never runs pickled code from a user-supplied file.
 """
 
 from __future__ import annotations
@@ -44,7 +45,7 @@ def load_checkpoint(path: Path | str) -> dict[str, Any]:
     if not path.is_file():
         raise ConfigError(f"refiner checkpoint {path} does not exist")
     try:
-        payload = torch.load(path, map_location="cpu", weights_only=False)
+        payload = torch.load(path, map_location="cpu", weights_only=True)  # no pickled code
     except (RuntimeError, EOFError, OSError, pickle.UnpicklingError, zipfile.BadZipFile) as exc:
         raise ConfigError(f"refiner checkpoint {path} is corrupt or unreadable: {exc}") from exc
     if not isinstance(payload, dict) or payload.get("format") != CHECKPOINT_FORMAT:

@@ -10,7 +10,7 @@ from torch import Tensor, nn
 from cenav.embodiments.plant import VelocityLimits
 from cenav.errors import ConfigError
 from cenav.rl.checkpoint import load_checkpoint
-from cenav.rl.refiner import ActorCritic, RefinerParams
+from cenav.rl.refiner import ActorCritic, refiner_params_from_dict
 from cenav.sim.observation import Observation
 
 __all__ = ["RefinerPolicy", "build_refiner", "load_expert_beside", "load_refiner_policy", "register", "sample_reference"]
@@ -33,11 +33,11 @@ def sample_reference(expert: nn.Module | None, scan: Tensor, state: Tensor,
 def build_refiner(payload: dict) -> ActorCritic:
     """The ActorCritic described by a checkpoint payload, weights loaded, eval mode."""
     lim = VelocityLimits(*payload["limits"])
-    params = payload["refiner_params"]
-    if not isinstance(params, RefinerParams):
-        raise ConfigError("refiner checkpoint holds no RefinerParams")
-    model = ActorCritic(lim, params)
-    model.load_state_dict(payload["model"])
+    try:
+        model = ActorCritic(lim, refiner_params_from_dict(payload["refiner_params"]))
+        model.load_state_dict(payload["model"])
+    except (KeyError, TypeError, RuntimeError) as exc:
+        raise ConfigError(f"refiner checkpoint does not match the refiner architecture: {exc}") from exc
     return model.eval()
 
 

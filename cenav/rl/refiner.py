@@ -20,7 +20,14 @@ from cenav.embodiments.ideal import DWA_LIMITS
 from cenav.embodiments.plant import VelocityLimits
 from cenav.models.encoder import EncoderParams, StateEncoder
 
-__all__ = ["ACTION_EPS", "ActorCritic", "RefinerParams", "scale_action", "unscale_action"]
+__all__ = [
+    "ACTION_EPS",
+    "ActorCritic",
+    "RefinerParams",
+    "refiner_params_from_dict",
+    "scale_action",
+    "unscale_action",
+]
 
 ACTION_EPS = 1e-4  # v_norm is kept in [eps, 1 - eps] so the Beta log-density stays finite
 
@@ -41,6 +48,14 @@ class RefinerParams:
     critic_hidden: tuple[int, ...] = (256, 128)
     use_reference: bool = True
     beta_offset: float = 1.0
+
+
+def refiner_params_from_dict(values: dict) -> RefinerParams:
+    """Inverse of dataclasses.asdict(RefinerParams) (checkpoints store plain dicts)."""
+    values = dict(values)
+    enc = {k: tuple(v) if isinstance(v, list) else v for k, v in values.pop("encoder").items()}
+    values = {k: tuple(v) if isinstance(v, list) else v for k, v in values.items()}
+    return RefinerParams(encoder=EncoderParams(**enc), **values)
 
 
 def scale_action(v_norm: Tensor, limits: Tensor) -> Tensor:

@@ -10,7 +10,7 @@ from __future__ import annotations
 import torch
 from torch import Tensor
 
-__all__ = ["FAR", "pack_boxes", "point_box_distance", "ray_box_distance"]
+__all__ = ["FAR", "line_box_distances", "pack_boxes", "point_box_distance", "ray_box_distance"]
 
 # Position of the dummy box used for padding: far outside any world [m].
 FAR = 1.0e6
@@ -89,3 +89,40 @@ def ray_box_distance(
     t_hit = torch.clamp(t_near, min=0.0)
     hit = t_far >= t_hit
     return torch.where(hit, torch.clamp(t_hit, max=max_range), torch.full_like(t_hit, max_range))
+
+
+def line_box_distances(
+    ox: Tensor, oy: Tensor, dx: Tensor, dy: Tensor, box: Tensor, max_range: float
+) -> tuple[Tensor, Tensor]:
+    """Hit distances of the two opposite rays o + t d (t >= 0) and o - t d along one line.
+
+    The slab interval [t_near, t_far] of the line (see `ray_box_distance`) serves both:
+    forward hit max(t_near, 0) when t_far >= max(t_near, 0); backward hit max(-t_far, 0)
+    when -t_near >= max(-t_far, 0). Misses return max_range; both are clipped to it.
+
+    Returns:
+        (forward, backward) distances [m], each in the broadcast shape.
+    """
+    cx, cy, c, s, hx, hy = box.unbind(-1)
+    rx = ox - cx
+    ry = oy - cy
+    lx = rx * c + ry * s
+    ly = ry * c - rx * s
+    ux = dx * c + dy * s
+    uy = dy * c - dx * s
+    ux = torch.where(ux.abs() < _TINY, torch.full_like(ux, _TINY), ux)
+    uy = torch.where(uy.abs() < _TINY, torch.full_like(uy, _TINY), uy)
+    ix = 1.0 / ux
+    iy = 1.0 / uy
+    mx = -lx * ix
+    my = -ly * iy
+    ex = hx * ix.abs()
+    ey = hy * iy.abs()
+    t_near = torch.maximum(mx - ex, my - ey)
+    t_far = torch.minimum(mx + ex, my + ey)
+    f_hit = torch.clamp(t_near, min=0.0)
+    b_hit = torch.clamp(-t_far, min=0.0)
+    big = torch.full_like(t_near, max_range)
+    fwd = torch.where(t_far >= f_hit, torch.clamp(f_hit, max=max_range), big)
+    bwd = torch.where(-t_near >= b_hit, torch.clamp(b_hit, max=max_range), big)
+    return fwd, bwd

@@ -19,11 +19,12 @@ import os
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from contextvars import ContextVar
+from typing import Any
 
 import torch
 from torch import Tensor
 
-from cenav.world.geometry import point_box_distance, ray_box_distance
+from cenav.world.geometry import line_box_distances, point_box_distance, ray_box_distance
 
 __all__ = [
     "COMPILE_MIN_PAIRS",
@@ -31,9 +32,12 @@ __all__ = [
     "compile_enabled",
     "eager_only",
     "points_geom",
+    "points_indexed",
     "ray_directions",
     "rays_geom",
+    "rays_indexed",
     "scan_lists",
+    "scan_windowed",
 ]
 
 log = logging.getLogger(__name__)
@@ -49,7 +53,7 @@ _INDUCTOR_OPTIONS = {
     "realize_cpu_opcount_threshold": 1000,
     "realize_cpu_acc_reads_threshold": 1000,
 }
-_compiled: dict[str, Callable[..., Tensor]] = {}
+_compiled: dict[str, Callable[..., Any]] = {}
 _compile_failed = False
 _eager_depth: ContextVar[int] = ContextVar("cenav_eager_depth", default=0)
 
@@ -80,7 +84,18 @@ def ray_directions(yaw: Tensor, num_rays: int) -> tuple[Tensor, Tensor]:
 
 
 def _scan_lists_eager(x: Tensor, y: Tensor, yaw: Tensor, geom: Tensor, num_rays: int, max_range: float) -> Tensor:
-    """t_i = min_k ray_box(o, d_i, box_k): (E,), (E,), (E,), (E, K, 6) -> (E, R)."""
+    """t_i = min_k ray_box(o, d_i, box_k): (E,), (E,), (E,), (E, K, 6) -> (E, R).
+
+    With R even, rays i and i + R/2 are opposite: one slab interval per line serves both
+    (`line_box_distances`), halving the ray–box work.
+    """
+    if num_rays % 2 == 0:
+        half = num_rays // 2
+        dx, dy = ray_directions(yaw, num_rays)
+        fwd, bwd = line_box_distances(
+            x[:, None, None], y[:, None, None], dx[:, :half, None], dy[:, :half, None], geom[:, None], max_range
+        )
+        return torch.cat([fwd.amin(-1), bwd.amin(-1)], dim=1)
     dx, dy = ray_directions(yaw, num_rays)
     t = ray_box_distance(
         x[:, None, None], y[:, None, None], dx[:, :, None], dy[:, :, None], geom[:, None], max_range
@@ -104,13 +119,13 @@ def _points_geom_eager(px: Tensor, py: Tensor, geom: Tensor, cap: float) -> Tens
     return point_box_distance(px[:, None], py[:, None], geom).amin(-1).clamp(max=cap)
 
 
-def _get_compiled(name: str, fn: Callable[..., Tensor], dynamic: bool) -> Callable[..., Tensor]:
+def _get_compiled(name: str, fn: Callable[..., Any], dynamic: bool) -> Callable[..., Any]:
     if name not in _compiled:
         _compiled[name] = torch.compile(fn, dynamic=dynamic, options=_INDUCTOR_OPTIONS)
     return _compiled[name]
 
 
-def _run(name: str, fn: Callable[..., Tensor], pairs: int, *args: object, dynamic: bool = False) -> Tensor | None:
+def _run(name: str, fn: Callable[..., Any], pairs: int, *args: object, dynamic: bool = False) -> Any:
     """Run the compiled `fn` if enabled and worthwhile; None means: use the eager path."""
     global _compile_failed
     if pairs < COMPILE_MIN_PAIRS or not compile_enabled():
@@ -180,3 +195,131 @@ def points_geom(px: Tensor, py: Tensor, geom: Tensor, cap: float) -> Tensor:
     step = max(1, _EAGER_CHUNK // max(1, K))
     parts = [_points_geom_eager(px[i : i + step], py[i : i + step], geom[i : i + step], cap) for i in range(0, M, step)]
     return parts[0] if len(parts) == 1 else torch.cat(parts)
+
+
+def _rays_indexed_eager(
+    x: Tensor, y: Tensor, dx: Tensor, dy: Tensor, rows: Tensor, lists: Tensor, base: Tensor, packed: Tensor, max_range: float
+) -> Tensor:
+    """Like `rays_geom`, with the box gather inside (fused when compiled): ray m uses boxes
+    packed[base_m + lists[rows_m, k]]."""
+    geom = packed[lists[rows].long() + base[:, None]]
+    return _rays_geom_eager(x, y, dx, dy, geom, max_range)
+
+
+def _points_indexed_eager(px: Tensor, py: Tensor, rows: Tensor, lists: Tensor, base: Tensor, packed: Tensor, cap: float) -> Tensor:
+    """Like `points_geom`, with the box gather inside (fused when compiled)."""
+    geom = packed[lists[rows].long() + base[:, None]]
+    return _points_geom_eager(px, py, geom, cap)
+
+
+def rays_indexed(
+    x: Tensor, y: Tensor, dx: Tensor, dy: Tensor, rows: Tensor, lists: Tensor, base: Tensor, packed: Tensor, max_range: float
+) -> Tensor:
+    """Nearest hit of M rays over their own box lists without materialising the (M, K, 6)
+    gather when compiled.
+
+    Args:
+        x, y, dx, dy: (M,) origins [m] and unit directions; rows: (M,) long rows of `lists`;
+        lists: (L, K) int32 box indices within a world; base: (M,) long offset of the ray's
+        world in `packed`; packed: (W * (B + 1), 6) packed boxes; max_range: [m].
+    Returns:
+        (M,) distances [m].
+    """
+    M, K = rows.shape[0], lists.shape[1]
+    out = _run("rays_indexed", _rays_indexed_eager, M * K, x, y, dx, dy, rows, lists, base, packed, max_range, dynamic=True)
+    if out is not None:
+        return out
+    step = max(1, _EAGER_CHUNK // max(1, K))
+    parts = [
+        _rays_indexed_eager(x[s], y[s], dx[s], dy[s], rows[s], lists, base[s], packed, max_range)
+        for s in (slice(i, i + step) for i in range(0, M, step))  # memory chunks
+    ]
+    return parts[0] if len(parts) == 1 else torch.cat(parts)
+
+
+def points_indexed(px: Tensor, py: Tensor, rows: Tensor, lists: Tensor, base: Tensor, packed: Tensor, cap: float) -> Tensor:
+    """Clearance of M points over their own box lists (see `rays_indexed`): (M,) -> (M,) [m]."""
+    M, K = rows.shape[0], lists.shape[1]
+    out = _run("points_indexed", _points_indexed_eager, M * K, px, py, rows, lists, base, packed, cap, dynamic=True)
+    if out is not None:
+        return out
+    step = max(1, _EAGER_CHUNK // max(1, K))
+    parts = [
+        _points_indexed_eager(px[s], py[s], rows[s], lists, base[s], packed, cap)
+        for s in (slice(i, i + step) for i in range(0, M, step))  # memory chunks
+    ]
+    return parts[0] if len(parts) == 1 else torch.cat(parts)
+
+
+# Windowed scan: rays evaluated per box (a box seen from q subtends at most WINDOW rays unless
+# it is one of the WIDE nearest/biggest boxes, which are evaluated against every ray).
+WINDOW = 24
+WIDE = 8
+
+
+def _scan_windowed_eager(
+    x: Tensor, y: Tensor, yaw: Tensor, geom: Tensor, num_rays: int, max_range: float
+) -> tuple[Tensor, Tensor]:
+    """Exact min over the listed boxes using angular windows.
+
+    A box with bounding radius rho = ||h|| whose centre is at distance d > rho and body
+    bearing beta from q can only be hit by rays with body angle in [beta - s, beta + s],
+    s = asin(rho / d), i.e. ray indices ceil((beta - s) / D) .. floor((beta + s) / D),
+    D = 2 pi / R. Boxes beyond max_range + rho cannot be hit at all. Each box is evaluated
+    on the WINDOW rays starting at its first index (scatter-min into the scan); the WIDE
+    boxes with the most rays are also evaluated on every ray. Envs with more than WIDE boxes
+    wider than WINDOW rays are returned in `overflow` (the caller recomputes them).
+
+    Args: (E,) x, y, yaw; (E, K, 6) geom. Returns: (E, R) distances, (E,) bool overflow.
+    """
+    E, K = geom.shape[:2]
+    step = 2 * math.pi / num_rays
+    rx = geom[..., 0] - x[:, None]
+    ry = geom[..., 1] - y[:, None]
+    d = torch.sqrt(rx * rx + ry * ry)
+    rho = torch.sqrt(geom[..., 4] ** 2 + geom[..., 5] ** 2)
+    beta = torch.atan2(ry, rx) - yaw[:, None]
+    s = torch.asin(torch.clamp(rho / torch.clamp(d, min=1e-6), max=1.0)) + 1e-3  # margin [rad]
+    r_lo = torch.ceil((beta - s) / step)
+    count = torch.floor((beta + s) / step) - r_lo + 1
+    reachable = d - rho < max_range
+    wide = ((d <= rho * 1.0001) | (count > WINDOW)) & reachable
+    # score: wide boxes first, by width
+    score = torch.where(wide, count + 1e3 * (d <= rho * 1.0001).float(), torch.full_like(count, -1.0))
+    top, top_idx = torch.topk(score, min(WIDE + 1, K), dim=1)
+    overflow = top[:, -1] >= 0 if K > WIDE else torch.zeros(E, dtype=torch.bool, device=x.device)
+    wide_idx = top_idx[:, :WIDE]
+    gw = torch.gather(geom, 1, wide_idx[..., None].expand(-1, -1, 6))
+    full = _scan_lists_eager(x, y, yaw, gw, num_rays, max_range)  # (E, R)
+    j = torch.arange(WINDOW, device=x.device)
+    ridx = torch.remainder(r_lo.long()[..., None] + j, num_rays).reshape(E, -1)  # (E, K * W)
+    dx, dy = ray_directions(yaw, num_rays)  # the same directions as the full scan
+    tw = ray_box_distance(
+        x[:, None, None],
+        y[:, None, None],
+        torch.gather(dx, 1, ridx).reshape(E, K, WINDOW),
+        torch.gather(dy, 1, ridx).reshape(E, K, WINDOW),
+        geom[:, :, None, :],
+        max_range,
+    )
+    tw = torch.where(reachable[..., None], tw, torch.full_like(tw, max_range))
+    out = full.scatter_reduce(1, ridx, tw.reshape(E, -1), reduce="amin", include_self=True)
+    return out, overflow
+
+
+def scan_windowed(x: Tensor, y: Tensor, yaw: Tensor, geom: Tensor, num_rays: int, max_range: float) -> Tensor:
+    """Same result as `scan_lists` (exact over the listed boxes), computed with angular
+    windows: ~WIDE * R + K * WINDOW ray–box tests per env instead of K * R."""
+    E, K = geom.shape[:2]
+    if K <= WIDE or num_rays <= 2 * WINDOW:
+        return scan_lists(x, y, yaw, geom, num_rays, max_range)
+    pairs = E * (WIDE * num_rays + K * WINDOW)
+    res = _run("windowed", _scan_windowed_eager, pairs, x, y, yaw, geom, num_rays, max_range)
+    if res is None:
+        res = _scan_windowed_eager(x, y, yaw, geom, num_rays, max_range)
+    out, overflow = res
+    if bool(overflow.any()):
+        (m,) = overflow.nonzero(as_tuple=True)
+        out = out.clone()
+        out[m] = scan_lists(x[m], y[m], yaw[m], geom[m], num_rays, max_range)
+    return out

@@ -6,11 +6,13 @@ The robot disc of radius r is reduced to a point by inflating the boxes by r
 cells its segment crosses are free, so no corner is cut) and Dijkstra gives the length.
 
 Error bound: 16-connected moves approximate any direction within 13.3 deg, so a grid path
-is at most 1/cos(13.28 deg) - 1 = 2.75 % longer than the straight segments it replaces,
-plus the snapping of start and goal to cell centres (<= res / sqrt(2) each, added back as
-straight offsets). Obstacle boundaries are resolved to +- res / 2 (cell centres are exact),
-so a gap narrower than 2 r + res may be judged open or closed either way. With the default
-res = 0.05 m: L_true - 0.1 m <= L <= 1.0275 L_true + 0.1 m.
+is at most 1/cos(13.28 deg) - 1 = 2.75 % longer than the straight segments it replaces;
+start and goal are snapped to cell centres (<= res / sqrt(2) each, added back as straight
+offsets); obstacle boundaries are resolved to +- res / 2 (cell centres are exact), so a gap
+narrower than 2 r + res may be judged open or closed either way; and the path keeps about
+one extra cell from each obstacle corner it rounds (measured: ~4 res per rounded corner).
+With the default res = 0.05 m:
+    L_true - 0.1 m <= L <= 1.0275 L_true + 0.1 m + 0.2 m per rounded corner.
 """
 
 from __future__ import annotations

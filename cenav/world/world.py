@@ -18,7 +18,15 @@ from torch import Tensor
 
 from cenav.errors import ConfigError
 from cenav.world.index import SpatialIndex, build_index
-from cenav.world.kernels import clearance_lists, points_geom, ray_directions, rays_geom, scan_lists
+from cenav.world.kernels import (
+    clearance_lists,
+    points_geom,
+    points_indexed,
+    ray_directions,
+    rays_geom,
+    rays_indexed,
+    scan_lists,
+)
 
 __all__ = ["World", "concat_worlds"]
 
@@ -144,7 +152,8 @@ class World:
     ) -> Tensor:
         """Rays (M,) not certified by tier 1: tier-2 list, then all boxes where still needed."""
         ind = self.index
-        t = rays_geom(x, y, dx, dy, ind.packed[w[:, None], ind.cell_boxes2[w, cell]], max_range)
+        rows, base, lists, packed = self._tier2_rows(w, cell)
+        t = rays_indexed(x, y, dx, dy, rows, lists, base, packed, max_range)
         flagged = t > ind.cert2[w, cell] - off
         if bool(flagged.any()):
             (m,) = flagged.nonzero(as_tuple=True)
@@ -154,12 +163,20 @@ class World:
     def _points_tier2(self, px: Tensor, py: Tensor, w: Tensor, cell: Tensor, off: Tensor, cap: float) -> Tensor:
         """Points (M,) not certified by tier 1: tier-2 list, then all boxes where still needed."""
         ind = self.index
-        c = points_geom(px, py, ind.packed[w[:, None], ind.cell_boxes2[w, cell]], cap)
+        rows, base, lists, packed = self._tier2_rows(w, cell)
+        c = points_indexed(px, py, rows, lists, base, packed, cap)
         flagged = c > ind.cert2[w, cell] - off
         if bool(flagged.any()):
             (m,) = flagged.nonzero(as_tuple=True)
             c[m] = self._chunked_all(points_geom, w[m], px[m], py[m], cap)
         return c
+
+    def _tier2_rows(self, w: Tensor, cell: Tensor) -> tuple[Tensor, Tensor, Tensor, Tensor]:
+        """Flat views for the tier-2 kernels: list row w * G + cell, box offset w * (B + 1),
+        the (W * G, K2) lists and the (W * (B + 1), 6) packed boxes."""
+        ind = self.index
+        G, B1 = ind.cell_boxes2.shape[1], ind.packed.shape[1]
+        return w * G + cell, w * B1, ind.cell_boxes2.reshape(-1, ind.cell_boxes2.shape[2]), ind.packed.reshape(-1, 6)
 
     def _chunked_all(self, fn: Callable[..., Tensor], w: Tensor, *args: Any) -> Tensor:
         """fn(*query_args, all boxes of the query's world, last_arg) over memory chunks -> (M,)."""

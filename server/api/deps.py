@@ -1,4 +1,8 @@
-"""FastAPI dependencies: the store, settings, dispatcher and the bearer-token check."""
+"""FastAPI dependencies: the store, settings, dispatcher and the bearer-token check.
+
+They are `async def` on purpose: FastAPI runs a plain `def` dependency in the thread pool,
+one hop per dependency per request, and under load those hops queue behind the work.
+"""
 
 from __future__ import annotations
 
@@ -15,23 +19,23 @@ from server.settings import Settings
 __all__ = ["DispatcherDep", "PlannerDep", "SettingsDep", "StoreDep", "TokenDep"]
 
 
-def _store(request: Request) -> Store:
+async def _store(request: Request) -> Store:
     return request.app.state.store
 
 
-def _settings(request: Request) -> Settings:
+async def _settings(request: Request) -> Settings:
     return request.app.state.settings
 
 
-def _planner(request: Request) -> Planner:
+async def _planner(request: Request) -> Planner:
     return request.app.state.planner
 
 
-def _dispatcher(request: Request) -> Dispatcher | None:
+async def _dispatcher(request: Request) -> Dispatcher | None:
     return request.app.state.dispatcher
 
 
-def _check_token(
+async def _check_token(
     request: Request, authorization: Annotated[str | None, Header(include_in_schema=False)] = None
 ) -> None:
     """401 unless `Authorization: Bearer <CENAV_API_TOKEN>` (when a token is configured)."""

@@ -61,9 +61,13 @@ class Store:
 
         Raises `IntegrityError` when an idempotency key is already taken.
         """
-        rows = []
+        rows: dict[int, Job] = {}
+        parents = {d.parent_id for d in drafts if d.parent_id}
+        # a parent row goes in before the children that reference it (foreign key)
+        order = sorted(range(len(drafts)), key=lambda i: drafts[i].id not in parents)
         with self.session.begin() as s:
-            for d in drafts:
+            for i in order:
+                d = drafts[i]
                 job = Job(
                     id=d.id or new_id(),
                     kind=d.kind,
@@ -85,8 +89,8 @@ class Store:
                 s.add(job)
                 s.flush()
                 s.add(JobEvent(job_id=job.id, type="state", data={"state": "queued"}, created_at=utcnow()))
-                rows.append(job)
-        return rows
+                rows[i] = job
+        return [rows[i] for i in range(len(drafts))]
 
     def get_job(self, job_id: str) -> Job | None:
         """The job with `job_id`, or None."""

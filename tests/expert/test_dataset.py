@@ -83,7 +83,7 @@ def test_other_parameters_are_refused_unless_overwrite(tmp_path: Path) -> None:
     root = tmp_path / "d"
     DatasetWriter(root, PARAMS).write_shard(*_shard(10, 1), seed=1)
     other = {**PARAMS, "seed": 1}
-    with pytest.raises(ConfigError, match="other parameters.*seed"):
+    with pytest.raises(ConfigError, match=r"other parameters.*seed"):
         DatasetWriter(root, other)
     w = DatasetWriter(root, other, overwrite=True)
     assert w.shards == []

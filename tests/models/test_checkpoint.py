@@ -50,7 +50,7 @@ def test_every_kind_round_trips_and_samples_e_n_3(tmp_path: Path, kind: str) -> 
 
 def test_loading_another_kind_is_a_config_error(tmp_path: Path) -> None:
     path = save_expert(tmp_path / "r.pt", build_expert("regression"))
-    with pytest.raises(ConfigError, match="'regression' expert.*'velflow' expert is required"):
+    with pytest.raises(ConfigError, match=r"'regression' expert.*'velflow' expert is required"):
         load_expert(path, expect_kind="velflow")
 
 

@@ -95,3 +95,28 @@ def test_guided_run_saves_a_policy_that_eval_can_load(tmp_path):
     register()
     assert build_policy(str(res.checkpoint), "go2").__class__.__name__ == "RefinerPolicy"
     assert build_policy(str(tmp_path / "run"), "go2").__class__.__name__ == "RefinerPolicy"
+
+
+def test_minutes_budget_plans_iterations_from_measured_time_and_keeps_schedule(tmp_path):
+    flow = save_expert(tmp_path / "flow.pt", build_expert("velflow", VelFlowParams(num_layers=2, hidden=32, encoder=ENC)))
+    cfg = dataclasses.replace(TINY, variant="cenav", expert=str(flow), iterations=0, minutes=0.04, estimate_after=2)
+    res = adapt(cfg, tmp_path / "run")
+    ck = load_checkpoint(res.checkpoint)
+    assert res.ett_s >= 0.04 * 60
+    planned = ck["planned_iterations"]
+    assert planned is not None and planned >= 2
+    assert ck["schedule"] == {"start": 0.5, "end": 0.05, "decay_start": round(0.1 * planned),
+                              "decay_end": round(0.5 * planned)}
+
+
+def test_foreign_or_corrupt_files_are_not_refiner_checkpoints(tmp_path):
+    from cenav.rl.policy import _checkpoint_loader
+
+    flow = save_expert(tmp_path / "flow.pt", build_expert("velflow", VelFlowParams(num_layers=2, hidden=32, encoder=ENC)))
+    junk = tmp_path / "junk.pt"
+    junk.write_bytes(b"not a checkpoint")
+    for path in (flow, junk, tmp_path / "missing.pt"):
+        with pytest.raises(ConfigError):
+            load_checkpoint(path)
+    assert _checkpoint_loader(flow, None, "cpu") is None
+    assert _checkpoint_loader(junk, None, "cpu") is None

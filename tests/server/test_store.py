@@ -95,3 +95,11 @@ def test_cancel_of_an_undispatched_job_is_immediate_and_of_a_dispatched_one_is_a
     store.mark_dispatched(b.id, "actor-b")
     flagged = store.request_cancel(b.id)
     assert flagged is not None and flagged.state == "queued" and store.cancel_requested(b.id)
+
+
+def test_an_experiment_parent_and_its_children_insert_together(store: Store) -> None:
+    child = JobDraft(kind="evaluate", spec={}, id="j-child", parent_id="j-parent")
+    parent = JobDraft(kind="experiment", spec={}, id="j-parent", depends_on=("j-child",))
+    rows = store.create_jobs([child, parent])
+    assert [r.id for r in rows] == ["j-child", "j-parent"]
+    assert store.list_jobs(parent_id="j-parent")[1] == 1

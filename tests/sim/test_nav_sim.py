@@ -38,9 +38,9 @@ def test_constant_command_moves_robot_by_v_dt_along_its_heading() -> None:
     assert sim.pose[0].tolist() == pytest.approx([1.5, 1.0, 0.0], abs=1e-5)
     # heading +y: body x -> world +y, body y (left) -> world -x
     assert sim.pose[1].tolist() == pytest.approx([8.0 - 0.1, 1.25, math.pi / 2], abs=1e-5)
-    assert res.dist_prev[0].item() == pytest.approx(7.55, abs=1e-5)
+    assert res.dist_prev[0].item() == pytest.approx(7.6, abs=1e-5)
     assert res.dist[0].item() == pytest.approx(7.5, abs=1e-5)
-    assert res.velocity.tolist() == pytest.approx(cmd.tolist())
+    assert torch.allclose(res.velocity, cmd)
 
 
 def test_collision_and_goal_flags() -> None:

@@ -39,10 +39,12 @@ def test_wall_with_one_gap_gives_the_detour_length() -> None:
     world = _world([[5.0, 4.0, 0.1, 4.0, 0.0]])
     start, goal = np.array([[3.0, 2.0]]), np.array([[7.0, 2.0]])
     length = shortest_path_lengths(world, 0, start, goal, radius=0.2)[0]
-    # taut string around the wall's top corners, inflated by the radius: via (4.9, 8) and (5.1, 8)
-    # (the inflated corner arcs shorten it by < 0.05 m; the grid adds <= 2.75 %)
-    detour = math.hypot(1.9, 6.0) + 0.2 + math.hypot(1.9, 6.0)
-    assert detour - 0.15 <= length <= BOUND * detour + 0.1
+    # taut string: tangent from the start to the inflated corner disc (centre (4.9, 8),
+    # r = 0.2), arc over it (heading 74.25 deg -> 0), 0.2 m along the top, and back down
+    d = math.hypot(1.9, 6.0)
+    heading = math.atan2(6.0, 1.9) + math.asin(0.2 / d)
+    detour = 2 * (math.sqrt(d * d - 0.04) + 0.2 * heading) + 0.2  # 13.30 m
+    assert detour - 0.1 <= length <= BOUND * detour + 0.1 + 2 * 0.2  # two rounded corners
 
 
 def test_blocked_goal_has_infinite_path_length() -> None:

@@ -7,11 +7,11 @@ import math
 import numpy as np
 import pytest
 import torch
+from world_reference import reference_ray_cast
 
 from cenav.world.corridor import corridor_world
 from cenav.world.forest import obstacle_forest
 from cenav.world.world import World
-from world_reference import reference_ray_cast
 
 
 def _random_poses(world: World, n: int, seed: int) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:

@@ -10,6 +10,7 @@ from typing import Annotated, Literal
 import anyio
 from fastapi import APIRouter, Body, Header, HTTPException, Query, Request, Response
 from fastapi.responses import FileResponse, JSONResponse, StreamingResponse
+from pydantic import BaseModel
 from sqlalchemy.exc import IntegrityError
 
 from server.api.deps import DispatcherDep, PlannerDep, SettingsDep, StoreDep, TokenDep
@@ -34,6 +35,11 @@ def _get(store: StoreDep, job_id: str) -> Job:
     return job
 
 
+def _json(model: BaseModel, status_code: int = 200) -> Response:
+    """`model` as a JSON response, serialised once (in the worker thread, not the event loop)."""
+    return Response(content=model.model_dump_json(), status_code=status_code, media_type="application/json")
+
+
 def _refused(exc: RefusedError) -> JSONResponse:
     loc = ["body", "spec", *exc.loc] if exc.loc != ("kind",) else ["body", "kind"]
     return JSONResponse(status_code=422, content={"detail": [{"loc": loc, "msg": exc.msg, "type": "value_error"}]})
@@ -42,7 +48,8 @@ def _refused(exc: RefusedError) -> JSONResponse:
 @router.post("", status_code=201, response_model=JobPublic, dependencies=[TokenDep],
              responses={200: {"model": JobPublic, "description": "repeated Idempotency-Key"},
                         401: {"description": "missing or wrong token"}})
-def submit_job(
+async def submit_job(
+    request: Request,
     create: Annotated[JobCreate, Body()],
     store: StoreDep,
     settings: SettingsDep,
@@ -51,28 +58,33 @@ def submit_job(
     idempotency_key: Annotated[str | None, Header(max_length=255)] = None,
 ) -> Response | JobPublic:
     """Submit a job; chains a pretrain or expands an experiment into child jobs."""
-    if idempotency_key:
-        existing = store.find_idempotent(idempotency_key)
-        if existing is not None:
-            return JSONResponse(status_code=200, content=job_public(existing, settings).model_dump(mode="json"))
-    try:
-        plan = planner.plan(create.kind, create.spec, create.submitted_by, idempotency_key)
-    except RefusedError as exc:
-        return _refused(exc)
-    try:
-        rows = store.create_jobs(plan.drafts)
-    except IntegrityError:
-        existing = store.find_idempotent(idempotency_key or "")
-        if existing is None:
-            raise
-        return JSONResponse(status_code=200, content=job_public(existing, settings).model_dump(mode="json"))
-    if dispatcher is not None:
-        dispatcher.wake()
-    return job_public(rows[-1], settings)
+
+    def work() -> Response:
+        if idempotency_key:
+            existing = store.find_idempotent(idempotency_key)
+            if existing is not None:
+                return _json(job_public(existing, settings), 200)
+        try:
+            plan = planner.plan(create.kind, create.spec, create.submitted_by, idempotency_key)
+        except RefusedError as exc:
+            return _refused(exc)
+        try:
+            rows = store.create_jobs(plan.drafts)
+        except IntegrityError:
+            existing = store.find_idempotent(idempotency_key or "")
+            if existing is None:
+                raise
+            return _json(job_public(existing, settings), 200)
+        if dispatcher is not None:
+            dispatcher.wake()
+        return _json(job_public(rows[-1], settings), 201)
+
+    return await anyio.to_thread.run_sync(work, limiter=request.app.state.write_limiter)
 
 
 @router.get("", response_model=JobList)
-def list_jobs(
+async def list_jobs(
+    request: Request,
     store: StoreDep,
     settings: SettingsDep,
     kind: Kind | None = None,
@@ -81,11 +93,15 @@ def list_jobs(
     parent_id: Annotated[str | None, Query(max_length=32)] = None,
     limit: Annotated[int, Query(ge=1, le=500)] = 50,
     offset: Annotated[int, Query(ge=0, le=10**9)] = 0,
-) -> JobList:
-    """Jobs, newest first, filtered by kind / robot / state, paginated."""
-    items, total = store.list_jobs(kind=kind, robot=robot, state=state, limit=limit, offset=offset,
-                                   parent_id=parent_id)
-    return JobList(items=[job_public(j, settings) for j in items], total=total)
+) -> Response:
+    """Jobs, newest first, filtered by kind / robot / state / parent, paginated."""
+
+    def work() -> Response:
+        items, total = store.list_jobs(kind=kind, robot=robot, state=state, limit=limit, offset=offset,
+                                       parent_id=parent_id)
+        return _json(JobList(items=[job_public(j, settings) for j in items], total=total))
+
+    return await anyio.to_thread.run_sync(work, limiter=request.app.state.read_limiter)
 
 
 @router.get("/{job_id}", response_model=JobPublic, responses={404: {"description": "no such job"}})
