@@ -2,7 +2,7 @@
 
 Fires `--jobs` (200) concurrent real job submissions (`evaluate` DWA on suite `smoke`) and
 holds `--watchers` (50) concurrent SSE streams on `/api/events`, while sampling the latency of
-`GET /api/jobs` back to back. Then checks that every submitted job is recorded, counts 5xx
+`GET /api/jobs` ten times a second from a separate process. Then checks that every submitted job is recorded, counts 5xx
 answers, cancels the jobs it left queued or running, and stops the stack it started.
 
 Without `--server` it starts the embedded stack (`python -m server.launch`: real Ray, real
@@ -20,6 +20,7 @@ from __future__ import annotations
 import argparse
 import asyncio
 import json
+import multiprocessing as mp
 import os
 import signal
 import socket
@@ -55,6 +56,9 @@ class Report:
     list_p50_ms: float = 0.0
     list_p95_ms: float = 0.0
     list_max_ms: float = 0.0
+    list_p95_burst_ms: float = 0.0  # while the submissions are in flight
+    list_p95_after_ms: float = 0.0  # after the last submission answered
+    load_avg_1min: float = 0.0  # machine load when the run ended (other processes share the CPUs)
     watchers: int = 0
     watchers_connected: int = 0
     watcher_events_total: int = 0
@@ -162,30 +166,40 @@ async def _watch(client: httpx.AsyncClient, seconds: float, rep: Report, counts:
         counts.append(n)
 
 
-async def _sample_list(client: httpx.AsyncClient, stop: asyncio.Event, rep: Report, lat: list[float],
-                       period_s: float = 0.1) -> None:
-    """GET /api/jobs (first page of 50) every `period_s` until `stop`, open loop.
+def _sampler_process(server: str, token: str | None, stop: Any, submitted: Any, out: Any,
+                     period_s: float = 0.1) -> None:
+    """GET /api/jobs (first page of 50) every `period_s` until `stop`, open loop, in its own process.
 
     Requests start on a fixed clock whether or not the previous one has answered, so a slow
     spell is sampled as often as a quiet one (a closed loop would hide it behind one sample).
+    The process has its own event loop: the load generator's work does not delay the timing.
+    Sends a list of (latency [ms] | None on transport error, during the burst, status) to `out`.
     """
 
-    async def one() -> None:
-        t0 = time.perf_counter()
-        try:
-            r = await client.get("/api/jobs", params={"limit": 50})
-        except httpx.HTTPError:
-            rep.submit_errors.append("GET /api/jobs: transport error")
-            return
-        lat.append(1000 * (time.perf_counter() - t0))
-        if r.status_code >= 500:
-            rep.status_5xx += 1
+    async def main() -> list[tuple[float | None, bool, int]]:
+        samples: list[tuple[float | None, bool, int]] = []
+        headers = {"Authorization": f"Bearer {token}"} if token else {}
+        async with httpx.AsyncClient(base_url=server, headers=headers, timeout=httpx.Timeout(30.0)) as client:
 
-    tasks = []
-    while not stop.is_set():
-        tasks.append(asyncio.create_task(one()))
-        await asyncio.sleep(period_s)
-    await asyncio.gather(*tasks)
+            async def one() -> None:
+                in_burst = not submitted.is_set()
+                t0 = time.perf_counter()
+                try:
+                    r = await client.get("/api/jobs", params={"limit": 50})
+                except httpx.HTTPError:
+                    samples.append((None, in_burst, 0))
+                    return
+                samples.append((1000 * (time.perf_counter() - t0), in_burst, r.status_code))
+
+            tasks = []
+            while not stop.is_set():
+                tasks.append(asyncio.create_task(one()))
+                await asyncio.sleep(period_s)
+            await asyncio.gather(*tasks)
+        return samples
+
+    out.send(asyncio.run(main()))
+    out.close()
 
 
 async def _recorded(client: httpx.AsyncClient) -> set[str]:
@@ -207,20 +221,35 @@ async def run_load(server: str, jobs: int, watchers: int, watch_s: float, token:
     t_begin = time.monotonic()
     async with httpx.AsyncClient(base_url=server, headers=headers, limits=limits,
                                  timeout=httpx.Timeout(60.0)) as client:
-        start, stop = asyncio.Event(), asyncio.Event()
+        start, submitted = asyncio.Event(), asyncio.Event()
+        burst: list[bool] = []
         ids: list[str] = []
         submit_lat: list[float] = []
         list_lat: list[float] = []
         counts: list[int] = []
         watch_tasks = [asyncio.create_task(_watch(client, watch_s, rep, counts, start)) for _ in range(watchers)]
-        sampler = asyncio.create_task(_sample_list(client, stop, rep, list_lat))
+        ctx = mp.get_context("spawn")
+        p_stop, p_submitted = ctx.Event(), ctx.Event()
+        recv, send = ctx.Pipe(duplex=False)
+        sampler = ctx.Process(target=_sampler_process, args=(server, token, p_stop, p_submitted, send), daemon=True)
+        sampler.start()
         await asyncio.sleep(1.0)  # watchers connected before the burst, so they see it
         submits = [asyncio.create_task(_submit(client, i, rep, ids, submit_lat, start)) for i in range(jobs)]
         start.set()
         await asyncio.gather(*submits)
+        submitted.set()
+        p_submitted.set()
         await asyncio.gather(*watch_tasks)
-        stop.set()
-        await sampler
+        p_stop.set()
+        samples = await asyncio.to_thread(recv.recv)
+        sampler.join(timeout=10)
+        for ms, in_burst, status in samples:
+            if ms is None:
+                rep.submit_errors.append("GET /api/jobs: transport error")
+                continue
+            list_lat.append(ms)
+            burst.append(in_burst)
+            rep.status_5xx += status >= 500
 
         rep.jobs_accepted = len(ids)
         recorded = await _recorded(client)
@@ -236,6 +265,9 @@ async def run_load(server: str, jobs: int, watchers: int, watch_s: float, token:
     rep.list_samples = len(list_lat)
     rep.list_p50_ms, rep.list_p95_ms = _pct(list_lat, 0.5), _pct(list_lat, 0.95)
     rep.list_max_ms = max(list_lat, default=0.0)
+    rep.list_p95_burst_ms = _pct([v for v, b in zip(list_lat, burst, strict=True) if b], 0.95)
+    rep.list_p95_after_ms = _pct([v for v, b in zip(list_lat, burst, strict=True) if not b], 0.95)
+    rep.load_avg_1min = os.getloadavg()[0]
     rep.watcher_events_total = sum(counts)
     rep.watcher_events_min = min(counts, default=0)
     rep.duration_s = time.monotonic() - t_begin
@@ -281,6 +313,9 @@ def main(argv: list[str] | None = None) -> int:
         print(f"POST /api/jobs latency: p50 {rep.submit_p50_ms:.0f} ms, p95 {rep.submit_p95_ms:.0f} ms")
         print(f"GET /api/jobs latency over {rep.list_samples} samples: p50 {rep.list_p50_ms:.1f} ms, "
               f"p95 {rep.list_p95_ms:.1f} ms, max {rep.list_max_ms:.1f} ms (target p95 < {P95_TARGET_MS:.0f} ms)")
+        print(f"  p95 during the submission burst {rep.list_p95_burst_ms:.1f} ms, after it "
+              f"{rep.list_p95_after_ms:.1f} ms; machine load average {rep.load_avg_1min:.1f} "
+              f"on {os.cpu_count()} CPUs")
         print(f"SSE watchers: {rep.watchers_connected}/{rep.watchers} connected, {rep.watcher_events_total} job "
               f"events received (min {rep.watcher_events_min} per watcher)")
         print(f"5xx answers: {rep.status_5xx}; submit errors: {len(rep.submit_errors)}")

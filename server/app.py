@@ -18,6 +18,7 @@ from fastapi import FastAPI
 
 from server.api.hub import EventHub
 from server.api.routes import events, experts, health, jobs, results, robots
+from server.api.routes import viewer as viewer_routes
 from server.db.session import upgrade_schema
 from server.db.store import Store
 from server.dispatcher import Dispatcher
@@ -80,7 +81,7 @@ def create_app(settings: Settings | None = None, viewer: Any = None) -> FastAPI:
     app = FastAPI(title="CE-Nav service", version="0.1.0", lifespan=lifespan,
                   description="Jobs (pretrain, adapt, evaluate, experiment), robots, experts, results.")
     app.state.viewer = viewer
-    for module in (jobs, events, robots, experts, results, health):
+    for module in (jobs, events, robots, experts, results, health, viewer_routes):
         app.include_router(module.router)
     static = _static_dir()
     if static is not None:

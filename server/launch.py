@@ -8,9 +8,13 @@ API joins or starts Ray. Ctrl-C (SIGINT) or SIGTERM stops all of it.
 from __future__ import annotations
 
 import logging
+import signal
 import sys
+import threading
+import time
 from typing import Any
 
+from server.api.public import mlflow_public_url
 from server.settings import Settings
 
 __all__ = ["main", "run_stack"]
@@ -31,6 +35,20 @@ def _start_viewer(settings: Settings) -> Any:
         return None
 
 
+def _announce_when_up(server: Any, settings: Settings, viewer_up: bool) -> None:
+    """Print the URLs once uvicorn listens (after Ray started and the schema migrated)."""
+    while not server.started:
+        if server.should_exit:
+            return
+        time.sleep(0.2)
+    host = settings.public_host or settings.host
+    _log.info("CE-Nav is up:\n  dashboard  http://%s:%d/\n  API        http://%s:%d/api  (docs: /docs)"
+              "\n  MLflow UI  %s\n  viewer     %s\n  data       %s\nCtrl-C stops everything.",
+              host, settings.port, host, settings.port, mlflow_public_url(settings),
+              f"http://{host}:{settings.viewer_port}" if viewer_up else "(not started)",
+              settings.data_dir.resolve())
+
+
 def run_stack(settings: Settings) -> None:
     """Run MLflow, viewer, Ray and the API until interrupted, then stop each cleanly."""
     import uvicorn
@@ -43,18 +61,17 @@ def run_stack(settings: Settings) -> None:
     viewer = None
     try:
         if not settings.mlflow_uri:
-            _log.info("starting MLflow on %s ...", settings.tracking_uri)
+            _log.info("starting MLflow on %s, then the viewer, Ray and the API ...", settings.tracking_uri)
             mlflow_proc = start_mlflow_server(settings.data_dir / "mlflow", settings.mlflow_port, "127.0.0.1")
             wait_healthy(settings.tracking_uri, mlflow_proc)
         viewer = _start_viewer(settings)
-        host = settings.public_host or settings.host
-        _log.info("CE-Nav is up:\n  dashboard  http://%s:%d/\n  API        http://%s:%d/api  (docs: /docs)"
-                  "\n  MLflow     %s\n  viewer     %s\n  data       %s\nCtrl-C stops everything.",
-                  host, settings.port, host, settings.port, settings.tracking_uri,
-                  f"http://{host}:{settings.viewer_port}" if viewer is not None else "(not started)",
-                  settings.data_dir.resolve())
-        uvicorn.run(create_app(settings), host=settings.host, port=settings.port, log_level="warning")
+        server = uvicorn.Server(uvicorn.Config(create_app(settings, viewer=viewer), host=settings.host,
+                                               port=settings.port, log_level="warning"))
+        threading.Thread(target=_announce_when_up, args=(server, settings, viewer is not None),
+                         name="cenav-announce", daemon=True).start()
+        server.run()  # returns after SIGINT / SIGTERM (uvicorn re-raises SIGINT as KeyboardInterrupt)
     finally:
+        signal.signal(signal.SIGINT, signal.SIG_IGN)  # a second Ctrl-C must not cut the clean-up short
         if viewer is not None:
             try:
                 viewer.stop()

@@ -29,7 +29,9 @@ def start_mlflow_server(data_dir: Path, port: int, host: str = "127.0.0.1",
         "--serve-artifacts", "--host", host, "--port", str(port), "--workers", "1",
     ]
     out = (log_file or data_dir / "mlflow-server.log").open("ab")
-    env = {**os.environ, "MLFLOW_ENABLE_ARTIFACTS_PROGRESS_BAR": "false"}
+    # no job runner: it forks ~8 huey consumer processes for GenAI jobs CE-Nav never submits
+    env = {**os.environ, "MLFLOW_ENABLE_ARTIFACTS_PROGRESS_BAR": "false",
+           "MLFLOW_SERVER_ENABLE_JOB_EXECUTION": "false"}
     return subprocess.Popen(cmd, stdout=out, stderr=subprocess.STDOUT, env=env, start_new_session=True)
 
 

@@ -11,6 +11,7 @@ import typer
 
 from cenav.cli.bench import bench_app
 from cenav.cli.output import emit_json
+from cenav.rl.ppo import PPOConfig
 
 __all__ = ["register"]
 
@@ -40,6 +41,7 @@ def _adapt(
     validation_suite: Annotated[str, typer.Option(help="periodic validation suite ('' = none)")] = "quick",
     validation_every: Annotated[int, typer.Option(help="validate every N iterations")] = 50,
     final_suite: Annotated[str, typer.Option(help="final evaluation suite ('' = none)")] = "",
+    epochs: Annotated[int, typer.Option(help="PPO epochs per iteration")] = PPOConfig().num_epochs,
     threads: Annotated[int, typer.Option(help="torch CPU threads (0 = torch default)")] = 0,
     json_out: Annotated[bool, typer.Option("--json", help="print the result as JSON")] = False,
 ) -> None:
@@ -52,6 +54,7 @@ def _adapt(
         robot=robot, variant=variant, expert=expert, minutes=minutes, iterations=iterations,
         num_envs=envs, steps_per_iteration=steps, seed=seed, device=device,
         validation_suite=validation_suite, validation_every=validation_every, final_suite=final_suite,
+        ppo=PPOConfig(num_epochs=epochs),
     )
     config.validate()
     with ProgressReporter(f"adapt {robot}/{variant}", quiet=json_out) as rep:
@@ -74,6 +77,7 @@ def _bench_train(
     steps: Annotated[int, typer.Option(help="rollout steps per env per iteration")] = 24,
     variant: Annotated[str, typer.Option()] = "cenav",
     expert: Annotated[str | None, typer.Option(help="expert checkpoint (default: untrained VelFlow, same cost)")] = None,
+    epochs: Annotated[int, typer.Option(help="PPO epochs per iteration")] = PPOConfig().num_epochs,
     threads: Annotated[int, typer.Option(help="torch CPU threads (0 = torch default)")] = 0,
     json_out: Annotated[bool, typer.Option("--json")] = False,
 ) -> None:
@@ -90,7 +94,8 @@ def _bench_train(
         guide = build_expert(v.expert_kind).eval()
         expert = "untrained"
     config = AdaptConfig(robot=robot, variant=variant, expert=expert, iterations=iterations + 1,
-                         num_envs=envs, steps_per_iteration=steps, validation_suite="")
+                         num_envs=envs, steps_per_iteration=steps, validation_suite="",
+                         ppo=PPOConfig(num_epochs=epochs))
     config.validate()
     with tempfile.TemporaryDirectory() as tmp:
         run = TrainingRun(config, v, Path(tmp), expert=guide)
@@ -105,7 +110,7 @@ def _bench_train(
     env_steps = envs * steps * iterations
     import torch
 
-    payload = {"threads": torch.get_num_threads(), "robot": robot, "variant": variant, "envs": envs, "steps": steps, "iterations": iterations,
+    payload = {"threads": torch.get_num_threads(), "epochs": epochs, "robot": robot, "variant": variant, "envs": envs, "steps": steps, "iterations": iterations,
                "env_steps_per_s": env_steps / total, "collect_s_per_iter": collect / iterations,
                "update_s_per_iter": update / iterations, "total_s": total}
     if json_out:

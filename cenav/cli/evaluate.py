@@ -1,11 +1,87 @@
-"""`cenav-cli` commands: evaluate."""
+"""`cenav-cli eval`: run a policy on a benchmark suite and print SR / SPL per level."""
 
 from __future__ import annotations
 
+import logging
+from pathlib import Path
+from typing import Annotated
+
 import typer
+from rich.console import Console
+from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+from rich.table import Table
+
+from cenav.cli.output import emit_json
+from cenav.eval.runner import EvalReport, EvalRequest, run_evaluation
+from cenav.reporting import NullReporter
 
 __all__ = ["register"]
 
+log = logging.getLogger(__name__)
+
+
+class _ProgressReporter(NullReporter):
+    """Draws the runner's progress on stderr."""
+
+    def __init__(self, progress: Progress) -> None:
+        self._progress = progress
+        self._task = progress.add_task("eval", total=1.0)
+
+    def progress(self, fraction: float, message: str = "") -> None:
+        self._progress.update(self._task, completed=fraction, description=message or "eval")
+
+
+def _table(report: EvalReport) -> Table:
+    table = Table(title=f"{report.policy} on {report.robot} — suite {report.suite}")
+    for col in ("N_o", "episodes", "success", "collision", "timeout", "SR", "SPL"):
+        table.add_column(col, justify="right")
+    for lv in report.levels:
+        table.add_row(
+            str(lv.num_obstacles), str(lv.episodes), str(lv.successes), str(lv.collisions),
+            str(lv.timeouts), f"{lv.sr:.4f}", f"{lv.spl:.4f}",
+        )
+    table.add_section()
+    table.add_row("mean", "", "", "", "", f"{report.metrics['msr']:.4f}", f"{report.metrics['mspl']:.4f}")
+    return table
+
+
+def evaluate_command(
+    policy: Annotated[str, typer.Option(help="policy name (dwa, ...) or checkpoint path")] = "dwa",
+    robot: Annotated[str, typer.Option(help="robot profile name, 'ideal', or profile file")] = "go2",
+    suite: Annotated[str, typer.Option(help="suite: paper, quick, smoke, or a suite JSON")] = "paper",
+    seed: Annotated[int, typer.Option(help="seed of the plant noise")] = 0,
+    out: Annotated[Path | None, typer.Option(help="folder for report.json + trajectories.npz")] = None,
+    num_envs: Annotated[int | None, typer.Option(help="cap on envs simulated at once")] = None,
+    device: Annotated[str, typer.Option(help="torch device")] = "cpu",
+    json_out: Annotated[bool, typer.Option("--json", help="print the report summary as JSON")] = False,
+) -> None:
+    """Evaluate POLICY on ROBOT over SUITE: SR / SPL per obstacle level, mSR / mSPL."""
+    import tempfile
+
+    request = EvalRequest(robot=robot, policy=policy, suite=suite, seed=seed, num_envs=num_envs, device=device)
+    err = Console(stderr=True)
+    with tempfile.TemporaryDirectory() as tmp:
+        out_dir = out if out is not None else Path(tmp)
+        with Progress(
+            TextColumn("{task.description}"), BarColumn(), TimeElapsedColumn(),
+            console=err, transient=True, disable=json_out,
+        ) as bar:
+            report = run_evaluation(request, out_dir, _ProgressReporter(bar))
+    if json_out:
+        data = report.to_json()
+        data.pop("episodes")
+        if out is not None:
+            data["out"] = str(out)
+        emit_json(data)
+        return
+    console = Console()
+    console.print(_table(report))
+    console.print(
+        f"mSR {report.metrics['msr']:.4f}  mSPL {report.metrics['mspl']:.4f}  "
+        f"({report.wall_time_s:.1f} s)" + (f"  report: {out}" if out is not None else "")
+    )
+
 
 def register(app: typer.Typer) -> None:
-    """Add this module's commands to `app`."""
+    """Add `eval` to `app`."""
+    app.command("eval")(evaluate_command)

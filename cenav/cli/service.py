@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import os
+import signal
 import subprocess
 import sys
 import time
@@ -25,6 +26,7 @@ __all__ = ["ServiceError", "register"]
 
 DEFAULT_SERVER = "http://127.0.0.1:8765"
 _FINAL = {"succeeded", "failed", "cancelled"}
+_STOP_TIMEOUT_S = 60.0  # [s] `up`: after Ctrl-C, the launcher's group is killed if still running
 
 ServerOpt = Annotated[str | None, typer.Option("--server", help="API URL (default $CENAV_SERVER or "
                                                                  f"{DEFAULT_SERVER})")]
@@ -207,16 +209,28 @@ def up(
     for name, value in (("CENAV_HOST", host), ("CENAV_PORT", port), ("CENAV_DATA_DIR", data_dir)):
         if value is not None:
             env[name] = str(value)
-    proc = subprocess.Popen([sys.executable, "-m", "server.launch"], env=env)
+    # own session: a terminal's Ctrl-C reaches this process only, which forwards exactly one
+    # SIGINT (a second one would cut the launcher's clean-up short)
+    proc = subprocess.Popen([sys.executable, "-m", "server.launch"], env=env, start_new_session=True)
+
+    asked: list[float] = []  # when the first stop signal came
+
+    def forward(signum: int, _frame: object) -> None:
+        asked.append(time.monotonic())
+        if proc.poll() is None:
+            proc.send_signal(signum)
+
+    previous = {s: signal.signal(s, forward) for s in (signal.SIGINT, signal.SIGTERM)}
     try:
-        code = proc.wait()
-    except KeyboardInterrupt:  # the child got the same SIGINT and shuts down
-        try:
-            code = proc.wait(timeout=60)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            code = proc.wait()
-    raise typer.Exit(code)
+        while proc.poll() is None:
+            if asked and time.monotonic() - asked[0] > _STOP_TIMEOUT_S:  # the launcher hangs: kill its group
+                os.killpg(proc.pid, signal.SIGKILL)
+            time.sleep(0.2)
+    finally:
+        for s, handler in previous.items():
+            signal.signal(s, handler)
+    code = proc.returncode
+    raise typer.Exit(0 if code in (0, -signal.SIGINT) else code)
 
 
 def jobs(

@@ -22,6 +22,7 @@ from cenav.policy import Policy
 
 __all__ = [
     "CHECKPOINT_LOADERS",
+    "DWA_SAFETY_MARGIN",
     "POLICIES",
     "PolicyFactory",
     "build_policy",
@@ -51,16 +52,23 @@ def resolve_profile(robot: str | Path | RobotProfile) -> RobotProfile | None:
     return get_profile(robot)
 
 
-def dwa_params_for(profile: RobotProfile | None) -> DWAParams:
-    """DWA "tuned to the robot" (paper §4 Main Results): the robot's radius, and its
-    controller's acceleration limits where finite (linear: min over vx, vy, used both for
-    speeding up and slowing down; yaw: vyaw). None -> Table tab:dwa_params as is."""
+# [m] added to the robot radius when DWA is tuned to a robot: covers the lag and noise of
+# its controller, which the constant-velocity rollouts do not model (ours; measured on the
+# quick suite with Go2: 0.1 -> SR_100 0.3, 0.2 -> 0.4, 0 -> collisions everywhere).
+DWA_SAFETY_MARGIN = 0.1
+
+
+def dwa_params_for(profile: RobotProfile | None, safety_margin: float = DWA_SAFETY_MARGIN) -> DWAParams:
+    """DWA "tuned to the robot" (paper §4 Main Results): radius = robot radius +
+    `safety_margin`, and its controller's acceleration limits where finite (linear: min over
+    vx, vy, used both for speeding up and slowing down; yaw: vyaw). None -> Table
+    tab:dwa_params as is (the 0.2 m ideal agent)."""
     params = DWAParams()
     if profile is None:
         return params
     acc = profile.controller.accel_limit
     lin = min(acc.vx, acc.vy)
-    params = replace(params, robot_radius=profile.radius)
+    params = replace(params, robot_radius=profile.radius + safety_margin)
     if math.isfinite(lin):
         params = replace(params, max_accel=lin, min_accel=-lin)
     if math.isfinite(acc.vyaw):

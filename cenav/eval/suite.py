@@ -185,35 +185,50 @@ def suite_checksum(
 def _level_pairs(
     world: World, w: int, spec: SuiteSpec, rng: np.random.Generator
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Rejection-sample `pairs_per_level` pairs in world `w`: endpoints clear of boxes by
-    `endpoint_clearance`, |goal - start| >= min_distance, finite shortest path for
-    `agent_radius`. Candidates are drawn in fixed-size batches, kept in draw order."""
-    from cenav.world.paths import shortest_path_lengths
+    """Rejection-sample `pairs_per_level` pairs in world `w`, kept in draw order: endpoints
+    clear of boxes by `endpoint_clearance`, |goal - start| >= min_distance, start and goal in
+    the same connected free region for `agent_radius` (4-connected labels of the inflated
+    path grid, the connectivity of the path search), then ℓ_i finite."""
+    from scipy import ndimage
 
+    from cenav.world.occupancy import rasterise
+    from cenav.world.paths import PATH_RESOLUTION, shortest_path_lengths, snap_to_free
+
+    free = ~rasterise(world, w, PATH_RESOLUTION, spec.agent_radius)
+    labels, _ = ndimage.label(free)
+    flat_labels = labels.reshape(-1)
     lo, hi = spec.margin, spec.size - spec.margin
+    n, batch = spec.pairs_per_level, 1024
+    pool: list[np.ndarray] = []
+    have = 0
     starts, goals, lengths = [], [], []
-    have, batch = 0, 256
-    for _attempt in range(200):  # batches of candidates until enough pairs are found
+    for _attempt in range(400):  # batches of candidates until enough pairs are found
         pts = rng.uniform(lo, hi, size=(batch, 2, 2)).astype(np.float32)  # (n, start|goal, xy)
+        far = np.linalg.norm(pts[:, 1] - pts[:, 0], axis=1) >= spec.min_distance
+        pts = pts[far]
         flat = torch.from_numpy(pts.reshape(-1, 2))
         idx = torch.full((flat.shape[0],), w, dtype=torch.long)
-        free = ~world.collides(flat, spec.endpoint_clearance, idx).numpy().reshape(batch, 2)
-        far = np.linalg.norm(pts[:, 1] - pts[:, 0], axis=1) >= spec.min_distance
-        cand = pts[free.all(1) & far]
-        if cand.shape[0]:
-            ell = np.asarray(
-                shortest_path_lengths(world, w, cand[:, 0], cand[:, 1], spec.agent_radius),
-                dtype=np.float64,
-            )
-            ok = np.isfinite(ell)
-            starts.append(cand[ok, 0])
-            goals.append(cand[ok, 1])
-            lengths.append(ell[ok])
-            have += int(ok.sum())
-        if have >= spec.pairs_per_level:
-            n = spec.pairs_per_level
-            return (np.concatenate(starts)[:n], np.concatenate(goals)[:n],
-                    np.concatenate(lengths)[:n])
+        clear = ~world.collides(flat, spec.endpoint_clearance, idx).numpy().reshape(-1, 2)
+        pts = pts[clear.all(1)]
+        if pts.shape[0] == 0:
+            continue
+        sc = snap_to_free(pts[:, 0], free, PATH_RESOLUTION)
+        gc = snap_to_free(pts[:, 1], free, PATH_RESOLUTION)
+        ls, lg = flat_labels[np.maximum(sc, 0)], flat_labels[np.maximum(gc, 0)]
+        same = (sc >= 0) & (gc >= 0) & (ls > 0) & (ls == lg)
+        pool.append(pts[same])
+        have += int(same.sum())
+        if have < n - sum(x.shape[0] for x in starts):
+            continue
+        cand = np.concatenate(pool)
+        pool, have = [], 0
+        ell = np.asarray(shortest_path_lengths(world, w, cand[:, 0], cand[:, 1], spec.agent_radius))
+        ok = np.isfinite(ell)
+        starts.append(cand[ok, 0])
+        goals.append(cand[ok, 1])
+        lengths.append(ell[ok].astype(np.float64))
+        if sum(x.shape[0] for x in starts) >= n:
+            return (np.concatenate(starts)[:n], np.concatenate(goals)[:n], np.concatenate(lengths)[:n])
     raise ConfigError(f"suite '{spec.name}': level {w} has too few feasible start-goal pairs")
 
 

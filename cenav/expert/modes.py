@@ -30,7 +30,7 @@ class DecisionPoint:
     obstacle_width: float = 1.0
     obstacle_depth: float = 0.4
     goal_distance: float = 4.0
-    speed: float = 0.5
+    speed: float = 1.0  # [m/s] a typical DWA cruise (its speed gain pushes to 1.5)
 
 
 def decision_point_observation(scene: DecisionPoint = DecisionPoint()) -> tuple[Tensor, Tensor]:

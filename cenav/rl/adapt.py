@@ -329,9 +329,14 @@ class TrainingRun:
         from cenav.rl.validation import validate_policy
 
         was_training = self.model.training
-        res = validate_policy(self.policy(), self.config.robot, self.config.validation_suite,
-                              seed=self.config.seed, device=self.config.device)
-        self.model.train(was_training)
+        try:
+            res = validate_policy(self.policy(), self.config.robot, self.config.validation_suite,
+                                  seed=self.config.seed, device=self.config.device, reporter=reporter)
+        except Cancelled:
+            self.save()
+            raise
+        finally:
+            self.model.train(was_training)
         point = {"iteration": float(self.iteration), "time_s": self.elapsed_s, "sr": res["sr"], "spl": res["spl"]}
         self.history.append(point)
         reporter.metric("val/sr", res["sr"], step=self.iteration)

@@ -30,10 +30,22 @@ def _suite(name: str) -> "Suite":  # noqa: UP037
     return get_suite(name)
 
 
+class _StopOnly(NullReporter):
+    """Forwards only cancellation requests (validation must not log the run's metrics)."""
+
+    def __init__(self, outer: Reporter | None) -> None:
+        self.outer = outer
+
+    def should_stop(self) -> bool:
+        return self.outer is not None and self.outer.should_stop()
+
+
 def validate_policy(policy: Policy, robot: str, suite_name: str = "quick", seed: int = 0,
-                    device: str = "cpu") -> dict[str, float]:
-    """Mean SR and SPL over the suite's levels: {"sr": msr, "spl": mspl}."""
-    m = _evaluate(policy, robot, suite_name, NullReporter(), device, seed)
+                    device: str = "cpu", reporter: Reporter | None = None) -> dict[str, float]:
+    """Mean SR and SPL over the suite's levels: {"sr": msr, "spl": mspl}.
+
+    Only `reporter.should_stop()` is consulted (raises `cenav.reporting.Cancelled`)."""
+    m = _evaluate(policy, robot, suite_name, _StopOnly(reporter), device, seed)
     return {"sr": m["msr"], "spl": m["mspl"]}
 
 

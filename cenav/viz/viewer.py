@@ -126,6 +126,27 @@ class Viewer:
         self._thread.join(timeout=2.0)
         self.server.stop()
 
+    def open_run(self, run: str) -> str | None:
+        """Load the rollouts of `run` (a run folder name, or a job id) as if picked in the GUI.
+
+        A job id selects the newest run folder below that job's folder (`<runs_root>/<id>/...`).
+        Returns the run folder name shown, or None when `run` has no rollouts (yet).
+        """
+        runs = find_runs(self.config.runs_root)
+        if run in runs:
+            name = run
+        else:
+            name = next((n for n in runs if Path(n).parts and Path(n).parts[0] == run), None)
+            if name is None:
+                return None
+        with self._lock:
+            self._run.options = ["(none)", *runs]
+            if self._run.value == name:
+                self._on_run()  # reload: the value did not change, so no callback fires
+            else:
+                self._run.value = name  # fires _on_run
+        return name
+
     def show_rollouts(self, rollouts: RolloutSet, world_index: int | None = None) -> None:
         """Show one world of `rollouts` with all its episodes (paths coloured by outcome)."""
         with self._lock:

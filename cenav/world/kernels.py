@@ -37,7 +37,6 @@ __all__ = [
     "rays_geom",
     "rays_indexed",
     "scan_lists",
-    "scan_windowed",
 ]
 
 log = logging.getLogger(__name__)
@@ -138,6 +137,24 @@ def _run(name: str, fn: Callable[..., Any], pairs: int, *args: object, dynamic: 
         return None
 
 
+def _next_bucket(n: int) -> int:
+    """Batch sizes are padded to a power of two (>= 64) before a static-shape compiled call,
+    so varying batch sizes (e.g. partial resets) compile a handful of kernels, not one each."""
+    return max(64, 1 << (n - 1).bit_length())
+
+
+def _run_bucketed(name: str, fn: Callable[..., Tensor], pairs: int, tensors: tuple[Tensor, ...], *scalars: object) -> Tensor | None:
+    """`_run` on `tensors` zero-padded along dim 0 to `_next_bucket`; the result is cut back."""
+    if pairs < COMPILE_MIN_PAIRS or not compile_enabled():
+        return None
+    n = tensors[0].shape[0]
+    nb = _next_bucket(n)
+    if nb != n:
+        tensors = tuple(torch.cat([t, t.new_zeros((nb - n, *t.shape[1:]))]) for t in tensors)
+    out = _run(name, fn, pairs, *tensors, *scalars)
+    return None if out is None else out[:n]
+
+
 def scan_lists(x: Tensor, y: Tensor, yaw: Tensor, geom: Tensor, num_rays: int, max_range: float) -> Tensor:
     """Nearest hit over the listed boxes of each env.
 
@@ -149,7 +166,7 @@ def scan_lists(x: Tensor, y: Tensor, yaw: Tensor, geom: Tensor, num_rays: int, m
         (E, R) distances [m] (max_range on a miss).
     """
     E, K = geom.shape[:2]
-    out = _run("scan", _scan_lists_eager, E * num_rays * K, x, y, yaw, geom, num_rays, max_range)
+    out = _run_bucketed("scan", _scan_lists_eager, E * num_rays * K, (x, y, yaw, geom), num_rays, max_range)
     if out is not None:
         return out
     step = max(1, _EAGER_CHUNK // max(1, num_rays * K))
@@ -164,7 +181,7 @@ def clearance_lists(points: Tensor, geom: Tensor, cap: float) -> Tensor:
     """Clearance over the listed boxes: (E, P, 2), (E, K, 6) -> (E, P) [m], capped at `cap`."""
     E, P = points.shape[:2]
     K = geom.shape[1]
-    out = _run("clearance", _clearance_lists_eager, E * P * K, points, geom, cap)
+    out = _run_bucketed("clearance", _clearance_lists_eager, E * P * K, (points, geom), cap)
     if out is not None:
         return out
     step = max(1, _EAGER_CHUNK // max(1, P * K))
@@ -250,76 +267,3 @@ def points_indexed(px: Tensor, py: Tensor, rows: Tensor, lists: Tensor, base: Te
     ]
     return parts[0] if len(parts) == 1 else torch.cat(parts)
 
-
-# Windowed scan: rays evaluated per box (a box seen from q subtends at most WINDOW rays unless
-# it is one of the WIDE nearest/biggest boxes, which are evaluated against every ray).
-WINDOW = 24
-WIDE = 8
-
-
-def _scan_windowed_eager(
-    x: Tensor, y: Tensor, yaw: Tensor, geom: Tensor, num_rays: int, max_range: float
-) -> tuple[Tensor, Tensor]:
-    """Exact min over the listed boxes using angular windows.
-
-    A box with bounding radius rho = ||h|| whose centre is at distance d > rho and body
-    bearing beta from q can only be hit by rays with body angle in [beta - s, beta + s],
-    s = asin(rho / d), i.e. ray indices ceil((beta - s) / D) .. floor((beta + s) / D),
-    D = 2 pi / R. Boxes beyond max_range + rho cannot be hit at all. Each box is evaluated
-    on the WINDOW rays starting at its first index (scatter-min into the scan); the WIDE
-    boxes with the most rays are also evaluated on every ray. Envs with more than WIDE boxes
-    wider than WINDOW rays are returned in `overflow` (the caller recomputes them).
-
-    Args: (E,) x, y, yaw; (E, K, 6) geom. Returns: (E, R) distances, (E,) bool overflow.
-    """
-    E, K = geom.shape[:2]
-    step = 2 * math.pi / num_rays
-    rx = geom[..., 0] - x[:, None]
-    ry = geom[..., 1] - y[:, None]
-    d = torch.sqrt(rx * rx + ry * ry)
-    rho = torch.sqrt(geom[..., 4] ** 2 + geom[..., 5] ** 2)
-    beta = torch.atan2(ry, rx) - yaw[:, None]
-    s = torch.asin(torch.clamp(rho / torch.clamp(d, min=1e-6), max=1.0)) + 1e-3  # margin [rad]
-    r_lo = torch.ceil((beta - s) / step)
-    count = torch.floor((beta + s) / step) - r_lo + 1
-    reachable = d - rho < max_range
-    wide = ((d <= rho * 1.0001) | (count > WINDOW)) & reachable
-    # score: wide boxes first, by width
-    score = torch.where(wide, count + 1e3 * (d <= rho * 1.0001).float(), torch.full_like(count, -1.0))
-    top, top_idx = torch.topk(score, min(WIDE + 1, K), dim=1)
-    overflow = top[:, -1] >= 0 if K > WIDE else torch.zeros(E, dtype=torch.bool, device=x.device)
-    wide_idx = top_idx[:, :WIDE]
-    gw = torch.gather(geom, 1, wide_idx[..., None].expand(-1, -1, 6))
-    full = _scan_lists_eager(x, y, yaw, gw, num_rays, max_range)  # (E, R)
-    j = torch.arange(WINDOW, device=x.device)
-    ridx = torch.remainder(r_lo.long()[..., None] + j, num_rays).reshape(E, -1)  # (E, K * W)
-    dx, dy = ray_directions(yaw, num_rays)  # the same directions as the full scan
-    tw = ray_box_distance(
-        x[:, None, None],
-        y[:, None, None],
-        torch.gather(dx, 1, ridx).reshape(E, K, WINDOW),
-        torch.gather(dy, 1, ridx).reshape(E, K, WINDOW),
-        geom[:, :, None, :],
-        max_range,
-    )
-    tw = torch.where(reachable[..., None], tw, torch.full_like(tw, max_range))
-    out = full.scatter_reduce(1, ridx, tw.reshape(E, -1), reduce="amin", include_self=True)
-    return out, overflow
-
-
-def scan_windowed(x: Tensor, y: Tensor, yaw: Tensor, geom: Tensor, num_rays: int, max_range: float) -> Tensor:
-    """Same result as `scan_lists` (exact over the listed boxes), computed with angular
-    windows: ~WIDE * R + K * WINDOW ray–box tests per env instead of K * R."""
-    E, K = geom.shape[:2]
-    if K <= WIDE or num_rays <= 2 * WINDOW:
-        return scan_lists(x, y, yaw, geom, num_rays, max_range)
-    pairs = E * (WIDE * num_rays + K * WINDOW)
-    res = _run("windowed", _scan_windowed_eager, pairs, x, y, yaw, geom, num_rays, max_range)
-    if res is None:
-        res = _scan_windowed_eager(x, y, yaw, geom, num_rays, max_range)
-    out, overflow = res
-    if bool(overflow.any()):
-        (m,) = overflow.nonzero(as_tuple=True)
-        out = out.clone()
-        out[m] = scan_lists(x[m], y[m], yaw[m], geom[m], num_rays, max_range)
-    return out

@@ -1,10 +1,14 @@
 """World: a batch of 2-D worlds made of oriented boxes, with exact scan/clearance/collision.
 
-Queries go through a uniform-grid spatial index (`cenav.world.index`): each query reads
-the K boxes listed for its cell and is certified exact by r_cert = D_{K+1} - ||q - p_c||;
-queries that fail the certificate are recomputed against every box of their world in one
-batched gather (see `cenav.world.index` for the argument). Results are therefore exact up
-to float32 rounding, in dense worlds too.
+Exactness scheme. Queries go through a uniform-grid spatial index (`cenav.world.index`,
+1 m cells): a query at q reads the K boxes nearest to its cell centre p_c and is certified
+by r_cert(q) = D_{K+1} - ||q - p_c||, D_{K+1} the distance from p_c to the nearest unlisted
+box — no unlisted box is closer to q than r_cert, so a ray hit (or a clearance) <= r_cert is
+exact. Rays/points above it go to tier 2 (the 4K nearest boxes, same certificate) and the
+rest to every box of their world, each tier one batched gather over the flagged queries.
+Results are therefore exact up to float32 rounding in any density, not only probable.
+Tier 1 of the scan casts one slab interval per line and reads off both opposite rays
+(R even), and runs under torch.compile when enabled (`cenav.world.kernels`).
 """
 
 from __future__ import annotations
@@ -134,11 +138,14 @@ class World:
         world_idx = world_idx.long()
         x, y = pos[:, 0].float(), pos[:, 1].float()
         yaw = yaw.float()
-        geom, cell, ccx, ccy = self._lists(x, y, world_idx)
+        ind = self.index
+        cell = ind.cell_of(x, y)
+        ccx, ccy = ind.cell_centre(cell)
+        off = torch.hypot(x - ccx, y - ccy)
+        geom = ind.packed[world_idx[:, None], ind.cell_boxes[world_idx, cell]]
         t = scan_lists(x, y, yaw, geom, num_rays, max_range)
         # r_cert = D_{K+1} - ||q - p_c||: hits beyond it may hide an unlisted box.
-        off = torch.hypot(x - ccx, y - ccy)
-        flagged = t > (self.index.cert[world_idx, cell] - off)[:, None]
+        flagged = t > (ind.cert[world_idx, cell] - off)[:, None]
         if bool(flagged.any()):
             env, ray = flagged.nonzero(as_tuple=True)
             dx, dy = ray_directions(yaw, num_rays)

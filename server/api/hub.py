@@ -3,7 +3,7 @@
 Without it each SSE watcher polls the database and serialises every changed job itself, so
 50 watchers cost 50 x the queries and 50 x the JSON. The hub runs one poll task while
 anyone listens, serialises each changed job once, and fans the ready SSE frame out to the
-subscribers' queues. A subscriber that falls `max_backlog` frames behind is dropped (its
+subscribers' queues (one chunk per poll). A subscriber that falls `max_backlog` chunks behind is dropped (its
 stream ends; the dashboard reconnects and reloads).
 """
 
@@ -48,7 +48,7 @@ class Subscription:
 class EventHub:
     """Poll `job_events` every `poll_s` while subscribed; broadcast `event: job` frames."""
 
-    def __init__(self, store: Store, settings: Settings, poll_s: float = 0.5, max_backlog: int = 2000,
+    def __init__(self, store: Store, settings: Settings, poll_s: float = 0.5, max_backlog: int = 500,
                  limiter: Callable[[], anyio.CapacityLimiter] | None = None) -> None:
         self.store = store
         self.settings = settings
@@ -115,10 +115,11 @@ class EventHub:
             except Exception:  # a transient database error must not end every stream
                 _log.exception("event hub poll failed")
                 frames = []
-            for frame in frames:
+            if frames:
+                chunk = "".join(frames)  # one write per watcher per poll, not one per changed job
                 for sub in list(self._subs):
-                    if not sub.offer(frame):
-                        _log.warning("SSE watcher dropped: more than %d frames behind", self.max_backlog)
+                    if not sub.offer(chunk):
+                        _log.warning("SSE watcher dropped: more than %d chunks behind", self.max_backlog)
                         self._subs.discard(sub)
             if not frames:
                 await asyncio.sleep(self.poll_s)

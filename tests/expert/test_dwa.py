@@ -69,8 +69,10 @@ def test_dwa_keeps_both_the_left_and_the_right_detour_around_a_centred_obstacle(
     right = (kept[:, 1] < 0) | (kept[:, 2] < 0)
     # each kept candidate turns one way, and both ways are kept
     assert bool(left.any()) and bool(right.any())
-    # straight ahead (no lateral or yaw motion) runs into the box: not admissible
-    straight = (plan.candidates[0, :, 1].abs() < 1e-6) & (plan.candidates[0, :, 2].abs() < 1e-6)
+    # straight ahead at full speed (no lateral or yaw motion) runs into the box
+    c = plan.candidates[0]
+    straight = (c[:, 1].abs() < 1e-6) & (c[:, 2].abs() < 1e-6) & (c[:, 0] > 1.5 - 1e-6)
+    assert bool(straight.any())
     assert not bool(plan.admissible[0][straight].any())
     # Score = 1 / (1 + cost) is positive for admissible candidates, 0 for the rest
     assert bool((plan.scores[plan.admissible] > 0).all()) and bool((plan.scores[~plan.admissible] == 0).all())

@@ -120,3 +120,9 @@ def test_foreign_or_corrupt_files_are_not_refiner_checkpoints(tmp_path):
             load_checkpoint(path)
     assert _checkpoint_loader(flow, None, "cpu") is None
     assert _checkpoint_loader(junk, None, "cpu") is None
+
+
+@pytest.mark.parametrize("robot", ["go2", "spot", "magicdog", "h1", "hummingbird"])
+def test_every_builtin_robot_trains_an_iteration(robot, tmp_path):
+    res = adapt(dataclasses.replace(TINY, robot=robot, iterations=1, variant="navrl"), tmp_path)
+    assert res.iterations == 1 and load_checkpoint(res.checkpoint)["robot"] == robot

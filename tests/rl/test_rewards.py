@@ -103,3 +103,23 @@ def test_total_reward_is_weighted_sum_of_terms():
     torch.testing.assert_close(terms["linear_smooth"], torch.tensor([-0.5, -0.5]))
     torch.testing.assert_close(terms["yaw_smooth"], torch.tensor([-0.0025, 0.0]))
     torch.testing.assert_close(terms["safety"], torch.full((2,), math.log(4.0)))
+
+
+def test_navrl_reward_terms_on_hand_worked_step():
+    from cenav.embodiments.ideal import IdealPlant
+    from cenav.rl.navrl import navrl_reward_fn
+
+    fn = navrl_reward_fn(IdealPlant(1))  # v_max = 1.5 m/s
+    inputs = RewardInputs(
+        dist_prev=torch.tensor([5.0]), dist=torch.tensor([4.9]), initial_dist=torch.tensor([10.0]),
+        checkpoint_dist=torch.tensor([10.0]), episode_step=torch.tensor([1]),
+        velocity=torch.tensor([[1.5, 0.0, 0.0]]), prev_velocity=torch.tensor([[0.0, 0.0, 0.0]]),
+        goal_dir=torch.tensor([[0.6, 0.8]]), scan=torch.full((1, 144), 1.0), tilt=torch.zeros(1, 2),
+        collided=torch.tensor([False]), reached=torch.tensor([False]),
+    )
+    terms, total, _ = fn(inputs)
+    torch.testing.assert_close(terms["velocity"], torch.tensor([0.6]))  # 1.5 * 0.6 / 1.5
+    torch.testing.assert_close(terms["alive"], torch.tensor([1.0]))
+    torch.testing.assert_close(terms["safety"], torch.tensor([0.0]))  # log 1 m
+    torch.testing.assert_close(terms["smooth"], torch.tensor([-1.5]))
+    torch.testing.assert_close(total, torch.tensor([0.1]))

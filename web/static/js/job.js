@@ -73,7 +73,8 @@ export async function renderJob(root, id, ctx) {
     const links = [];
     if (j.mlflow_url) links.push(h("a", { href: j.mlflow_url, target: "_blank", rel: "noopener", id: "mlflow-link" }, "MLflow run"));
     if (ctx.config && ctx.config.viewer_url) {
-      const u = `${ctx.config.viewer_url.replace(/\/$/, "")}/?run=${encodeURIComponent(j.id)}`;
+      // the API loads this job's rollouts into the viewer, then redirects to it (server/api/routes/viewer.py)
+      const u = `/viewer?run=${encodeURIComponent(j.id)}`;
       links.push(h("a", { href: u, target: "_blank", rel: "noopener", id: "viewer-open" }, "Open in viewer"));
     }
     const deps = (j.depends_on || []).map((d) => h("a", { href: `#/jobs/${encodeURIComponent(d)}` }, String(d)));

@@ -1,0 +1,112 @@
+"""`cenav-cli up` as a user runs it: URLs printed, every service answers, Ctrl-C stops them all."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import httpx
+
+_UP_TIMEOUT_S = 180.0  # [s] MLflow + Ray + migrations on two loaded cores
+_STOP_TIMEOUT_S = 20.0  # [s] after SIGINT, the whole process tree must be gone
+
+
+def free_port() -> int:
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _children() -> dict[int, list[int]]:
+    """ppid -> pids of every process now (from /proc)."""
+    tree: dict[int, list[int]] = {}
+    for entry in Path("/proc").iterdir():
+        if not entry.name.isdigit():
+            continue
+        try:
+            stat = (entry / "stat").read_text()
+        except OSError:
+            continue
+        ppid = int(stat.rsplit(")", 1)[1].split()[1])
+        tree.setdefault(ppid, []).append(int(entry.name))
+    return tree
+
+
+def _descendants(pid: int) -> set[int]:
+    tree, seen, todo = _children(), set(), [pid]
+    while todo:
+        for child in tree.get(todo.pop(), []):
+            if child not in seen:
+                seen.add(child)
+                todo.append(child)
+    return seen
+
+
+def _alive(pids: set[int]) -> set[int]:
+    alive = set()
+    for pid in pids:
+        try:
+            state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+        except OSError:
+            continue
+        if state != "Z":
+            alive.add(pid)
+    return alive
+
+
+def test_up_serves_dashboard_api_mlflow_and_viewer_and_sigint_stops_the_whole_tree(tmp_path: Path) -> None:
+    port, mlflow_port, viewer_port = free_port(), free_port(), free_port()
+    env = {k: v for k, v in os.environ.items() if k not in ("RAY_ADDRESS", "CENAV_RAY_ADDRESS", "CENAV_API_TOKEN",
+                                                             "CENAV_MLFLOW_URI", "CENAV_DATABASE_URL")}
+    env.update(CENAV_DATA_DIR=str(tmp_path / "data"), CENAV_PORT=str(port), CENAV_MLFLOW_PORT=str(mlflow_port),
+               CENAV_VIEWER_PORT=str(viewer_port), CENAV_RAY_NUM_CPUS="1")
+    log = tmp_path / "up.log"
+    cli = Path(sys.executable).parent / "cenav-cli"
+    with log.open("wb") as out:
+        proc = subprocess.Popen([str(cli), "up"], env=env, stdout=out, stderr=subprocess.STDOUT)
+    tree: set[int] = set()
+    try:
+        deadline = time.monotonic() + _UP_TIMEOUT_S
+        while "CE-Nav is up" not in log.read_text() and time.monotonic() < deadline:
+            assert proc.poll() is None, f"cenav-cli up exited {proc.returncode}:\n{log.read_text()[-3000:]}"
+            time.sleep(0.5)
+        text = log.read_text()
+        assert "CE-Nav is up" in text, f"not up after {_UP_TIMEOUT_S:.0f} s:\n{text[-3000:]}"
+        for url in (f"http://127.0.0.1:{port}/", f"http://127.0.0.1:{mlflow_port}",
+                    f"http://127.0.0.1:{viewer_port}"):
+            assert url in text, f"{url} not printed:\n{text}"
+
+        health = httpx.get(f"http://127.0.0.1:{port}/api/health", timeout=10).json()
+        assert health["status"] == "ok" and health["ray"] == "ok" and health["mlflow"] == "ok", health
+        dashboard = httpx.get(f"http://127.0.0.1:{port}/", timeout=10)
+        assert dashboard.status_code == 200 and "<html" in dashboard.text.lower()
+        assert httpx.get(f"http://127.0.0.1:{viewer_port}/", timeout=10).status_code == 200
+        assert httpx.get(f"http://127.0.0.1:{mlflow_port}/", timeout=10).status_code == 200
+        to_viewer = httpx.get(f"http://127.0.0.1:{port}/viewer", timeout=10)
+        assert to_viewer.status_code == 303 and to_viewer.headers["location"].startswith(
+            f"http://127.0.0.1:{viewer_port}")
+        assert httpx.get(f"http://127.0.0.1:{port}/viewer", params={"run": "j-none"}, timeout=10).status_code == 404
+
+        tree = _descendants(proc.pid)
+        assert len(tree) >= 3, f"expected launcher, MLflow and Ray processes below cenav-cli, got {tree}"
+        proc.send_signal(signal.SIGINT)
+        proc.wait(timeout=_STOP_TIMEOUT_S)
+        assert proc.returncode == 0, log.read_text()[-3000:]
+        deadline = time.monotonic() + 5.0  # reparented grandchildren finish exiting
+        while _alive(tree) and time.monotonic() < deadline:
+            time.sleep(0.2)
+        left = _alive(tree)
+        assert not left, f"orphans after Ctrl-C: {[Path(f'/proc/{p}/cmdline').read_bytes()[:120] for p in left]}"
+    finally:
+        for pid in _alive(tree | ({proc.pid} if proc.poll() is None else set())):
+            try:
+                os.kill(pid, signal.SIGKILL)
+            except ProcessLookupError:
+                pass
+        proc.wait(timeout=10)

@@ -1,0 +1,54 @@
+"""Benchmark suites: fixed, checksummed forests and start–goal pairs (paper §4)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from cenav.errors import ConfigError
+from cenav.eval.suite import SUITES, generate_suite, get_suite
+
+PAPER_CHECKSUM = "3b6fc596a6b4fb43a73362b1760b23d58b1f506d52054a476fb4cc632c54ea4f"
+
+
+def test_paper_suite_is_pinned_by_its_checksum() -> None:
+    suite = get_suite("paper")
+    assert suite.checksum == PAPER_CHECKSUM
+    assert suite.levels == (100, 300, 500, 700) and suite.size == 20.0
+    assert suite.num_pairs == 400
+    assert np.bincount(suite.level).tolist() == [100, 100, 100, 100]
+
+
+def test_paper_pairs_are_far_apart_free_and_have_finite_shortest_paths() -> None:
+    suite = get_suite("paper")
+    d = np.linalg.norm(suite.goal - suite.start, axis=1)
+    assert (d >= 10.0).all()
+    assert np.isfinite(suite.shortest).all() and (suite.shortest >= d - 0.11).all()
+    world = suite.world()
+    lv = torch.from_numpy(suite.level)
+    for pts in (suite.start, suite.goal):
+        assert not bool(world.collides(torch.from_numpy(pts), 0.4, lv).any())
+    # the density grades the levels: ℓ / straight-line distance grows with N_o
+    detour = [float(np.mean(suite.shortest[suite.level == i] / d[suite.level == i])) for i in range(4)]
+    assert detour == sorted(detour)
+
+
+def test_regenerating_the_smoke_suite_reproduces_the_cached_one_bit_for_bit() -> None:
+    cached = get_suite("smoke")
+    fresh = generate_suite(SUITES["smoke"])
+    assert fresh.checksum == cached.checksum
+    assert np.array_equal(fresh.boxes, cached.boxes) and np.array_equal(fresh.start, cached.start)
+    assert np.allclose(fresh.shortest, cached.shortest)
+
+
+@pytest.mark.slow
+def test_regenerating_the_paper_suite_reproduces_the_cache() -> None:
+    fresh = generate_suite(SUITES["paper"])
+    assert fresh.checksum == PAPER_CHECKSUM
+    assert np.allclose(fresh.shortest, get_suite("paper").shortest)
+
+
+def test_unknown_suite_is_a_config_error() -> None:
+    with pytest.raises(ConfigError, match="unknown suite"):
+        get_suite("nope")
