@@ -28,7 +28,15 @@ BENCH_TARGET_MS = 2.0  # issue 3: one VelFlow sample, batch 1, one thread
 def pretrain_cmd(
     out: Annotated[Path, typer.Option("--out", help="Output folder (dataset/, checkpoints/, expert.pt).")],
     preset: Annotated[str, typer.Option(help="Dataset preset: tiny | quick | paper.")] = "quick",
-    expert: Annotated[str, typer.Option(help="velflow | regression | diffusion.")] = "velflow",
+    expert: Annotated[str | None, typer.Option(help="velflow | regression | diffusion (default velflow, or the baseline's).")] = None,
+    baseline: Annotated[
+        str | None,
+        typer.Option(help="Table 2 imitation baseline: bc (regression) | dp (diffusion), trained on the executed DWA command of each state."),
+    ] = None,
+    robot: Annotated[
+        str,
+        typer.Option(help="ideal (0.2 m disc) or a robot (go2, spot, ...): DWA tuned to it drives its plant to make the dataset."),
+    ] = "ideal",
     seed: Annotated[int, typer.Option(help="Dataset and training seed.")] = 0,
     device: Annotated[str, typer.Option(help="torch device.")] = "cpu",
     steps: Annotated[int | None, typer.Option(help="Training steps (default: per preset).")] = None,
@@ -38,15 +46,25 @@ def pretrain_cmd(
     dataset: Annotated[Path | None, typer.Option(help="Dataset folder (default OUT/dataset); share one between experts.")] = None,
     json_out: Annotated[bool, typer.Option("--json", help="Print the result as JSON.")] = False,
 ) -> None:
-    """Generate (or reuse) the DWA expert dataset and train a stage-1 expert on it."""
-    from cenav.expert.pretrain import PretrainConfig, pretrain  # heavy: world + DWA
+    """Generate (or reuse) the DWA expert dataset and train a stage-1 expert on it.
 
+    Baselines of Table 2: `cenav-cli pretrain --baseline bc --robot go2 --preset quick
+    --out runs/experts/bc-go2` trains behaviour cloning on Go2's own DWA trajectories; the
+    folder is where `cenav-cli eval --policy bc --robot go2` looks for it.
+    """
+    from cenav.expert.pretrain import BASELINES, PretrainConfig, pretrain  # heavy: world + DWA
+
+    if baseline is not None and baseline not in BASELINES:
+        raise ConfigError(f"--baseline must be one of {list(BASELINES)}, got {baseline!r}")
+    kind = expert or (BASELINES[baseline] if baseline else "velflow")
     config = PretrainConfig(
-        preset=preset, expert=expert, seed=seed, device=device, steps=steps,
+        preset=preset, expert=kind, seed=seed, device=device, steps=steps,
         batch_size=batch_size, num_threads=threads, time_budget_s=time_budget,
-        dataset_dir=str(dataset) if dataset else None,
+        dataset_dir=str(dataset) if dataset else None, robot=robot, baseline=baseline,
     )
-    with ProgressReporter(f"pretrain {expert}", quiet=json_out) as rep:
+    config.validate()
+    label = f"{baseline}-{robot}" if baseline else kind
+    with ProgressReporter(f"pretrain {label}", quiet=json_out) as rep:
         result = pretrain(config, out, rep)
     payload = {"checkpoint": str(result.checkpoint), "steps": result.steps, **result.metrics}
     if json_out:

@@ -187,7 +187,10 @@ def _run_chunk(
         if reporter.should_stop():
             raise Cancelled("evaluation cancelled")
         active = outcome == Outcome.RUNNING
-        cmd = torch.where(active[:, None], policy.act(obs), zero)
+        # Plan only for running episodes: finished ones stand still (zero command), which
+        # also saves their planning cost (DWA: 343 candidates x 10 clearance points each).
+        cmd = zero.clone()
+        cmd[active] = policy.act(obs.subset(active)).to(cmd.dtype)
         prev = sim.pose[:, :2].clone()
         res = sim.step(cmd)
         obs = res.obs

@@ -5,6 +5,14 @@ DWA with the general constraints of Table tab:dwa_params plans for every env, th
 (0.2 m disc) executes the best command, and every visited state is stored with EVERY kept
 candidate (Score >= (1 - delta) Score_max). Trajectories that collide or time out are
 dropped as a whole; the bookkeeping is by episode ids and masks, not per-env loops.
+
+Robot datasets (the Table 2 imitation baselines bc / dp, paper §4 Main Results: "a new
+complete dataset ... generated from Go2's successful DWA trajectories"): with `robot` set,
+DWA is tuned to that robot (`cenav.eval.policies.dwa_params_for`: its radius + margin, its
+acceleration limits; its velocity limits) and the agent is driven through the robot's plant
+(`make_plant(robot, ...)`), so the stored states carry its tracking imperfections. With
+`labels="best"` each state stores the single executed command `DWAPlan.best` (plain
+behaviour cloning) instead of the kept set.
 """
 
 from __future__ import annotations
@@ -19,7 +27,9 @@ import numpy as np
 import torch
 from torch import Tensor
 
+from cenav.embodiments.controller import make_plant
 from cenav.embodiments.ideal import IdealPlant
+from cenav.embodiments.plant import Plant
 from cenav.errors import ConfigError
 from cenav.expert.dataset import DatasetWriter, ShardedDataset
 from cenav.expert.dwa import DWAParams, DWAPlanner
@@ -31,14 +41,20 @@ from cenav.world.sampling import sample_start_goal
 from cenav.world.world import World, concat_worlds
 
 __all__ = [
+    "LABELS",
     "PRESETS",
     "DatasetPreset",
     "GenerationStats",
     "ShardRollout",
     "generate_dataset",
     "get_preset",
+    "robot_dwa_params",
     "rollout_shard",
 ]
+
+# What a stored state is labelled with: every kept DWA candidate (VelFlow, the multi-modal
+# target, paper §3.3.1) or only the executed best command (behaviour cloning baselines).
+LABELS = ("kept", "best")
 
 _log = logging.getLogger(__name__)
 
@@ -90,7 +106,7 @@ PRESETS: dict[str, DatasetPreset] = {
         forest_size=6.0, forest_repeats=2, corridors=0, min_goal_distance=2.0,
         max_episode_steps=60, max_shard_steps=120,
     ),
-    "quick": DatasetPreset("quick", num_pairs=200_000, pairs_per_shard=40_000, num_envs=32),
+    "quick": DatasetPreset("quick", num_pairs=200_000, pairs_per_shard=40_000, num_envs=128),
     "paper": DatasetPreset(
         "paper", num_pairs=10_000_000, pairs_per_shard=500_000, num_envs=1024,
         forest_repeats=8, corridors=8,
@@ -170,16 +186,43 @@ def _new_episodes(
     return start, yaw, goal
 
 
+def robot_dwa_params(robot: str) -> DWAParams:
+    """DWA for a dataset of `robot`: Table tab:dwa_params for "ideal", else DWA tuned to the
+    robot as the evaluation's DWA baseline is (`cenav.eval.policies.dwa_params_for`).
+    ConfigError for an unknown robot."""
+    from cenav.eval.policies import dwa_params_for, resolve_profile  # eval imports expert.dwa
+
+    return dwa_params_for(resolve_profile(robot))
+
+
+def _plant(robot: str, num_envs: int, dwa: DWAParams, seed: int, device: torch.device | str) -> Plant:
+    """The ideal 0.2 m disc (radius from `dwa`) or `robot`'s controller plant (its limits)."""
+    if robot == "ideal":
+        return IdealPlant(num_envs, radius=dwa.robot_radius, device=device)
+    return make_plant(robot, num_envs, device=device, seed=seed)
+
+
 def rollout_shard(
-    preset: DatasetPreset, dwa: DWAParams, seed: int, device: torch.device | str = "cpu"
+    preset: DatasetPreset,
+    dwa: DWAParams,
+    seed: int,
+    device: torch.device | str = "cpu",
+    robot: str = "ideal",
+    labels: str = "kept",
 ) -> ShardRollout:
     """Generate one shard: batched DWA episodes (envs batched, loop over time steps); new
     episodes start until `pairs_per_shard` pairs are committed or in flight, then the running
-    ones finish (or time out). Only successful episodes are kept."""
+    ones finish (or time out). Only successful episodes are kept.
+
+    `robot` != "ideal" drives the agent through that robot's plant (DWA plans with the
+    plant's velocity limits); `labels` is "kept" (every kept candidate per state) or "best"
+    (the executed command only, one action per state)."""
+    if labels not in LABELS:
+        raise ConfigError(f"labels must be one of {list(LABELS)}, got {labels!r}")
     gen = torch.Generator().manual_seed(seed)
     world = shard_worlds(preset, seed).to(device)
     E = preset.num_envs
-    plant = IdealPlant(E, radius=dwa.robot_radius, device=device)
+    plant = _plant(robot, E, dwa, seed, device)
     sim = NavSim(world, plant, SimParams(dt=dwa.dt, goal_tolerance=dwa.goal_tolerance))
     planner = DWAPlanner(dwa, plant.limits)
     world_idx = torch.arange(E, device=device) % world.num_worlds
@@ -197,9 +240,14 @@ def rollout_shard(
     while steps < preset.max_shard_steps and bool(active.any()):  # over time; envs batched
         steps += 1
         plan = planner.plan(obs)
-        keep = plan.keep & active[:, None]  # (E, C)
-        env_i, cand_i = keep.nonzero(as_tuple=True)
-        actions.append(plan.candidates[env_i, cand_i])
+        if labels == "best":  # one label per recorded state: the executed command
+            keep = active[:, None]  # (E, 1)
+            env_i = active.nonzero(as_tuple=True)[0]
+            actions.append(plan.best[env_i])
+        else:
+            keep = plan.keep & active[:, None]  # (E, C)
+            env_i, cand_i = keep.nonzero(as_tuple=True)
+            actions.append(plan.candidates[env_i, cand_i])
         action_rows.append(rows + env_i)
         scans.append(obs.scan.half())
         states.append(obs.state)
@@ -255,9 +303,17 @@ def _compact(
     )
 
 
-def generation_params(preset: DatasetPreset, dwa: DWAParams, seed: int) -> dict[str, object]:
-    """What the manifest records (and compares to decide on reuse)."""
-    return {"preset": asdict(preset), "dwa": asdict(dwa), "seed": seed, "sim_dt": dwa.dt}
+def generation_params(
+    preset: DatasetPreset, dwa: DWAParams, seed: int, robot: str = "ideal", labels: str = "kept"
+) -> dict[str, object]:
+    """What the manifest records (and compares to decide on reuse). `robot` and `labels` are
+    recorded only when not the defaults, so ideal-agent datasets keep their manifests."""
+    params: dict[str, object] = {"preset": asdict(preset), "dwa": asdict(dwa), "seed": seed, "sim_dt": dwa.dt}
+    if robot != "ideal":
+        params["robot"] = robot
+    if labels != "kept":
+        params["labels"] = labels
+    return params
 
 
 def generate_dataset(
@@ -265,9 +321,11 @@ def generate_dataset(
     out_dir: Path | str,
     seed: int = 0,
     reporter: Reporter | None = None,
-    dwa: DWAParams = DWAParams(),
+    dwa: DWAParams | None = None,
     overwrite: bool = False,
     device: torch.device | str = "cpu",
+    robot: str = "ideal",
+    labels: str = "kept",
 ) -> tuple[ShardedDataset, GenerationStats]:
     """Generate (or resume, or reuse) the expert dataset of `preset` in `out_dir`.
 
@@ -276,9 +334,19 @@ def generate_dataset(
     restarts at the next shard with its own seed `shard_seed(seed, k)`. Raises ConfigError when
     `out_dir` holds a dataset with other parameters (unless `overwrite`), and Cancelled when
     `reporter.should_stop()` turns true (after the current shard was written).
+
+    `robot` ("ideal" or a robot name such as "go2") picks the plant that executes DWA's
+    commands and, when `dwa` is None, DWA's tuning (`robot_dwa_params`); `labels` is "kept"
+    or "best" (see `rollout_shard`). Both are in the manifest: a dataset of another robot or
+    labelling is refused like any other parameter change. ConfigError for an unknown robot.
     """
     reporter = reporter or NullReporter()
-    writer = DatasetWriter(out_dir, generation_params(preset, dwa, seed), overwrite=overwrite)
+    if labels not in LABELS:
+        raise ConfigError(f"labels must be one of {list(LABELS)}, got {labels!r}")
+    robot_dwa = robot_dwa_params(robot)  # ConfigError for an unknown robot, before any write
+    dwa = dwa if dwa is not None else robot_dwa
+    params = generation_params(preset, dwa, seed, robot, labels)
+    writer = DatasetWriter(out_dir, params, overwrite=overwrite)
     stats = GenerationStats(shards_reused=len(writer.shards))
     t0 = time.perf_counter()
     k = len(writer.shards)
@@ -287,11 +355,11 @@ def generate_dataset(
             raise Cancelled("dataset generation cancelled")
         ts = time.perf_counter()
         s = shard_seed(seed, k)
-        roll = rollout_shard(preset, dwa, s, device)
+        roll = rollout_shard(preset, dwa, s, device, robot=robot, labels=labels)
         if len(roll.action) == 0:
             raise ConfigError(
                 f"shard {k}: no successful DWA episode in {roll.steps} steps "
-                f"({roll.episodes} episodes); the preset's worlds may be too dense"
+                f"({roll.episodes} episodes, robot {robot}); the preset's worlds may be too dense"
             )
         writer.write_shard(roll.scan, roll.state, roll.action, roll.action_state, s)
         k += 1

@@ -1,8 +1,9 @@
 """ExpertPolicy: a stage-1 expert driven directly ("GE-only", Table tab:ablation_results).
 
 Importing this module registers, in `cenav.eval.policies`, the names "velflow",
-"regression", "diffusion" (trained checkpoints at `default_expert_path(kind)`) and a loader
-for any expert checkpoint path.
+"regression", "diffusion" (trained checkpoints at `default_expert_path(kind)`), the Table 2
+imitation baselines "bc" and "dp" (per robot: `baseline_expert_paths(baseline, robot)`), and a
+loader for any expert checkpoint path.
 """
 
 from __future__ import annotations
@@ -18,13 +19,30 @@ from cenav.models.checkpoint import load_expert, load_expert_file
 from cenav.models.expert import EXPERT_KINDS
 from cenav.sim.observation import Observation
 
-__all__ = ["ExpertPolicy", "default_expert_path", "register_expert_policies"]
+__all__ = [
+    "BASELINE_NAMES",
+    "ExpertPolicy",
+    "baseline_expert_paths",
+    "default_expert_path",
+    "register_expert_policies",
+]
+
+# Table 2 imitation baselines (architectures: cenav.expert.pretrain.BASELINES)
+BASELINE_NAMES = ("bc", "dp")
 
 
 def default_expert_path(kind: str) -> Path:
     """Where the named policy `kind` looks for its checkpoint:
     $CENAV_EXPERTS/<kind>.pt (default runs/experts/<kind>.pt)."""
     return Path(os.environ.get("CENAV_EXPERTS", "runs/experts")) / f"{kind}.pt"
+
+
+def baseline_expert_paths(baseline: str, robot: str) -> tuple[Path, Path]:
+    """Where the named policy `baseline` ("bc" | "dp") for `robot` looks, in order:
+    $CENAV_EXPERTS/<baseline>-<robot>.pt, then the pretrain folder
+    $CENAV_EXPERTS/<baseline>-<robot>/expert.pt (default $CENAV_EXPERTS = runs/experts)."""
+    file = default_expert_path(f"{baseline}-{robot}")
+    return file, file.with_suffix("") / "expert.pt"
 
 
 class ExpertPolicy:
@@ -68,6 +86,31 @@ def _named(kind: str):
     return factory
 
 
+def _baseline(baseline: str):
+    def factory(profile: object, device: str) -> ExpertPolicy:
+        from cenav.expert.pretrain import BASELINES  # heavy (worlds, DWA): only when asked
+
+        robot = "ideal" if profile is None else str(profile.name)  # type: ignore[attr-defined]
+        paths = baseline_expert_paths(baseline, robot)
+        path = next((p for p in paths if p.is_file()), None)
+        if path is None:
+            raise ConfigError(
+                f"no trained {baseline} baseline for robot {robot!r} at {paths[0]} or {paths[1]}; "
+                f"create it with `cenav-cli pretrain --baseline {baseline} --robot {robot} "
+                f"--preset quick --out {paths[1].parent}` (or pass a checkpoint path as the policy)"
+            )
+        extra = load_expert_file(path).get("extra", {})
+        trained_for = extra.get("robot") if isinstance(extra, dict) else None
+        if trained_for is not None and trained_for != robot:
+            raise ConfigError(
+                f"{path} is a {baseline} baseline trained for robot {trained_for!r}, not {robot!r}"
+            )
+        expert = load_expert(path, expect_kind=BASELINES[baseline], device=device)
+        return ExpertPolicy(expert, device)
+
+    return factory
+
+
 def _loader(path: Path, robot: object, device: str) -> ExpertPolicy | None:
     """An ExpertPolicy if `path` is an expert checkpoint (a file or a pretrain folder)."""
     if path.is_dir():
@@ -84,11 +127,14 @@ def _loader(path: Path, robot: object, device: str) -> ExpertPolicy | None:
 
 
 def register_expert_policies() -> None:
-    """Register the three expert names and the checkpoint loader in cenav.eval.policies."""
+    """Register the three expert names, the bc / dp baselines and the checkpoint loader in
+    cenav.eval.policies."""
     from cenav.eval.policies import CHECKPOINT_LOADERS, register_checkpoint_loader, register_policy
 
     for kind in EXPERT_KINDS:
         register_policy(kind, _named(kind))
+    for baseline in BASELINE_NAMES:
+        register_policy(baseline, _baseline(baseline))
     if _loader not in CHECKPOINT_LOADERS:
         register_checkpoint_loader(_loader)
 

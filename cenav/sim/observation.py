@@ -41,3 +41,20 @@ class Observation:
     velocity: Tensor
     world: World
     world_idx: Tensor
+
+    @property
+    def num_envs(self) -> int:
+        """E, the batch size."""
+        return int(self.scan.shape[0])
+
+    def subset(self, mask: Tensor) -> Observation:
+        """The observation of the envs where `mask` (E,) bool is true (same world batch)."""
+        return Observation(
+            scan=self.scan[mask],
+            state=self.state[mask],
+            pose=self.pose[mask],
+            goal=self.goal[mask],
+            velocity=self.velocity[mask],
+            world=self.world,
+            world_idx=self.world_idx[mask],
+        )

@@ -1,8 +1,11 @@
 # Unitree Go2 quadruped, controller: in-house RL policy trained in Isaac Lab (paper app:controllers).
 name: go2
 # Footprint: Go2 body 0.70 m x 0.31 m standing (Unitree Go2 product page / user manual,
-# "Dimensions (standing) 0.70 x 0.31 x 0.40 m"); radius = half-diagonal sqrt(0.35^2 + 0.155^2).
-radius: 0.38  # [m]
+# "Dimensions (standing) 0.70 x 0.31 x 0.40 m"). Collision radius (ours, DESIGN.md §3): half the
+# body width (0.155 m) plus 0.1 m for gait sway and leg swing = 0.25 m; a circle around the
+# whole 0.70 m length (0.38 m) would close every gap of the dense paper levels, where the
+# paper's Go2 still succeeds 76 % of the time (Table tab:ablation_results, N_o = 700).
+radius: 0.25  # [m]
 # Go2 reaches ~3.5-3.7 m/s (Unitree spec, "max running speed"); navigation uses a practical
 # limit equal to the expert's (Table tab:dwa_params: 1.5 m/s, 1.57 rad/s), lateral 1.0 m/s
 # (Isaac Lab velocity task samples |vy| <= 1.0 m/s).

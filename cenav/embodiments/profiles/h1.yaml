@@ -4,8 +4,9 @@
 # backward commands are tracked poorly: modelled by a low lateral tracking gain.
 name: h1
 # Footprint: H1 shoulder width ~0.5 m with arm swing (Unitree H1 specifications, height
-# 1.8 m); radius 0.30 m (assumption covering torso and arms).
-radius: 0.30  # [m]
+# 1.8 m); collision radius 0.25 m = half the shoulder width (assumption; arms swing in
+# the walking direction).
+radius: 0.25  # [m]
 # Unitree quotes a moving speed of 1.5 m/s (up to 3.3 m/s record); the policy's command
 # range is vx <= 1.0 m/s, |vyaw| <= 1.0 rad/s. vy = 0.3 m/s is an assumption.
 limits: {vx: 1.0, vy: 0.3, vyaw: 1.0}

@@ -1,8 +1,9 @@
 # MagicDog quadruped, controller: proprietary manufacturer checkpoint (paper app:controllers).
 name: magicdog
 # No public specification was available to us: size and limits are assumptions for a
-# Go2-class quadruped (body ~0.65 m x 0.30 m -> half-diagonal 0.36 m).
-radius: 0.36  # [m] assumption
+# Go2-class quadruped (body ~0.65 m x 0.30 m); collision radius as for go2: half width
+# 0.15 m + 0.1 m = 0.25 m.
+radius: 0.25  # [m] assumption
 limits: {vx: 1.2, vy: 0.6, vyaw: 1.2}   # [m/s, m/s, rad/s] assumption
 controller:
   latency: 0.04                 # [s] assumption

@@ -2,8 +2,8 @@
 # (huggingface.co/Kyu3224/quadruped-locomotion-policy, paper app:controllers).
 name: spot
 # Footprint: Spot 1.10 m x 0.50 m (Boston Dynamics Spot specifications, "Length 1100 mm,
-# Width 500 mm"); radius = half-diagonal sqrt(0.55^2 + 0.25^2).
-radius: 0.60  # [m]
+# Width 500 mm"). Collision radius (ours, as for go2): half width 0.25 m + 0.05 m = 0.30 m.
+radius: 0.30  # [m]
 # Max speed 1.6 m/s (Boston Dynamics Spot specifications). Lateral and yaw limits are
 # assumptions (half the forward speed; 1.0 rad/s).
 limits: {vx: 1.6, vy: 0.8, vyaw: 1.0}
