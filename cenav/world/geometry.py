@@ -10,7 +10,7 @@ from __future__ import annotations
 import torch
 from torch import Tensor
 
-__all__ = ["FAR", "line_box_distances", "pack_boxes", "point_box_distance", "ray_box_distance"]
+__all__ = ["FAR", "line_box_distances", "pack_boxes", "point_box_distance", "ray_box_distance", "slab_interval"]
 
 # Position of the dummy box used for padding: far outside any world [m].
 FAR = 1.0e6
@@ -50,6 +50,33 @@ def point_box_distance(px: Tensor, py: Tensor, box: Tensor) -> Tensor:
     return torch.sqrt(qx * qx + qy * qy)
 
 
+def slab_interval(ox: Tensor, oy: Tensor, dx: Tensor, dy: Tensor, box: Tensor) -> tuple[Tensor, Tensor]:
+    """Parameter interval [t_near, t_far] in which the line o + t d lies inside a box.
+
+    Slab method in the box frame (p' = R^T (p - c), u = R^T d):
+        t_near = max_a (-p'_a - h_a) / u_a,  t_far = min_a (-p'_a + h_a) / u_a
+    written with 1/u and |1/u| so both slabs need one division each; |u_a| is floored at a
+    tiny value (a ray parallel to a slab). All inputs broadcast; `box` is (..., 6) packed
+    (cx, cy, cos, sin, hx, hy). The line misses the box when t_near > t_far.
+    """
+    cx, cy, c, s, hx, hy = box.unbind(-1)
+    rx = ox - cx
+    ry = oy - cy
+    lx = rx * c + ry * s
+    ly = ry * c - rx * s
+    ux = dx * c + dy * s
+    uy = dy * c - dx * s
+    ux = torch.where(ux.abs() < _TINY, torch.full_like(ux, _TINY), ux)
+    uy = torch.where(uy.abs() < _TINY, torch.full_like(uy, _TINY), uy)
+    ix = 1.0 / ux
+    iy = 1.0 / uy
+    mx = -lx * ix
+    my = -ly * iy
+    ex = hx * ix.abs()
+    ey = hy * iy.abs()
+    return torch.maximum(mx - ex, my - ey), torch.minimum(mx + ex, my + ey)
+
+
 def ray_box_distance(
     ox: Tensor, oy: Tensor, dx: Tensor, dy: Tensor, box: Tensor, max_range: float
 ) -> Tensor:
@@ -68,24 +95,7 @@ def ray_box_distance(
     Returns:
         hit distances [m], clipped to max_range, in the broadcast shape.
     """
-    cx, cy, c, s, hx, hy = box.unbind(-1)
-    rx = ox - cx
-    ry = oy - cy
-    # origin and direction in the box frame: p' = R^T p
-    lx = rx * c + ry * s
-    ly = ry * c - rx * s
-    ux = dx * c + dy * s
-    uy = dy * c - dx * s
-    ux = torch.where(ux.abs() < _TINY, torch.full_like(ux, _TINY), ux)
-    uy = torch.where(uy.abs() < _TINY, torch.full_like(uy, _TINY), uy)
-    ix = 1.0 / ux
-    iy = 1.0 / uy
-    mx = -lx * ix
-    my = -ly * iy
-    ex = hx * ix.abs()
-    ey = hy * iy.abs()
-    t_near = torch.maximum(mx - ex, my - ey)
-    t_far = torch.minimum(mx + ex, my + ey)
+    t_near, t_far = slab_interval(ox, oy, dx, dy, box)
     t_hit = torch.clamp(t_near, min=0.0)
     hit = t_far >= t_hit
     return torch.where(hit, torch.clamp(t_hit, max=max_range), torch.full_like(t_hit, max_range))
@@ -103,23 +113,7 @@ def line_box_distances(
     Returns:
         (forward, backward) distances [m], each in the broadcast shape.
     """
-    cx, cy, c, s, hx, hy = box.unbind(-1)
-    rx = ox - cx
-    ry = oy - cy
-    lx = rx * c + ry * s
-    ly = ry * c - rx * s
-    ux = dx * c + dy * s
-    uy = dy * c - dx * s
-    ux = torch.where(ux.abs() < _TINY, torch.full_like(ux, _TINY), ux)
-    uy = torch.where(uy.abs() < _TINY, torch.full_like(uy, _TINY), uy)
-    ix = 1.0 / ux
-    iy = 1.0 / uy
-    mx = -lx * ix
-    my = -ly * iy
-    ex = hx * ix.abs()
-    ey = hy * iy.abs()
-    t_near = torch.maximum(mx - ex, my - ey)
-    t_far = torch.minimum(mx + ex, my + ey)
+    t_near, t_far = slab_interval(ox, oy, dx, dy, box)
     f_hit = torch.clamp(t_near, min=0.0)
     b_hit = torch.clamp(-t_far, min=0.0)
     big = torch.full_like(t_near, max_range)
