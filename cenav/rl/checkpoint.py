@@ -23,7 +23,14 @@ import torch
 
 from cenav.errors import ConfigError
 
-__all__ = ["CHECKPOINT_FORMAT", "CHECKPOINT_VERSION", "is_refiner_checkpoint", "load_checkpoint", "save_checkpoint"]
+__all__ = [
+    "CHECKPOINT_FORMAT",
+    "CHECKPOINT_VERSION",
+    "is_refiner_checkpoint",
+    "load_checkpoint",
+    "resolve_checkpoint",
+    "save_checkpoint",
+]
 
 CHECKPOINT_FORMAT = "cenav-refiner"
 CHECKPOINT_VERSION = 1
@@ -37,6 +44,13 @@ def save_checkpoint(path: Path | str, payload: dict[str, Any]) -> Path:
     torch.save({"format": CHECKPOINT_FORMAT, "version": CHECKPOINT_VERSION, **payload}, tmp)
     os.replace(tmp, path)
     return path
+
+
+def resolve_checkpoint(path: Path | str) -> Path:
+    """The checkpoint file meant by `path`: itself, or `path/checkpoints/last.pt` for an
+    adapt run folder (what `cenav-cli adapt --out` wrote)."""
+    path = Path(path)
+    return path / "checkpoints" / "last.pt" if path.is_dir() else path
 
 
 def load_checkpoint(path: Path | str) -> dict[str, Any]:

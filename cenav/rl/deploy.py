@@ -15,7 +15,7 @@ import torch
 from torch import Tensor, nn
 
 from cenav.errors import ConfigError
-from cenav.rl.checkpoint import load_checkpoint
+from cenav.rl.checkpoint import load_checkpoint, resolve_checkpoint
 from cenav.rl.policy import build_refiner, load_expert_beside
 from cenav.rl.refiner import ActorCritic
 from cenav.sim.observation import NUM_RAYS, STATE_DIM
@@ -51,9 +51,10 @@ class DeployedPolicy(nn.Module):
 
 
 def load_deployed(path: Path | str) -> DeployedPolicy:
-    """The DeployedPolicy of a refiner checkpoint (CPU, eval mode)."""
+    """The DeployedPolicy of a refiner checkpoint file or adapt run folder (CPU, eval mode)."""
+    path = resolve_checkpoint(path)
     payload = load_checkpoint(path)
-    return DeployedPolicy(build_refiner(payload), load_expert_beside(Path(path), payload))
+    return DeployedPolicy(build_refiner(payload), load_expert_beside(path, payload))
 
 
 def export_policy(policy: DeployedPolicy, path: Path | str) -> Path:

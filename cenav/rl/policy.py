@@ -9,7 +9,7 @@ from torch import Tensor, nn
 
 from cenav.embodiments.plant import VelocityLimits
 from cenav.errors import ConfigError
-from cenav.rl.checkpoint import load_checkpoint
+from cenav.rl.checkpoint import load_checkpoint, resolve_checkpoint
 from cenav.rl.refiner import ActorCritic, refiner_params_from_dict
 from cenav.sim.observation import Observation
 
@@ -100,6 +100,7 @@ def register() -> None:
 
 def load_refiner_policy(path: Path | str, device: torch.device | str = "cpu", seed: int = 0) -> RefinerPolicy:
     """A RefinerPolicy from a refiner checkpoint (ConfigError if it is not one)."""
+    path = resolve_checkpoint(path)
     payload = load_checkpoint(path)
     model = build_refiner(payload).to(device)
-    return RefinerPolicy(model, load_expert_beside(Path(path), payload, device), seed)
+    return RefinerPolicy(model, load_expert_beside(path, payload, device), seed)
