@@ -1,6 +1,6 @@
 """02 · The DWA expert: one planning step keeps every near-best candidate; evaluate DWA.
 
-Run: .venv/bin/python examples/02_dwa.py   (about half a minute)
+Run: .venv/bin/python examples/02_dwa.py   (a few seconds)
 """
 
 from cenav.eval.policies import build_policy

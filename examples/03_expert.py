@@ -1,6 +1,6 @@
 """03 · Stage 1 in miniature: generate a tiny DWA dataset, train VelFlow, look at its modes.
 
-Run: .venv/bin/python examples/03_expert.py   (about a minute; the real thing is
+Run: .venv/bin/python examples/03_expert.py   (about ten seconds; the real thing is
 `cenav-cli pretrain --preset quick`)
 """
 

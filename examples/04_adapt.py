@@ -1,6 +1,6 @@
 """04 · Stage 2 in miniature: a few guided-PPO iterations of the refiner for Go2.
 
-Run: .venv/bin/python examples/04_adapt.py EXPERT.pt   (about a minute with 64 envs;
+Run: .venv/bin/python examples/04_adapt.py EXPERT.pt   (about twenty seconds with 64 envs;
 the real thing is `cenav-cli adapt --robot go2 --expert runs/quick/velflow --minutes 30`)
 """
 
