@@ -116,8 +116,8 @@ def run_pretrain(job: Job, store: Store, reporter: ServiceReporter, out_dir: Pat
     spec = job.spec
     res = pretrain(PretrainConfig(preset=spec["preset"], expert=spec["expert"], seed=spec["seed"]),
                    out_dir, reporter)
-    expert_path = str(Path(res.expert_path).resolve())
-    metrics = _float_metrics(getattr(res, "metrics", {}))
+    expert_path = str(Path(res.checkpoint).resolve())
+    metrics = _float_metrics(res.metrics)
     expert = store.add_expert(spec["expert"], expert_path, job.id, metrics)
     return JobOutcome(metrics=metrics, result={"expert_path": expert_path, "expert_id": expert.id},
                       files=[Path(expert_path), _write_report(out_dir, res)])
@@ -132,9 +132,9 @@ def run_adapt(job: Job, store: Store, reporter: ServiceReporter, out_dir: Path) 
                       expert=_expert_path(store, job), minutes=float(spec["minutes"] or 0.0),
                       iterations=int(spec["iterations"] or 0), seed=spec["seed"], num_envs=spec["num_envs"])
     res = adapt(cfg, out_dir, reporter)
-    ckpt = str(Path(getattr(res, "checkpoint", None) or res.checkpoint_path).resolve())
+    ckpt = str(Path(res.checkpoint).resolve())
     ett_s = float(res.ett_s)
-    metrics = {**_float_metrics(getattr(res, "metrics", {})), "ett_h": ett_s / 3600.0}
+    metrics = {**_float_metrics(res.metrics), "ett_h": ett_s / 3600.0}
     return JobOutcome(metrics=metrics, result={"checkpoint_path": ckpt}, ett_s=ett_s,
                       files=[Path(ckpt), _write_report(out_dir, res)])
 

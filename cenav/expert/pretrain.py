@@ -104,6 +104,12 @@ class PretrainConfig:
         return self.steps if self.steps is not None else TRAIN_STEPS.get(self.preset, 3000)
 
     @property
+    def metric_every(self) -> int:
+        """Steps between train-loss metrics: `log_every`, but often enough that a short run
+        still draws a curve of about 30 points, min(log_every, max(1, train_steps // 30))."""
+        return min(self.log_every, max(1, self.train_steps // 30))
+
+    @property
     def loss_name(self) -> str:
         """Metric name of the loss: nll | mse | denoise."""
         return LOSS_NAMES[self.expert]
@@ -261,7 +267,7 @@ def pretrain(config: PretrainConfig, out_dir: Path | str, reporter: Reporter | N
         opt.step()
         step += 1
         running, n_run = running + float(loss.detach()), n_run + 1
-        if step % config.log_every == 0 or step == config.train_steps:
+        if step % config.metric_every == 0 or step == config.train_steps:
             train_loss = running / n_run
             running, n_run = 0.0, 0
             reporter.metric(f"train/{name}", train_loss, step=step)

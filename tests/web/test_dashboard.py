@@ -33,6 +33,26 @@ def test_an_evaluate_job_submitted_from_the_form_goes_to_succeeded(live_server, 
     assert '"suite": "smoke"' in page.inner_text("#job-spec")
     page.wait_for_selector("#job-history .state-succeeded")
     page.wait_for_selector("#job-charts figure, #job-charts p")
+    assert page.console_log.errors == []
+
+
+def test_a_pretrain_job_page_draws_its_loss_curve(live_server, page, screenshots) -> None:
+    job = httpx.post(f"{live_server.url}/api/jobs", timeout=30,
+                     json={"kind": "pretrain", "spec": {"preset": "tiny", "expert": "velflow", "seed": 0}})
+    assert job.status_code == 201, job.text
+    job_id = job.json()["id"]
+    deadline = time.time() + 240
+    while (state := httpx.get(f"{live_server.url}/api/jobs/{job_id}", timeout=10).json()["state"]) in ("queued", "running"):
+        assert time.time() < deadline, "the tiny pretrain did not finish in 240 s"
+        time.sleep(1)
+    assert state == "succeeded", httpx.get(f"{live_server.url}/api/jobs/{job_id}", timeout=10).json()["error"]
+    page.goto(f"{live_server.url}/#/jobs/{job_id}")
+    page.wait_for_selector("#job-history .state-succeeded")
+    page.wait_for_selector("#job-charts figure svg polyline.series", state="attached")
+    points = page.evaluate(
+        "Math.max(...[...document.querySelectorAll('#job-charts polyline.series')]"
+        ".map(p => p.getAttribute('points').trim().split(/\\s+/).length))")
+    assert points >= 10, f"the longest metric curve has {points} points"
     page.wait_for_timeout(300)
     page.screenshot(path=str(screenshots / "job.png"), full_page=True)
     assert page.console_log.errors == []
