@@ -25,11 +25,11 @@ def _fit(model: torch.nn.Module, steps: int) -> None:
     """Train on the decision-point observation: expert detours left or right (vy = +-1)."""
     scan, state = decision_point_observation()
     torch.manual_seed(0)
-    opt = torch.optim.Adam(model.parameters(), lr=3e-3)
+    opt = torch.optim.Adam(model.parameters(), lr=1e-3)
     for _ in range(steps):
-        side = torch.randint(0, 2, (128,)).float() * 2 - 1
-        action = torch.stack([torch.full((128,), 0.8), side, 0.8 * side], 1)
-        loss = model.loss(ExpertBatch(scan.expand(128, -1), state.expand(128, -1), action))
+        side = torch.randint(0, 2, (256,)).float() * 2 - 1
+        action = torch.stack([torch.full((256,), 0.8), side, 0.8 * side], 1)
+        loss = model.loss(ExpertBatch(scan.expand(256, -1), state.expand(256, -1), action))
         opt.zero_grad()
         loss.backward()
         opt.step()
@@ -37,9 +37,12 @@ def _fit(model: torch.nn.Module, steps: int) -> None:
 
 def test_trained_flow_is_bimodal_and_regression_lies_between() -> None:
     torch.set_num_threads(1)
+    # Seed the initial weights too: they would otherwise depend on the tests run before
+    # (at lr 1e-3, 400 steps of 256 this tiny flow separated the modes for 8 of 8 seeds).
+    torch.manual_seed(0)
     flow = VelFlow(VelFlowParams(num_layers=4, hidden=32, encoder=ENC))
     reg = RegressionExpert(RegressionParams(hidden=32, depth=2, encoder=ENC))
-    _fit(flow, 250)
+    _fit(flow, 400)
     _fit(reg, 150)
     report = decision_point_modes(flow, n=256, seed=0, regression=reg)
     assert report.bimodal, report.to_dict()
