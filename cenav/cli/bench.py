@@ -23,7 +23,8 @@ def bench_sim(
     envs: int = typer.Option(1024, help="Parallel environments."),
     obstacles: int = typer.Option(500, help="Boxes per world (N_o)."),
     size: float = typer.Option(40.0, help="World side length l [m]."),
-    steps: int = typer.Option(50, help="Timed steps (after 5 warm-up steps)."),
+    steps: int = typer.Option(100, help="Timed steps."),
+    warmup: int = typer.Option(20, help="Untimed warm-up steps before them (compilation)."),
     seed: int = typer.Option(0, help="World and command seed."),
     robot: str = typer.Option("go2", help="Plant: a built-in robot name, or 'ideal'."),
     threads: int = typer.Option(0, help="torch intra-op threads (0: torch default)."),
@@ -35,7 +36,7 @@ def bench_sim(
     from cenav.cli.output import emit_json
     from cenav.sim.benchmark import SimBenchConfig, run_sim_benchmark
 
-    cfg = SimBenchConfig(envs=envs, obstacles=obstacles, size=size, steps=steps, seed=seed, robot=robot)
+    cfg = SimBenchConfig(envs=envs, obstacles=obstacles, size=size, steps=steps, warmup=warmup, seed=seed, robot=robot)
     if threads < 0:
         from cenav.errors import ConfigError
 
@@ -49,7 +50,7 @@ def bench_sim(
     typer.echo(
         f"sim: {res.env_steps_per_s:,.0f} env-steps/s full step ({res.step_ms:.1f} ms/step), "
         f"scan alone {res.scan_env_steps_per_s:,.0f} env-scans/s ({res.scan_ms:.1f} ms); "
-        f"{envs} envs, {obstacles} boxes, {size:g} m, K={res.k}, plant={res.plant}, "
+        f"{envs} envs, {obstacles} boxes, {size:g} m, K={res.k}, K_s={res.k_sector}, plant={res.plant}, "
         f"compiled={res.compiled}, threads={res.threads}"
     )
     if res.note:

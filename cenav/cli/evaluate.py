@@ -64,7 +64,7 @@ def evaluate_command(
         out_dir = out if out is not None else Path(tmp)
         with Progress(
             TextColumn("{task.description}"), BarColumn(), TimeElapsedColumn(),
-            console=err, transient=True, disable=json_out,
+            console=err, transient=True, disable=json_out or not err.is_terminal,
         ) as bar:
             report = run_evaluation(request, out_dir, _ProgressReporter(bar))
     if json_out:

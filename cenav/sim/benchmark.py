@@ -37,8 +37,8 @@ class SimBenchConfig:
     envs: int = 1024
     obstacles: int = 500
     size: float = 40.0  # [m]
-    steps: int = 50
-    warmup: int = 5
+    steps: int = 100
+    warmup: int = 20
     worlds: int = 16
     seed: int = 0
     robot: str = "go2"
@@ -50,8 +50,12 @@ class SimBenchConfig:
             raise ConfigError(f"--obstacles must be >= 0, got {self.obstacles}")
         if self.size <= 1.0:
             raise ConfigError(f"--size must be > 1 m, got {self.size}")
-        if self.steps < 1 or self.warmup < 0 or self.worlds < 1:
-            raise ConfigError("--steps and --worlds must be >= 1, warmup >= 0")
+        if self.steps < 1:
+            raise ConfigError(f"--steps must be >= 1, got {self.steps}")
+        if self.warmup < 0:
+            raise ConfigError(f"--warmup must be >= 0, got {self.warmup}")
+        if self.worlds < 1:
+            raise ConfigError(f"worlds must be >= 1, got {self.worlds}")
 
 
 @dataclass(frozen=True)
@@ -66,6 +70,8 @@ class SimBenchResult:
         plant: the plant used; note: remark (e.g. fallback plant).
         compiled: whether torch.compile kernels were enabled.
         threads: torch intra-op threads.
+        k, k_sector: boxes per cell of the isotropic tier-1 list and per (cell, sector) of
+            the sector lists (tier 2 of the scan).
     """
 
     env_steps_per_s: float
@@ -79,6 +85,7 @@ class SimBenchResult:
     compiled: bool
     threads: int
     k: int
+    k_sector: int
     config: dict
 
     def to_dict(self) -> dict:
@@ -105,7 +112,9 @@ def _free_points(world: World, n: int, radius: float, gen: torch.Generator) -> t
 
 def run_sim_benchmark(cfg: SimBenchConfig) -> SimBenchResult:
     """Time `cfg.steps` NavSim steps under random commands; done envs are reset to random
-    free start/goal points each step (bookkeeping included in the timing)."""
+    free start/goal points each step (bookkeeping included in the timing). The untimed
+    warm-up steps additionally reset 1, 2, 4, ... envs so that kernel compilation for
+    every batch size happens before the clock starts."""
     world = obstacle_forest(cfg.worlds, cfg.size, cfg.obstacles, seed=cfg.seed)
     plant, note = _make_plant(cfg.robot, cfg.envs, cfg.seed)
     sim = NavSim(world, plant, SimParams())
@@ -131,6 +140,11 @@ def run_sim_benchmark(cfg: SimBenchConfig) -> SimBenchResult:
         t0 = time.perf_counter()
         res = sim.step(commands[i])
         done = res.collided | res.reached
+        if i < cfg.warmup:
+            # warm-up also resets a batch of every padded size the timed loop may meet (the
+            # compiled kernels are specialised per power-of-two batch, see kernels._next_bucket)
+            m = min(E, 1 << (i % max(1, E.bit_length())))
+            done = done | (torch.randperm(E, generator=gen) < m)
         if bool(done.any()):
             w = sim.world_idx[done]
             sim.reset(draw(w), torch.rand(w.shape[0], generator=gen) * 6.283, draw(w), w, mask=done)
@@ -156,5 +170,6 @@ def run_sim_benchmark(cfg: SimBenchConfig) -> SimBenchResult:
         compiled=compile_enabled(),
         threads=torch.get_num_threads(),
         k=world.index.k,
+        k_sector=world.index.k_sector,
         config=asdict(cfg),
     )

@@ -41,8 +41,11 @@ __all__ = [
 
 log = logging.getLogger(__name__)
 
-# Smallest number of (query, box) evaluations for which the compiled kernel is used.
-COMPILE_MIN_PAIRS = 1_000_000
+# Smallest number of (query, box) evaluations for which the compiled kernel is used. Static
+# kernels see batch sizes padded to powers of two (a handful of compiles per process), the
+# dynamic-shape kernels of the flagged queries one compile for every size, so batches as
+# small as a partial reset (~30 envs) run compiled (2x faster resets in the dense world).
+COMPILE_MIN_PAIRS = 50_000
 # Eager path: evaluations per chunk (bounds the memory of (E, R, K) intermediates).
 _EAGER_CHUNK = 4_000_000
 _INDUCTOR_OPTIONS = {

@@ -4,8 +4,10 @@ Exactness scheme. Queries go through a uniform-grid spatial index (`cenav.world.
 1 m cells): a query at q reads the K boxes nearest to its cell centre p_c and is certified
 by r_cert(q) = D_{K+1} - ||q - p_c||, D_{K+1} the distance from p_c to the nearest unlisted
 box — no unlisted box is closer to q than r_cert, so a ray hit (or a clearance) <= r_cert is
-exact. Rays/points above it go to tier 2 (the 4K nearest boxes, same certificate) and the
-rest to every box of their world, each tier one batched gather over the flagged queries.
+exact. Points above it go to tier 2 (the 4K nearest boxes, same certificate); rays go
+first to the list of their world-frame direction sector (certified by the nearest unlisted
+box reachable in that sector), then to the 4K list; what is still uncertified goes to every
+box of its world. Each tier is one batched gather over the flagged queries.
 Results are therefore exact up to float32 rounding in any density, not only probable.
 Tier 1 of the scan casts one slab interval per line and reads off both opposite rays
 (R even), and runs under torch.compile when enabled (`cenav.world.kernels`).
@@ -13,6 +15,7 @@ Tier 1 of the scan casts one slab interval per line and reads off both opposite 
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
@@ -21,7 +24,7 @@ import torch
 from torch import Tensor
 
 from cenav.errors import ConfigError
-from cenav.world.index import SpatialIndex, build_index
+from cenav.world.index import OFF_MARGIN, SpatialIndex, build_index
 from cenav.world.kernels import (
     clearance_lists,
     points_geom,
@@ -110,10 +113,18 @@ class World:
         """Listed boxes (E, K, 6), flat cell (E,), and the cell centre (cx, cy) of points (E,)."""
         ind = self.index
         cell = ind.cell_of(x, y)
-        listed = ind.cell_boxes[world_idx, cell]  # (E, K)
-        geom = ind.packed[world_idx[:, None], listed]  # (E, K, 6)
+        geom = self._tier1_geometry(world_idx, cell)
         ccx, ccy = ind.cell_centre(cell)
         return geom, cell, ccx, ccy
+
+    def _tier1_geometry(self, world_idx: Tensor, cell: Tensor) -> Tensor:
+        """Packed boxes (E, K, 6) of the tier-1 lists of cells `cell` (E,) in worlds (E,)
+        (two flat index_select gathers: several times faster than advanced indexing)."""
+        ind = self.index
+        G, B1, K = ind.cell_boxes.shape[1], ind.packed.shape[1], ind.k
+        listed = ind.cell_boxes.reshape(-1, K).index_select(0, world_idx * G + cell).long()
+        flat = (listed + (world_idx * B1)[:, None]).reshape(-1)
+        return ind.packed.reshape(-1, 6).index_select(0, flat).reshape(-1, K, 6)
 
     def scan(
         self,
@@ -142,7 +153,7 @@ class World:
         cell = ind.cell_of(x, y)
         ccx, ccy = ind.cell_centre(cell)
         off = torch.hypot(x - ccx, y - ccy)
-        geom = ind.packed[world_idx[:, None], ind.cell_boxes[world_idx, cell]]
+        geom = self._tier1_geometry(world_idx, cell)
         t = scan_lists(x, y, yaw, geom, num_rays, max_range)
         # r_cert = D_{K+1} - ||q - p_c||: hits beyond it may hide an unlisted box.
         flagged = t > (ind.cert[world_idx, cell] - off)[:, None]
@@ -157,7 +168,26 @@ class World:
     def _rays_tier2(
         self, x: Tensor, y: Tensor, dx: Tensor, dy: Tensor, w: Tensor, cell: Tensor, off: Tensor, max_range: float
     ) -> Tensor:
-        """Rays (M,) not certified by tier 1: tier-2 list, then all boxes where still needed."""
+        """Rays (M,) not certified by tier 1: their sector list (certified by the sector's
+        D_s, see `cenav.world.index`), then all boxes where still needed."""
+        ind = self.index
+        S = ind.sectors
+        # world-frame sector of the ray direction; the index's angular margin absorbs rounding
+        sec = torch.clamp((torch.remainder(torch.atan2(dy, dx), 2 * math.pi) * (S / (2 * math.pi))).floor(), 0, S - 1)
+        rows = (w * ind.sector_boxes.shape[1] + cell) * S + sec.long()
+        lists = ind.sector_boxes.reshape(-1, ind.k_sector)
+        t = rays_indexed(x, y, dx, dy, rows, lists, w * ind.packed.shape[1], ind.packed.reshape(-1, 6), max_range)
+        # points outside the grid (off > h) are not covered by the sector reachability test
+        flagged = (t > ind.sector_cert.reshape(-1)[rows] - off) | (off > ind.half_diagonal + OFF_MARGIN)
+        if bool(flagged.any()):
+            (m,) = flagged.nonzero(as_tuple=True)
+            t[m] = self._rays_tier3(x[m], y[m], dx[m], dy[m], w[m], cell[m], off[m], max_range)
+        return t
+
+    def _rays_tier3(
+        self, x: Tensor, y: Tensor, dx: Tensor, dy: Tensor, w: Tensor, cell: Tensor, off: Tensor, max_range: float
+    ) -> Tensor:
+        """Rays (M,) not certified by their sector list: the isotropic 4K list, then all boxes."""
         ind = self.index
         rows, base, lists, packed = self._tier2_rows(w, cell)
         t = rays_indexed(x, y, dx, dy, rows, lists, base, packed, max_range)

@@ -23,7 +23,7 @@ def test_small_benchmark_reports_positive_throughput_for_the_go2_plant() -> None
 
 @pytest.mark.parametrize(
     ("kwargs", "message"),
-    [({"envs": 0}, "--envs"), ({"obstacles": -1}, "--obstacles"), ({"size": 0.0}, "--size"), ({"steps": 0}, "--steps")],
+    [({"envs": 0}, "--envs"), ({"obstacles": -1}, "--obstacles"), ({"size": 0.0}, "--size"), ({"steps": 0}, "--steps"), ({"warmup": -1}, "--warmup")],
 )
 def test_bad_benchmark_sizes_raise_config_errors(kwargs: dict, message: str) -> None:
     with pytest.raises(ConfigError, match=message):
@@ -32,7 +32,7 @@ def test_bad_benchmark_sizes_raise_config_errors(kwargs: dict, message: str) -> 
 
 def test_cli_prints_json_with_the_throughput() -> None:
     result = CliRunner().invoke(
-        _app, ["bench", "sim", "--envs", "8", "--obstacles", "10", "--size", "8", "--steps", "2", "--json"]
+        _app, ["bench", "sim", "--envs", "8", "--obstacles", "10", "--size", "8", "--steps", "2", "--warmup", "1", "--json"]
     )
     assert result.exit_code == 0, result.output
-    assert '"env_steps_per_s"' in result.output
+    assert '"env_steps_per_s"' in result.output and '"k_sector"' in result.output

@@ -3,6 +3,7 @@ tests/conftest.py) on a free loopback port, and Debian's headless Chromium via P
 
 from __future__ import annotations
 
+import os
 import threading
 import time
 from collections.abc import Iterator
@@ -103,6 +104,11 @@ def page(browser):
 
 
 @pytest.fixture(scope="session")
-def screenshots() -> Path:
-    SCREENSHOTS.mkdir(parents=True, exist_ok=True)
-    return SCREENSHOTS
+def screenshots(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """Where the browser tests save their screenshots: docs/screenshots (the README's
+    pictures) when CENAV_UPDATE_SCREENSHOTS=1, else a temporary folder, so that a test run
+    leaves the checkout unchanged."""
+    if os.environ.get("CENAV_UPDATE_SCREENSHOTS") == "1":
+        SCREENSHOTS.mkdir(parents=True, exist_ok=True)
+        return SCREENSHOTS
+    return tmp_path_factory.mktemp("screenshots")

@@ -22,8 +22,11 @@ def _random_poses(world: World, n: int, seed: int) -> tuple[torch.Tensor, torch.
     return pos, yaw, wi
 
 
-def _max_error(world: World, n: int, seed: int, num_rays: int = 144, max_range: float = 4.0) -> float:
+def _max_error(
+    world: World, n: int, seed: int, num_rays: int = 144, max_range: float = 4.0, margin: float = 0.0
+) -> float:
     pos, yaw, wi = _random_poses(world, n, seed)
+    pos = pos * (1 + 2 * margin / world.extent[wi]) - margin  # margin [m] beyond every side
     scan = world.scan(pos, yaw, wi, num_rays, max_range).numpy()
     ang = yaw[:, None].double() + torch.arange(num_rays).double() * (2 * math.pi / num_rays)
     d = torch.stack([torch.cos(ang), torch.sin(ang)], -1).numpy()
@@ -47,6 +50,13 @@ def _max_error(world: World, n: int, seed: int, num_rays: int = 144, max_range: 
 def test_scan_matches_reference_on_random_forests(size: float, obstacles: int, k: int | None) -> None:
     world = obstacle_forest(2, size=size, num_obstacles=obstacles, seed=7, k=k)
     assert _max_error(world, 48, seed=1) < 1e-4
+
+
+def test_scan_matches_reference_from_outside_the_index_grid() -> None:
+    # origins up to 2 m outside the world (and its grid): the sector certificate does not
+    # cover them, so their rays must take the fallback and still be exact
+    world = obstacle_forest(2, size=20.0, num_obstacles=700, seed=9)
+    assert _max_error(world, 64, seed=5, margin=2.0) < 1e-4
 
 
 def test_scan_matches_reference_in_corridor_worlds() -> None:
