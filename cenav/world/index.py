@@ -192,7 +192,8 @@ def sector_k(counts: Tensor, num_boxes: int) -> int:
     """Sector list length K_s: the `_SECTOR_QUANTILE` quantile of the number of boxes each
     (cell, sector) can reach within `_SECTOR_REACH` + h, rounded up to a multiple of 8,
     within [8, 64] and at most B. Exactness does not depend on it (rays beyond a list's
-    certificate go to all boxes); only speed and memory do. counts: (...,) int."""
+    certificate go on to the 4K list and then to all boxes); only speed and memory do.
+    counts: (...,) int."""
     flat = counts.flatten().float()
     q = float(torch.quantile(flat[: 1 << 24], _SECTOR_QUANTILE)) if flat.numel() else 0.0
     return int(min(max(8 * math.ceil(q / 8), 8), 64, num_boxes))
@@ -217,7 +218,7 @@ def build_index(
         k: boxes per cell (default `auto_k`); capped at B.
         sectors: angular sectors S of the scan lists.
         k_sector: boxes per (cell, sector) (default `sector_k` of the first build chunk of
-            worlds); capped at B.
+            worlds); capped at the C = min(2K, B) nearest candidates it is drawn from.
     Returns:
         the SpatialIndex.
     """
@@ -267,7 +268,8 @@ def build_index(
         if sector_boxes is None:
             near = cand_v <= _SECTOR_REACH + h
             counts = torch.stack([(near & _in_sector(lo, span, s, sectors)).sum(-1) for s in range(sectors)], -1)
-            ks = sector_k(counts, B) if k_sector is None else max(1, min(int(k_sector), B))
+            ks = sector_k(counts, B) if k_sector is None else max(1, int(k_sector))
+            ks = min(ks, C)  # lists are drawn from the C candidates
             sector_boxes = torch.empty(W, G, sectors, ks, dtype=list_dtype, device=device)
         kc = min(ks + 1, C)
         for s in range(sectors):  # build time, over the S sectors

@@ -21,15 +21,22 @@ def _rays_in_world(size: float, n: int, seed: int) -> tuple[torch.Tensor, torch.
 
 
 @pytest.mark.parametrize(
-    ("size", "obstacles", "k_sector", "certified"),
-    [(20.0, 700, None, 0.99), (20.0, 700, 8, 0.5), (40.0, 500, None, 0.97)],
-    ids=["dense", "dense-short-lists", "train-forest"],
+    ("size", "obstacles", "k", "k_sector", "certified"),
+    [
+        (20.0, 700, None, None, 0.99),
+        (20.0, 700, None, 8, 0.5),
+        (20.0, 700, 4, 64, 0.3),  # K_s capped at the 2K = 8 candidates
+        (40.0, 500, None, None, 0.97),
+    ],
+    ids=["dense", "dense-short-lists", "dense-few-candidates", "train-forest"],
 )
 def test_sector_certificate_bounds_every_unlisted_box(
-    size: float, obstacles: int, k_sector: int | None, certified: float
+    size: float, obstacles: int, k: int | None, k_sector: int | None, certified: float
 ) -> None:
     world = obstacle_forest(1, size=size, num_obstacles=obstacles, seed=3)
-    ind = build_index(world.boxes, world.valid, world.extent, k_sector=k_sector)
+    ind = build_index(world.boxes, world.valid, world.extent, k=k, k_sector=k_sector)
+    if k is not None:
+        assert ind.k_sector == 2 * k
     x, y, dx, dy = _rays_in_world(size, 3000, seed=4)
     cell = ind.cell_of(x, y)
     ccx, ccy = ind.cell_centre(cell)
