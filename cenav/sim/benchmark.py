@@ -28,7 +28,8 @@ class SimBenchConfig:
         obstacles: boxes per world N_o (paper §4 training: 500).
         size: world side l [m] (paper §4 training: 40).
         steps: timed steps (after `warmup` untimed ones, which include compilation).
-        warmup: untimed steps.
+        warmup: untimed steps (at least one per padded batch size, see
+            `run_sim_benchmark`; 0 disables warm-up).
         worlds: distinct worlds the envs are spread over.
         seed: world and command seed.
         robot: plant name for `cenav.embodiments.make_plant` ("ideal" for the IdealPlant).
@@ -113,8 +114,9 @@ def _free_points(world: World, n: int, radius: float, gen: torch.Generator) -> t
 def run_sim_benchmark(cfg: SimBenchConfig) -> SimBenchResult:
     """Time `cfg.steps` NavSim steps under random commands; done envs are reset to random
     free start/goal points each step (bookkeeping included in the timing). The untimed
-    warm-up steps additionally reset 1, 2, 4, ... envs so that kernel compilation for
-    every batch size happens before the clock starts."""
+    warm-up steps additionally reset 1, 65, 129, 257, ... envs in turn, so that kernel
+    compilation for every padded batch size happens before the clock starts; the timed
+    steps see a steady state."""
     world = obstacle_forest(cfg.worlds, cfg.size, cfg.obstacles, seed=cfg.seed)
     plant, note = _make_plant(cfg.robot, cfg.envs, cfg.seed)
     sim = NavSim(world, plant, SimParams())
@@ -133,23 +135,27 @@ def run_sim_benchmark(cfg: SimBenchConfig) -> SimBenchResult:
 
     wi = torch.randint(0, cfg.worlds, (E,), generator=gen)
     sim.reset(draw(wi), torch.rand(E, generator=gen) * 6.283, draw(wi), wi)
-    commands = (torch.rand(cfg.warmup + cfg.steps, E, 3, generator=gen) * 2 - 1) * lim
+    # forced reset sizes 1, 65, 129, 257, ...: with the step's own resets on top they fall in
+    # the padded batches 64, 128, 256, 512, ... (kernels._next_bucket)
+    sizes = [1] + [min(E, (32 << j) + 1) for j in range(1, max(1, (E // 64).bit_length()))]
+    warmup = max(cfg.warmup, len(sizes)) if cfg.warmup else 0
+    commands = (torch.rand(warmup + cfg.steps, E, 3, generator=gen) * 2 - 1) * lim
     collisions = goals = 0
     t_total = 0.0
-    for i in range(cfg.warmup + cfg.steps):  # time steps, batched over envs
+    for i in range(warmup + cfg.steps):  # time steps, batched over envs
         t0 = time.perf_counter()
         res = sim.step(commands[i])
         done = res.collided | res.reached
-        if i < cfg.warmup:
-            # warm-up also resets a batch of every padded size the timed loop may meet (the
-            # compiled kernels are specialised per power-of-two batch, see kernels._next_bucket)
-            m = min(E, 1 << (i % max(1, E.bit_length())))
+        if i < warmup:
+            # warm-up also resets batches of every padded size the timed loop may meet, in
+            # turn: the kernels are compiled per power-of-two batch (kernels._next_bucket)
+            m = sizes[i % len(sizes)]
             done = done | (torch.randperm(E, generator=gen) < m)
         if bool(done.any()):
             w = sim.world_idx[done]
             sim.reset(draw(w), torch.rand(w.shape[0], generator=gen) * 6.283, draw(w), w, mask=done)
         dt = time.perf_counter() - t0
-        if i >= cfg.warmup:
+        if i >= warmup:
             t_total += dt
             collisions += int(res.collided.sum())
             goals += int(res.reached.sum())

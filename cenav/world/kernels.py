@@ -41,11 +41,13 @@ __all__ = [
 
 log = logging.getLogger(__name__)
 
-# Smallest number of (query, box) evaluations for which the compiled kernel is used. Static
-# kernels see batch sizes padded to powers of two (a handful of compiles per process), the
-# dynamic-shape kernels of the flagged queries one compile for every size, so batches as
-# small as a partial reset (~30 envs) run compiled (2x faster resets in the dense world).
-COMPILE_MIN_PAIRS = 50_000
+# Smallest number of (query, box) evaluations for which the compiled kernel is used: a
+# 100-env evaluation (460k per dense scan) and the flagged rays of a 1024-env scan run
+# compiled, one-off small queries (short scripts, ~30-env resets) stay eager. Static kernels
+# see batch sizes padded to powers of two (a handful of compiles per process). The choice
+# depends on the call alone, never on what ran before, so results do not depend on the
+# history of the process.
+COMPILE_MIN_PAIRS = 200_000
 # Eager path: evaluations per chunk (bounds the memory of (E, R, K) intermediates).
 _EAGER_CHUNK = 4_000_000
 _INDUCTOR_OPTIONS = {

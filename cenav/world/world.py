@@ -169,7 +169,7 @@ class World:
         self, x: Tensor, y: Tensor, dx: Tensor, dy: Tensor, w: Tensor, cell: Tensor, off: Tensor, max_range: float
     ) -> Tensor:
         """Rays (M,) not certified by tier 1: their sector list (certified by the sector's
-        D_s, see `cenav.world.index`), then all boxes where still needed."""
+        D_s, see `cenav.world.index`), then `_rays_tier3` where still needed."""
         ind = self.index
         S = ind.sectors
         # world-frame sector of the ray direction; the index's angular margin absorbs rounding

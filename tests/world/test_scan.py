@@ -9,6 +9,7 @@ import pytest
 import torch
 from world_reference import reference_ray_cast
 
+from cenav.world import kernels
 from cenav.world.corridor import corridor_world
 from cenav.world.forest import obstacle_forest
 from cenav.world.world import World
@@ -87,9 +88,11 @@ def test_scan_from_inside_a_box_is_zero() -> None:
 @pytest.mark.slow
 def test_compiled_scan_equals_eager_scan(monkeypatch: pytest.MonkeyPatch) -> None:
     world = obstacle_forest(2, size=20.0, num_obstacles=700, seed=5)
-    pos, yaw, wi = _random_poses(world, 256, seed=4)
+    pos, yaw, wi = _random_poses(world, 1024, seed=4)  # enough flagged rays to compile tier 2
     monkeypatch.setenv("CENAV_COMPILE", "0")
     eager = world.scan(pos, yaw, wi)
     monkeypatch.setenv("CENAV_COMPILE", "1")
     compiled = world.scan(pos, yaw, wi)
+    # the main pass and the sector-list pass really ran compiled
+    assert {"scan", "rays_indexed"} <= kernels._compiled.keys() and not kernels._compile_failed
     assert torch.allclose(eager, compiled, atol=1e-5)
