@@ -14,11 +14,24 @@ from typing import Protocol, runtime_checkable
 import torch
 from torch import Tensor
 
-__all__ = ["Plant", "PlantOutput", "VelocityLimits"]
+__all__ = ["Axes", "Plant", "PlantOutput", "VelocityLimits"]
 
 
 @dataclass(frozen=True)
-class VelocityLimits:
+class Axes:
+    """One non-negative number per body-velocity axis (vx, vy, vyaw); units given by the user."""
+
+    vx: float
+    vy: float
+    vyaw: float
+
+    def as_tensor(self, device: torch.device | str = "cpu") -> Tensor:
+        """(3,) float32 tensor (vx, vy, vyaw)."""
+        return torch.tensor([self.vx, self.vy, self.vyaw], dtype=torch.float32, device=device)
+
+
+@dataclass(frozen=True)
+class VelocityLimits(Axes):
     """Maximum absolute body velocity command of a robot (symmetric limits).
 
     Attributes:
@@ -26,14 +39,6 @@ class VelocityLimits:
         vy: lateral (strafe) speed limit [m/s].
         vyaw: yaw-rate limit [rad/s].
     """
-
-    vx: float
-    vy: float
-    vyaw: float
-
-    def as_tensor(self, device: torch.device | str = "cpu") -> Tensor:
-        """Limits as a (3,) float32 tensor (vx, vy, vyaw)."""
-        return torch.tensor([self.vx, self.vy, self.vyaw], dtype=torch.float32, device=device)
 
 
 @dataclass(frozen=True)

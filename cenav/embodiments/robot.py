@@ -13,22 +13,9 @@ from dataclasses import dataclass, field
 import torch
 from torch import Tensor
 
-from cenav.embodiments.plant import VelocityLimits
+from cenav.embodiments.plant import Axes, VelocityLimits
 
 __all__ = ["Axes", "ControllerParams", "RobotProfile", "TiltAxes"]
-
-
-@dataclass(frozen=True)
-class Axes:
-    """One non-negative number per body-velocity axis (vx, vy, vyaw); units given by the user."""
-
-    vx: float
-    vy: float
-    vyaw: float
-
-    def as_tensor(self, device: torch.device | str = "cpu") -> Tensor:
-        """(3,) float32 tensor (vx, vy, vyaw)."""
-        return torch.tensor([self.vx, self.vy, self.vyaw], dtype=torch.float32, device=device)
 
 
 @dataclass(frozen=True)

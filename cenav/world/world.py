@@ -188,25 +188,31 @@ class World:
         self, x: Tensor, y: Tensor, dx: Tensor, dy: Tensor, w: Tensor, cell: Tensor, off: Tensor, max_range: float
     ) -> Tensor:
         """Rays (M,) not certified by their sector list: the isotropic 4K list, then all boxes."""
-        ind = self.index
-        rows, base, lists, packed = self._tier2_rows(w, cell)
-        t = rays_indexed(x, y, dx, dy, rows, lists, base, packed, max_range)
-        flagged = t > ind.cert2[w, cell] - off
-        if bool(flagged.any()):
-            (m,) = flagged.nonzero(as_tuple=True)
-            t[m] = self._chunked_all(rays_geom, w[m], x[m], y[m], dx[m], dy[m], max_range)
-        return t
+        return self._long_list_then_all(rays_indexed, rays_geom, (x, y, dx, dy), w, cell, off, max_range)
 
     def _points_tier2(self, px: Tensor, py: Tensor, w: Tensor, cell: Tensor, off: Tensor, cap: float) -> Tensor:
         """Points (M,) not certified by tier 1: tier-2 list, then all boxes where still needed."""
-        ind = self.index
+        return self._long_list_then_all(points_indexed, points_geom, (px, py), w, cell, off, cap)
+
+    def _long_list_then_all(
+        self,
+        indexed: Callable[..., Tensor],
+        over_all: Callable[..., Tensor],
+        queries: tuple[Tensor, ...],
+        w: Tensor,
+        cell: Tensor,
+        off: Tensor,
+        last: float,
+    ) -> Tensor:
+        """indexed(*queries) over the 4K list, certified by D_{K2+1} - off; the queries it
+        cannot certify again with over_all(*queries) against every box of their world."""
         rows, base, lists, packed = self._tier2_rows(w, cell)
-        c = points_indexed(px, py, rows, lists, base, packed, cap)
-        flagged = c > ind.cert2[w, cell] - off
+        v = indexed(*queries, rows, lists, base, packed, last)
+        flagged = v > self.index.cert2[w, cell] - off
         if bool(flagged.any()):
             (m,) = flagged.nonzero(as_tuple=True)
-            c[m] = self._chunked_all(points_geom, w[m], px[m], py[m], cap)
-        return c
+            v[m] = self._chunked_all(over_all, w[m], *(q[m] for q in queries), last)
+        return v
 
     def _tier2_rows(self, w: Tensor, cell: Tensor) -> tuple[Tensor, Tensor, Tensor, Tensor]:
         """Flat views for the tier-2 kernels: list row w * G + cell, box offset w * (B + 1),
