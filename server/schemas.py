@@ -56,7 +56,7 @@ class AdaptSpec(_Spec):
     minutes: float | None = Field(default=None, gt=0, le=1e6, description="wall-clock budget [min]")
     iterations: int | None = Field(default=None, gt=0, le=10**7, description="PPO iterations budget")
     seed: Seed = 0
-    num_envs: int = Field(default=1024, ge=1, le=4096)  # 1024 parallel envs, DESIGN.md §2
+    num_envs: int = Field(default=1024, ge=1, le=4096)  # 1024 parallel envs, docs/DESIGN.md §2
 
     @model_validator(mode="after")
     def _one_budget(self) -> AdaptSpec:

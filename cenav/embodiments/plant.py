@@ -1,7 +1,7 @@
 """Plant: the contract between a navigation policy and a robot's low-level controller.
 
 A plant turns a commanded body velocity (vx, vy, vyaw) into the motion the robot actually
-achieves over one control step (DESIGN.md §3 "Embodiments"). The interface speaks torch
+achieves over one control step (docs/DESIGN.md §3 "Embodiments"). The interface speaks torch
 tensors of shape (num_envs, ...) at its edges only, so a MuJoCo plant that steps a physics
 model internally can sit behind it too.
 """

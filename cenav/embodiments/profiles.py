@@ -38,6 +38,7 @@ __all__ = [
     "get_profile",
     "load_profile",
     "profile_to_dict",
+    "resolve_profile",
 ]
 
 PROFILE_DIR = Path(__file__).parent / "profiles"
@@ -173,6 +174,18 @@ def get_profile(name_or_path: str | Path) -> RobotProfile:
     if path.suffix.lower() in (".yaml", ".yml", ".json") or path.exists():
         return load_profile(path)
     raise ConfigError(f"unknown robot '{key}'; known: {', '.join(builtins)}")
+
+
+def resolve_profile(robot: str | Path | RobotProfile) -> RobotProfile | None:
+    """The robot's profile (None for "ideal", the expert's circular agent); ConfigError on an
+    unknown name or invalid file."""
+    if isinstance(robot, RobotProfile):
+        return robot
+    if isinstance(robot, Path):
+        return load_profile(robot)
+    if robot == "ideal":
+        return None
+    return get_profile(robot)
 
 
 def profile_to_dict(profile: RobotProfile) -> dict[str, Any]:

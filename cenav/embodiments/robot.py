@@ -1,4 +1,4 @@
-"""RobotProfile and ControllerParams: what a robot is to the navigation stack (DESIGN.md §3).
+"""RobotProfile and ControllerParams: what a robot is to the navigation stack (docs/DESIGN.md §3).
 
 A robot is its command limits, its collision radius and a parametric model of its low-level
 controller (paper appendix app:controllers). `ControllerPlant` (controller.py) runs the

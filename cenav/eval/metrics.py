@@ -53,7 +53,7 @@ def spl(success: ArrayLike, shortest: ArrayLike, path_length: ArrayLike) -> floa
 
 
 def level_metric_names(num_obstacles: int) -> tuple[str, str]:
-    """Metric names of one level, e.g. 100 -> ("sr_no100", "spl_no100") (DESIGN §1 MLflow)."""
+    """Metric names of one level, e.g. 100 -> ("sr_no100", "spl_no100") (docs/DESIGN.md §1 MLflow)."""
     return f"sr_no{num_obstacles}", f"spl_no{num_obstacles}"
 
 

@@ -6,12 +6,12 @@ start–goal pairs per level. A suite here is generated deterministically from i
 sha256 checksum over its boxes and pairs; generated suites are cached as JSON in
 `cenav/eval/suites/` and loaded from there.
 
-Decisions (DESIGN.md §3):
+Decisions (docs/DESIGN.md §3):
 - Pairs are robot-independent, so results of all robots compare: a pair is kept when a
   collision-free path exists for the 0.2 m circular agent (Table tab:dwa_params), and ℓ_i
   is that agent's shortest path. Start and goal keep `endpoint_clearance` = 0.6 m (the
   largest built-in robot, Spot) from every box, so every built-in robot can stand there.
-- Start and goal are at least 10 m apart (DESIGN §3); the start yaw faces the goal.
+- Start and goal are at least 10 m apart (docs/DESIGN.md §3); the start yaw faces the goal.
 """
 
 from __future__ import annotations
@@ -52,7 +52,7 @@ class SuiteSpec:
             tab:dwa_params robot_radius).
         endpoint_clearance: clearance of start and goal from every box [m] (largest
             built-in robot radius, Spot 0.60 m).
-        min_distance: smallest straight-line start–goal distance [m] (DESIGN §3: 10).
+        min_distance: smallest straight-line start–goal distance [m] (docs/DESIGN.md §3: 10).
         margin: start and goal lie in [margin, l - margin]^2 [m].
     """
 
@@ -64,7 +64,7 @@ class SuiteSpec:
     seed: int = 2025
     agent_radius: float = 0.2  # [m] Table tab:dwa_params
     endpoint_clearance: float = 0.4  # [m] >= every built-in radius but Spot (0.60; see module doc)
-    min_distance: float = 10.0  # [m] DESIGN §3
+    min_distance: float = 10.0  # [m] docs/DESIGN.md §3
     margin: float = 0.7  # [m]
 
 

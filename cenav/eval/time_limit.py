@@ -1,4 +1,4 @@
-"""Episode time limit of an evaluation episode (DESIGN.md §3 "Time limit"; the paper is silent).
+"""Episode time limit of an evaluation episode (docs/DESIGN.md §3 "Time limit"; the paper is silent).
 
 Rule: a slow robot, moving at half its top forward speed along the shortest path, arrives in
 time with a fixed margin for turning on the spot and detours:

@@ -1,4 +1,4 @@
-"""Expert dataset: sharded, memory-mappable state-action pairs with a manifest (DESIGN.md §3).
+"""Expert dataset: sharded, memory-mappable state-action pairs with a manifest (docs/DESIGN.md §3).
 
 Layout of a dataset folder:
     manifest.json            format version, generation parameters, per-shard counts/seeds/sha256

@@ -8,7 +8,7 @@ dropped as a whole; the bookkeeping is by episode ids and masks, not per-env loo
 
 Robot datasets (the Table 2 imitation baselines bc / dp, paper §4 Main Results: "a new
 complete dataset ... generated from Go2's successful DWA trajectories"): with `robot` set,
-DWA is tuned to that robot (`cenav.eval.policies.dwa_params_for`: its radius + margin, its
+DWA is tuned to that robot (`cenav.expert.dwa_tuning.dwa_params_for`: its radius + margin, its
 acceleration limits; its velocity limits) and the agent is driven through the robot's plant
 (`make_plant(robot, ...)`), so the stored states carry its tracking imperfections. With
 `labels="best"` each state stores the single executed command `DWAPlan.best` (plain
@@ -30,9 +30,11 @@ from torch import Tensor
 from cenav.embodiments.controller import make_plant
 from cenav.embodiments.ideal import IdealPlant
 from cenav.embodiments.plant import Plant
+from cenav.embodiments.profiles import resolve_profile
 from cenav.errors import ConfigError
 from cenav.expert.dataset import DatasetWriter, ShardedDataset
 from cenav.expert.dwa import DWAParams, DWAPlanner
+from cenav.expert.dwa_tuning import dwa_params_for
 from cenav.reporting import Cancelled, NullReporter, Reporter
 from cenav.sim.nav_sim import NavSim, SimParams
 from cenav.world.corridor import corridor_world
@@ -188,10 +190,8 @@ def _new_episodes(
 
 def robot_dwa_params(robot: str) -> DWAParams:
     """DWA for a dataset of `robot`: Table tab:dwa_params for "ideal", else DWA tuned to the
-    robot as the evaluation's DWA baseline is (`cenav.eval.policies.dwa_params_for`).
+    robot as the evaluation's DWA baseline is (`cenav.expert.dwa_tuning.dwa_params_for`).
     ConfigError for an unknown robot."""
-    from cenav.eval.policies import dwa_params_for, resolve_profile  # eval imports expert.dwa
-
     return dwa_params_for(resolve_profile(robot))
 
 

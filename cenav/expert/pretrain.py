@@ -44,14 +44,14 @@ class PretrainConfig:
     Attributes:
         preset: dataset preset ("tiny" | "quick" | "paper", see `cenav.expert.generate`).
         expert: "velflow" | "regression" | "diffusion".
-        lr: Adam learning rate (paper §3.3.2 / DESIGN.md §2: 5e-4), cosine-decayed to
+        lr: Adam learning rate (paper §3.3.2 / docs/DESIGN.md §2: 5e-4), cosine-decayed to
             `lr * lr_final_fraction`.
         lr_final_fraction: final fraction of the learning rate.
         batch_size: state-action pairs per step.
         steps: optimisation steps (None: TRAIN_STEPS[preset]).
         seed: dataset and training seed.
         device: torch device.
-        bf16: bf16 autocast of the networks on CPU (AMX; DESIGN.md §5); flow log-dets in fp32.
+        bf16: bf16 autocast of the networks on CPU (AMX; docs/DESIGN.md §5); flow log-dets in fp32.
         num_threads: torch intra-op threads (None: all cores).
         checkpoint_every: steps between checkpoints (and validation).
         log_every: steps between train-loss metrics.
@@ -130,7 +130,7 @@ class PretrainConfig:
                     f"not {self.expert!r}"
                 )
         if self.robot != "ideal":
-            from cenav.eval.policies import resolve_profile
+            from cenav.embodiments.profiles import resolve_profile
 
             resolve_profile(self.robot)  # ConfigError for an unknown robot
 

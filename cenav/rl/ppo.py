@@ -37,7 +37,7 @@ class PPOConfig:
     actor_lr: float = 5e-4  # paper §4.1 implementation details
     critic_lr: float = 1e-3  # paper §4.1
     encoder_lr: float = 1e-3  # paper §4.1 ("shared feature extractor")
-    bf16: bool = True  # bf16 autocast of the update on CPU (DESIGN.md §5: ~2.4x faster)
+    bf16: bool = True  # bf16 autocast of the update on CPU (docs/DESIGN.md §5: ~2.4x faster)
 
     def __post_init__(self) -> None:
         for name in ("num_epochs", "num_minibatches"):

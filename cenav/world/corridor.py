@@ -16,7 +16,7 @@ __all__ = ["CorridorParams", "corridor_world"]
 
 @dataclass(frozen=True)
 class CorridorParams:
-    """Maze layout (the paper shows corridors but gives no sizes; our choice, DESIGN.md §3).
+    """Maze layout (the paper shows corridors but gives no sizes; our choice, docs/DESIGN.md §3).
 
     Attributes:
         size: world side [m].

@@ -16,16 +16,16 @@ __all__ = ["ForestParams", "obstacle_forest"]
 
 @dataclass(frozen=True)
 class ForestParams:
-    """Shape of the forest's obstacles (DESIGN.md §3; the paper does not give sizes).
+    """Shape of the forest's obstacles (docs/DESIGN.md §3; the paper does not give sizes).
 
     Attributes:
-        min_side: smallest box side length [m] (DESIGN §3: 0.2).
-        max_side: largest box side length [m] (DESIGN §3: 0.6).
+        min_side: smallest box side length [m] (docs/DESIGN.md §3: 0.2).
+        max_side: largest box side length [m] (docs/DESIGN.md §3: 0.6).
         wall_thickness: thickness of the walls closing the square [m].
     """
 
-    min_side: float = 0.2  # [m] DESIGN.md §3
-    max_side: float = 0.6  # [m] DESIGN.md §3
+    min_side: float = 0.2  # [m] docs/DESIGN.md §3
+    max_side: float = 0.6  # [m] docs/DESIGN.md §3
     wall_thickness: float = WALL_THICKNESS  # [m]
 
 

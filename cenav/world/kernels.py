@@ -3,7 +3,7 @@
 The per-cell kernels evaluate every (env, ray, listed box) triple; eager torch materialises
 each (E, R, K) intermediate, so the kernels are compiled with raised inductor fusion
 thresholds, which fuses the whole ray–box expression and the min over boxes into one loop
-(DESIGN.md §5: 64 ms -> 6 ms per scan at E = 1024, K = 64).
+(docs/DESIGN.md §5: 64 ms -> 6 ms per scan at E = 1024, K = 64).
 
 Compilation is used when it is enabled (`CENAV_COMPILE`, default on; `CENAV_COMPILE=0`
 disables it) and the problem is large enough to amortise the warm-up

@@ -1,7 +1,7 @@
 """SQLAlchemy 2.0 models: jobs, job events, robot profiles, experts.
 
 Job state lives here, not in Ray: Ray runs work, the database says what was asked, what
-happened and why it failed (DESIGN.md §1).
+happened and why it failed (docs/DESIGN.md §1).
 """
 
 from __future__ import annotations

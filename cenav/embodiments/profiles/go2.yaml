@@ -1,7 +1,7 @@
 # Unitree Go2 quadruped, controller: in-house RL policy trained in Isaac Lab (paper app:controllers).
 name: go2
 # Footprint: Go2 body 0.70 m x 0.31 m standing (Unitree Go2 product page / user manual,
-# "Dimensions (standing) 0.70 x 0.31 x 0.40 m"). Collision radius (ours, DESIGN.md §3): half the
+# "Dimensions (standing) 0.70 x 0.31 x 0.40 m"). Collision radius (ours, docs/DESIGN.md §3): half the
 # body width (0.155 m) plus 0.1 m for gait sway and leg swing = 0.25 m; a circle around the
 # whole 0.70 m length (0.38 m) would close every gap of the dense paper levels, where the
 # paper's Go2 still succeeds 76 % of the time (Table tab:ablation_results, N_o = 700).
