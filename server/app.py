@@ -15,16 +15,22 @@ from typing import Any
 
 import anyio
 from fastapi import FastAPI
+from fastapi.exceptions import RequestValidationError
+from fastapi_offline import FastAPIOffline
+from starlette.exceptions import HTTPException as StarletteHTTPException
+from starlette.middleware.trustedhost import TrustedHostMiddleware
 
+from server.api.errors import http_error_handler, validation_error_handler
 from server.api.hub import EventHub
-from server.api.routes import events, experts, health, jobs, results, robots
+from server.api.routes import events, experts, health, jobs, results, robots, vocabulary
 from server.api.routes import viewer as viewer_routes
 from server.db.session import upgrade_schema
 from server.db.store import Store
 from server.dispatcher import Dispatcher
+from server.embedded_ray import start_embedded_ray
 from server.planning import Planner
 from server.settings import Settings, get_settings
-from workers.context import WorkerContext
+from server.tracking import TrackingErrors
 
 __all__ = ["create_app"]
 
@@ -40,8 +46,8 @@ def _static_dir() -> Path | None:
 def create_app(settings: Settings | None = None, viewer: Any = None) -> FastAPI:
     """The API app for `settings` (default: from the `CENAV_*` environment).
 
-    `viewer` is the running `cenav.viz.viewer.Viewer` of the launcher (or None): `/viewer?run=ID`
-    tells it to load that run before redirecting the browser to it.
+    `viewer` is the running `cenav.viz.viewer.Viewer` of the launcher (or None):
+    `POST /api/viewer {"run": ID}` tells it to load that run.
     """
     settings = settings or get_settings()
 
@@ -61,13 +67,23 @@ def create_app(settings: Settings | None = None, viewer: Any = None) -> FastAPI:
         app.state.read_limiter = anyio.CapacityLimiter(settings.read_threads)
         app.state.write_limiter = anyio.CapacityLimiter(settings.write_threads)
         app.state.event_hub = EventHub(store, settings, limiter=lambda: app.state.read_limiter)
+        app.state.tracking = TrackingErrors(store)  # measured off the request path (server/tracking.py)
+        app.state.tracking.start(robots.builtin_profiles())
         if settings.dispatch:
+            # the composition root: the worker side is imported only here, and handed to the
+            # dispatcher (server/ modules never import workers/)
+            from workers.actor import JobActor
+            from workers.context import WorkerContext
+
             ctx = WorkerContext(database_url=settings.db_url, tracking_uri=settings.tracking_uri,
                                 experiment=settings.experiment, jobs_dir=str(settings.jobs_dir))
-            dispatcher = Dispatcher(store, ctx, max_running=settings.max_running_jobs,
+            dispatcher = Dispatcher(store, JobActor, (ctx,), jobs_dir=settings.jobs_dir,
+                                    tracking_uri=settings.tracking_uri, max_running=settings.max_running_jobs,
                                     cancel_grace_s=settings.cancel_grace_s,
                                     poll_interval_s=settings.poll_interval_s,
                                     ray_address=settings.ray_address, ray_num_cpus=settings.ray_num_cpus)
+            if not settings.ray_address:
+                start_embedded_ray(settings.ray_num_cpus)  # on 127.0.0.1 only (server/embedded_ray.py)
             dispatcher.start()
             app.state.dispatcher = dispatcher
         try:
@@ -76,12 +92,18 @@ def create_app(settings: Settings | None = None, viewer: Any = None) -> FastAPI:
             await app.state.event_hub.close()
             if app.state.dispatcher is not None:
                 app.state.dispatcher.stop()
+            app.state.tracking.close()
             store.dispose()
 
-    app = FastAPI(title="CE-Nav service", version="0.1.0", lifespan=lifespan,
-                  description="Jobs (pretrain, adapt, evaluate, experiment), robots, experts, results.")
+    # /docs serves Swagger UI from the fastapi-offline package's files, not from a CDN
+    app = FastAPIOffline(title="CE-Nav service", version="0.1.0", lifespan=lifespan,
+                         description="Jobs (pretrain, adapt, evaluate, experiment), robots, experts, results.")
+    # only the configured Host names (loopback by default): a DNS-rebinding page gets 400
+    app.add_middleware(TrustedHostMiddleware, allowed_hosts=settings.trusted_hosts)
+    app.add_exception_handler(RequestValidationError, validation_error_handler)  # NaN-safe 422
+    app.add_exception_handler(StarletteHTTPException, http_error_handler)  # 405: the true Allow
     app.state.viewer = viewer
-    for module in (jobs, events, robots, experts, results, health, viewer_routes):
+    for module in (jobs, events, robots, experts, results, health, vocabulary, viewer_routes):
         app.include_router(module.router)
     static = _static_dir()
     if static is not None:

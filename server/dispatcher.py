@@ -2,28 +2,69 @@
 
 One background thread in the API process. It dispatches at most `max_running_jobs` jobs
 (default: the cluster's CPUs), fails a job whose dependency failed, kills a worker that does
-not honour a cancel within `cancel_grace_s`, and fails a job whose actor died (killed process,
-lost node) with the reason. `reconcile()` runs at start: a job the database says is running
-that Ray no longer runs is marked failed ("worker lost"), never left running.
+not honour a cancel within `cancel_grace_s`, and handles a job whose actor died (killed
+process, lost node). An experiment needs no worker: once its children are final the
+dispatcher fills its table itself (`server.experiments.fill_table`).
+
+The worker is injected: `actor_class` is a Ray actor class (the service passes
+`workers.actor.JobActor`; server/ never imports workers/) built as
+`actor_class.options(...).remote(*actor_args)`, with the methods
+    run(job_id) -> str     final state, or "queued" when it stopped at a checkpoint to resume
+    join() -> str | None   waits for `run` (a restarted API re-attaches with it)
+    suspend() -> None      stop at the next safe point, keeping a checkpoint (service stop)
+
+Jobs survive a stop:
+- `stop()` asks every running worker to suspend and waits up to `shutdown_grace_s`. A
+  resumable job (adapt or pretrain with `<jobs_dir>/<id>/out/checkpoints/last.pt`) goes back
+  to `queued` and resumes from that checkpoint, in the same MLflow run, on the next start.
+- A job that cannot resume (evaluate, or no checkpoint yet) is failed with the reason, and
+  its MLflow run is ended (FAILED; KILLED when it was cancelled).
+- The same rule holds when a worker dies (`kill -9`, lost node) and, in `reconcile()` at
+  start, for a job the database says is running that Ray no longer runs. A job whose worker
+  died `MAX_WORKER_DEATHS` times is failed instead of resumed again (no crash loop).
 """
 
 from __future__ import annotations
 
 import datetime as dt
+import json
 import logging
 import threading
+import time
 from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 from server.db.models import FINAL_STATES, Job, utcnow
 from server.db.store import Store
-from workers.context import WorkerContext
 
-__all__ = ["Dispatcher"]
+__all__ = ["MAX_WORKER_DEATHS", "NAMESPACE", "RESOURCES", "RESUMABLE_KINDS", "Dispatcher", "actor_name",
+           "checkpoint_path"]
 
 _log = logging.getLogger("server.dispatcher")
 
 _MIN_TICK_GAP_S = 0.2  # [s] shortest time between two ticks (a tick reads every active job)
+
+NAMESPACE = "cenav"  # Ray namespace of the job actors
+# Ray resource requests of a job's actor, per kind (experiments run no actor)
+RESOURCES: dict[str, dict[str, float]] = {
+    "pretrain": {"num_cpus": 1},
+    "adapt": {"num_cpus": 1},
+    "evaluate": {"num_cpus": 1},
+}
+# kinds whose entry point resumes from `out/checkpoints/last.pt` (cenav.rl.adapt, cenav.expert.pretrain)
+RESUMABLE_KINDS = ("adapt", "pretrain")
+MAX_WORKER_DEATHS = 3  # a job whose worker died this often (one API lifetime) is not resumed again
+
+
+def actor_name(job_id: str) -> str:
+    """Ray actor name of a job (namespace `cenav`), used to find it again after a restart."""
+    return f"cenav-job-{job_id}"
+
+
+def checkpoint_path(jobs_dir: Path, job_id: str) -> Path:
+    """Where a resumable job's entry point keeps its last checkpoint."""
+    return Path(jobs_dir) / job_id / "out" / "checkpoints" / "last.pt"
 
 
 @dataclass
@@ -40,20 +81,43 @@ def _aware(t: dt.datetime | None) -> dt.datetime | None:
     return t
 
 
-class Dispatcher:
-    """Queue → Ray actors → final states, with death detection and cancel enforcement."""
+def _set_run_status(tracking_uri: str, run_id: str | None, status: str) -> None:
+    """Set an MLflow run's status over REST (`runs/update`); an end time unless SCHEDULED."""
+    if not run_id:
+        return
+    import httpx
 
-    def __init__(self, store: Store, ctx: WorkerContext, max_running: int = 0,
+    body: dict[str, Any] = {"run_id": run_id, "status": status}
+    if status in ("FINISHED", "FAILED", "KILLED"):
+        body["end_time"] = int(time.time() * 1000)
+    try:
+        httpx.post(f"{tracking_uri.rstrip('/')}/api/2.0/mlflow/runs/update", json=body,
+                   timeout=5.0).raise_for_status()
+    except httpx.HTTPError as exc:
+        _log.warning("could not set MLflow run %s to %s: %s", run_id, status, exc)
+
+
+class Dispatcher:
+    """Queue → Ray actors → final states, with death detection, cancels and resumable stops."""
+
+    def __init__(self, store: Store, actor_class: Any, actor_args: tuple[Any, ...] = (), *,
+                 jobs_dir: Path | str, tracking_uri: str, max_running: int = 0,
                  cancel_grace_s: float = 5.0, poll_interval_s: float = 0.2,
-                 ray_address: str | None = None, ray_num_cpus: int | None = None) -> None:
+                 ray_address: str | None = None, ray_num_cpus: int | None = None,
+                 shutdown_grace_s: float = 30.0) -> None:
         self.store = store
-        self.ctx = ctx
+        self.actor_class = actor_class
+        self.actor_args = actor_args
+        self.jobs_dir = Path(jobs_dir)
+        self.tracking_uri = tracking_uri
         self.max_running = max_running
         self.cancel_grace_s = cancel_grace_s
         self.poll_interval_s = poll_interval_s
         self.ray_address = ray_address
         self.ray_num_cpus = ray_num_cpus
+        self.shutdown_grace_s = shutdown_grace_s
         self._tracked: dict[str, _Tracked] = {}
+        self._deaths: dict[str, int] = {}  # job id -> worker deaths seen (a crash loop must end)
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
         self._wake = threading.Event()
@@ -72,18 +136,41 @@ class Dispatcher:
         self._thread = threading.Thread(target=self._loop, name="cenav-dispatcher", daemon=True)
         self._thread.start()
 
-    def stop(self, kill_running: bool = False) -> None:
-        """Stop the thread; with `kill_running`, kill the actors it still watches."""
+    def stop(self, kill_running: bool = False, suspend: bool = True) -> None:
+        """Stop the thread; with `suspend` (default) running jobs checkpoint and go back to
+        the queue (or fail when they cannot resume); `kill_running` kills what is left."""
         self._stop.set()
         self._wake.set()
         if self._thread is not None:
             self._thread.join(timeout=10)
+        if suspend and self._tracked:
+            self._suspend_all()
         if kill_running:
-
             for job_id, t in list(self._tracked.items()):
                 self._kill(t)
-                self.store.finish(job_id, "cancelled", message="service stopped")
+                job = self.store.get_job(job_id)
+                if self.store.finish(job_id, "cancelled", message="service stopped") and job is not None:
+                    _set_run_status(self.tracking_uri, job.mlflow_run_id, "KILLED")
             self._tracked.clear()
+
+    def _suspend_all(self) -> None:
+        """Ask every tracked worker to checkpoint and stop; wait; treat stragglers as lost."""
+        import ray
+
+        for job_id, t in self._tracked.items():
+            try:
+                t.actor.suspend.remote()
+            except Exception as exc:  # actor already gone: collected below
+                _log.info("job %s: suspend not delivered: %s", job_id, exc)
+        refs = [t.ref for t in self._tracked.values()]
+        _log.info("service stopping: waiting up to %.0f s for %d job(s) to checkpoint",
+                  self.shutdown_grace_s, len(refs))
+        ray.wait(refs, num_returns=len(refs), timeout=self.shutdown_grace_s)
+        self._collect()
+        for job_id in list(self._tracked):
+            self._kill(self._tracked.pop(job_id))
+            self._lost(job_id, f"the service stopped and the worker did not stop within "
+                               f"{self.shutdown_grace_s:.0f} s")
 
     def wake(self) -> None:
         """Run a tick soon (after a submission or cancel)."""
@@ -99,15 +186,49 @@ class Dispatcher:
             self._stop.wait(_MIN_TICK_GAP_S)  # a burst of wake()s (submissions) coalesces into one tick
             self._wake.clear()
 
+    # ---- lost workers -----------------------------------------------------------------
+    def _lost(self, job_id: str, reason: str, died: bool = False) -> str | None:
+        """A job's worker is gone: requeue it to resume from its checkpoint, or end it.
+
+        `died`: the worker process died (counted: after `MAX_WORKER_DEATHS` the job fails).
+        Returns the job's new state (None when it was already final)."""
+        job = self.store.get_job(job_id)
+        if job is None or job.state in FINAL_STATES:
+            return None
+        if job.cancel_requested_at is not None:
+            self.store.finish(job_id, "cancelled", message=f"cancelled ({reason})")
+            _set_run_status(self.tracking_uri, job.mlflow_run_id, "KILLED")
+            return "cancelled"
+        deaths = self._deaths[job_id] = self._deaths.get(job_id, 0) + int(died)
+        if deaths >= MAX_WORKER_DEATHS:
+            self.store.finish(job_id, "failed", error=f"worker lost: {reason}; its worker died {deaths} "
+                                                      "times, so it is not resumed again; retry it")
+            _set_run_status(self.tracking_uri, job.mlflow_run_id, "FAILED")
+            return "failed"
+        if job.kind in RESUMABLE_KINDS and checkpoint_path(self.jobs_dir, job_id).is_file():
+            self.store.requeue(job_id, f"{reason}; it resumes from its checkpoint")
+            _set_run_status(self.tracking_uri, job.mlflow_run_id, "SCHEDULED")
+            _log.warning("job %s: %s; requeued to resume from its checkpoint", job_id, reason)
+            return "queued"
+        why = ("an evaluation cannot resume" if job.kind not in RESUMABLE_KINDS
+               else "it had written no checkpoint to resume from")
+        self.store.finish(job_id, "failed", error=f"worker lost: {reason}; {why}; retry it")
+        _set_run_status(self.tracking_uri, job.mlflow_run_id, "FAILED")
+        _log.warning("job %s: %s; failed (%s)", job_id, reason, why)
+        return "failed"
+
     # ---- one pass ---------------------------------------------------------------------
     def reconcile(self) -> list[str]:
-        """Re-attach to jobs Ray still runs; fail the running ones it lost. Returns failed ids."""
+        """Re-attach to jobs Ray still runs; requeue (resumable) or fail the running ones it
+        lost. Returns the ids of the lost jobs."""
         import ray
-
-        from workers.actor import NAMESPACE, actor_name
 
         lost = []
         for job in self.store.jobs_in_states(["queued", "running"]):
+            if job.kind == "experiment":
+                if job.state == "running" or job.dispatched_at is not None:  # ran on a worker before
+                    self.store.requeue(job.id, "queued: the server fills experiment tables")
+                continue
             if job.id in self._tracked or (job.state == "queued" and job.dispatched_at is None):
                 continue
             try:
@@ -118,8 +239,7 @@ class Dispatcher:
                 self._tracked[job.id] = _Tracked(actor, actor.join.remote(), job.kind)
                 _log.info("reattached to job %s", job.id)
             elif job.state == "running":
-                self.store.finish(job.id, "failed", error="worker lost: the job was running but Ray "
-                                  "no longer runs it (API or cluster restarted); retry it")
+                self._lost(job.id, "the job was running but Ray no longer runs it (API or cluster restarted)")
                 lost.append(job.id)
             else:
                 self.store.clear_dispatched(job.id)
@@ -145,18 +265,17 @@ class Dispatcher:
             try:
                 ray.get(ref)
             except ray.exceptions.RayActorError as exc:
-                job = self.store.get_job(job_id)
-                if job is not None and job.cancel_requested_at is not None:
-                    self.store.finish(job_id, "cancelled", message="cancelled (worker stopped)")
-                else:
-                    reason = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
-                    self.store.finish(job_id, "failed", error=f"worker lost: {type(exc).__name__}: {reason}")
-                    _log.warning("job %s: worker died: %s", job_id, reason)
+                reason = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+                self._lost(job_id, f"the worker died ({type(exc).__name__}: {reason})", died=True)
             except Exception as exc:
-                self.store.finish(job_id, "failed", error=f"worker error: {type(exc).__name__}: {exc}")
+                job = self.store.get_job(job_id)
+                if self.store.finish(job_id, "failed", error=f"worker error: {type(exc).__name__}: {exc}") \
+                        and job is not None:
+                    _set_run_status(self.tracking_uri, job.mlflow_run_id, "FAILED")
             job = self.store.get_job(job_id)
-            if job is not None and job.state not in FINAL_STATES:
+            if job is not None and job.state == "running":
                 self.store.finish(job_id, "failed", error="worker returned without a final state")
+                _set_run_status(self.tracking_uri, job.mlflow_run_id, "FAILED")
             self._kill(tracked)
 
     def _kill(self, tracked: _Tracked) -> None:
@@ -178,11 +297,27 @@ class Dispatcher:
                 self._kill(self._tracked.pop(job.id))
                 msg = "cancelled (worker stopped after the grace period)" if started else "cancelled before start"
                 self.store.finish(job.id, "cancelled", message=msg)
+                _set_run_status(self.tracking_uri, job.mlflow_run_id, "KILLED")
+
+    def _fill_experiment(self, job: Job) -> None:
+        """All children of experiment `job` are final: write its table and finish it."""
+        from server.experiments import fill_table
+
+        layout = (job.inputs or {}).get("layout", [])
+        children = {j.id: j for j in self.store.get_jobs(job.depends_on)}
+        table = fill_table(job.spec["table"], layout, children)
+        out_dir = self.jobs_dir / job.id / "out"
+        out_dir.mkdir(parents=True, exist_ok=True)
+        (out_dir / "table.json").write_text(json.dumps(table, indent=2))
+        self.store.add_artifact(job.id, "table.json", "file")
+        failed = sorted(d for d in job.depends_on if d not in children or children[d].state != "succeeded")
+        error = f"child jobs did not succeed: {', '.join(failed)}; table partly filled" if failed else None
+        state = "failed" if failed else "succeeded"
+        self.store.finish(job.id, state, error=error, result={"table": table}, message="table filled")
+        _log.info("experiment %s %s (table filled)", job.id, state)
 
     def _dispatch(self, active: list[Job]) -> None:
-        from workers.actor import NAMESPACE, RESOURCES, JobActor, actor_name
-
-        busy = sum(1 for t in self._tracked.values() if t.kind != "experiment")
+        busy = len(self._tracked)
         waiting = [j for j in active if j.state == "queued" and j.dispatched_at is None
                    and j.id not in self._tracked]
         dep_ids = {d for j in waiting for d in j.depends_on}
@@ -190,24 +325,26 @@ class Dispatcher:
         for job in waiting:
             states = [deps[d].state if d in deps else "missing" for d in job.depends_on]
             if job.kind == "experiment":
-                if not all(s in FINAL_STATES or s == "missing" for s in states):
-                    continue
-            else:
-                bad = [(d, s) for d, s in zip(job.depends_on, states, strict=True)
-                       if s in ("failed", "cancelled", "missing")]
-                if bad:
-                    d, s = bad[0]
-                    why = deps[d].error if d in deps and deps[d].error else s
-                    self.store.finish(job.id, "failed", error=f"dependency {d} {s}: {why}")
-                    continue
-                if any(s != "succeeded" for s in states):
-                    continue
-                if busy >= self.max_running:
-                    continue
-                busy += 1
+                if all(s in FINAL_STATES or s == "missing" for s in states):
+                    try:
+                        self._fill_experiment(job)
+                    except Exception as exc:  # one bad table must not stall the queue
+                        _log.exception("experiment %s: filling its table failed", job.id)
+                        self.store.finish(job.id, "failed", error=f"table not filled: {type(exc).__name__}: {exc}")
+                continue
+            bad = [(d, s) for d, s in zip(job.depends_on, states, strict=True)
+                   if s in ("failed", "cancelled", "missing")]
+            if bad:
+                d, s = bad[0]
+                why = deps[d].error if d in deps and deps[d].error else s
+                self.store.finish(job.id, "failed", error=f"dependency {d} {s}: {why}")
+                continue
+            if any(s != "succeeded" for s in states) or busy >= self.max_running:
+                continue
+            busy += 1
             name = actor_name(job.id)
-            actor = JobActor.options(name=name, namespace=NAMESPACE, lifetime="detached",
-                                     **RESOURCES[job.kind]).remote(self.ctx)
+            actor = self.actor_class.options(name=name, namespace=NAMESPACE, lifetime="detached",
+                                             **RESOURCES[job.kind]).remote(*self.actor_args)
             self.store.mark_dispatched(job.id, name)
             self._tracked[job.id] = _Tracked(actor, actor.run.remote(job.id), job.kind)
             _log.info("dispatched job %s (%s)", job.id, job.kind)
@@ -215,5 +352,3 @@ class Dispatcher:
     def running_count(self) -> int:
         """Jobs currently handed to Ray."""
         return len(self._tracked)
-
-

@@ -6,15 +6,15 @@
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
 from server.schemas import AdaptSpec, EvaluateSpec, ExperimentSpec
 
 if TYPE_CHECKING:
     from server.db.models import Job
-    from server.planning import Plan, Planner
 
-__all__ = ["COLUMNS", "PAPER", "ROWS", "expand_experiment", "fill_table"]
+__all__ = ["COLUMNS", "PAPER", "ROWS", "ChildRow", "expand_experiment", "fill_table"]
 
 _LEVELS = (100, 300, 500, 700)  # obstacle counts N_o of the evaluation levels, paper §4
 COLUMNS: dict[str, list[str]] = {
@@ -85,38 +85,42 @@ PAPER: dict[str, dict[str, dict[str, float | None]]] = {
 }
 
 
-def expand_experiment(
-    spec: ExperimentSpec, parent_id: str, planner: Planner, plan: Plan, submitted_by: str | None
-) -> tuple[list[str], list[dict[str, Any]]]:
-    """Plan the child jobs of one table; returns (child ids, row layout).
+@dataclass(frozen=True)
+class ChildRow:
+    """The child jobs of one table row, as plain specs (the planner turns them into jobs).
 
-    Layout rows are `{method, adapt_job, eval_job}`: the adapt job gives `ett_h`, the evaluate
-    job the SR/SPL columns. Evaluations run on the paper suite.
+    Attributes:
+        method: the row label ("CE-Nav", "DWA", ...).
+        adapt: the adapt job whose policy the row evaluates (None: a non-learned or stage-1
+            policy, named by `evaluate.policy`); it gives the `ett_h` column.
+        evaluate: the evaluation giving the SR/SPL columns; with `adapt` its policy is that
+            adapt job's (the planner fills in the job id).
     """
-    children: list[str] = []
-    layout: list[dict[str, Any]] = []
+
+    method: str
+    adapt: AdaptSpec | None
+    evaluate: EvaluateSpec
+
+
+def expand_experiment(spec: ExperimentSpec) -> list[ChildRow]:
+    """The rows of table `spec.table` as child specs; evaluations run on the paper suite."""
+    rows: list[ChildRow] = []
     for method, (how, arg) in ROWS[spec.table]:
         robot = arg if how == "robot" else spec.robot
-        adapt_id = None
         if how in ("adapt", "robot"):
             variant = "cenav" if how == "robot" else arg
             adapt = AdaptSpec(robot=robot, variant=variant, minutes=spec.minutes)  # type: ignore[arg-type]
-            adapt_id = planner.child_adapt(plan, adapt, parent_id, submitted_by)
-            eval_spec = EvaluateSpec(robot=robot, policy="dwa", suite="paper")
-            eval_id = planner.child_evaluate(plan, eval_spec, parent_id, submitted_by, policy_job=adapt_id)
-            children += [adapt_id, eval_id]
+            rows.append(ChildRow(method, adapt, EvaluateSpec(robot=robot, policy="dwa", suite="paper")))
         else:
-            eval_spec = EvaluateSpec(robot=robot, policy=arg, suite="paper")
-            eval_id = planner.child_evaluate(plan, eval_spec, parent_id, submitted_by)
-            children.append(eval_id)
-        layout.append({"method": method, "adapt_job": adapt_id, "eval_job": eval_id})
-    return children, layout
+            rows.append(ChildRow(method, None, EvaluateSpec(robot=robot, policy=arg, suite="paper")))
+    return rows
 
 
 def fill_table(table: str, layout: list[dict[str, Any]], jobs: dict[str, Job]) -> dict[str, Any]:
-    """The table `{table, columns, rows: [{method, cells: {col: {value, paper, job_id}}}]}`.
+    """The table `{table, columns, rows: [{method, cells: {col: {value, paper, job_id, state}}}]}`.
 
-    A cell is None until its job succeeded; `ett_h = ett_s / 3600` of the adapt job.
+    A cell's value is None until its job succeeded; `state` is that job's state (None: no
+    job), so a failed cell differs from a pending one; `ett_h = ett_s / 3600` of the adapt job.
     """
     columns = COLUMNS[table]
     rows = []
@@ -129,6 +133,7 @@ def fill_table(table: str, layout: list[dict[str, Any]], jobs: dict[str, Job]) -
         for col in columns:
             value: float | None = None
             job_id = None
+            src = ad if col == "ett_h" else ev  # the job the cell's value comes from
             if col == "ett_h":
                 job_id = ad.id if ad is not None else None
                 if ad is not None and ad.state == "succeeded" and ad.ett_s is not None:
@@ -138,6 +143,7 @@ def fill_table(table: str, layout: list[dict[str, Any]], jobs: dict[str, Job]) -
                 if ev is not None and ev.state == "succeeded":
                     raw = (ev.metrics or {}).get(col)
                     value = float(raw) if raw is not None else None
-            cells[col] = {"value": value, "paper": paper.get(col), "job_id": job_id}
+            cells[col] = {"value": value, "paper": paper.get(col), "job_id": job_id,
+                          "state": src.state if src is not None else None}
         rows.append({"method": method, "cells": cells})
     return {"table": table, "columns": columns, "rows": rows}

@@ -8,10 +8,11 @@ job kind is not built yet.
 from __future__ import annotations
 
 import importlib.util
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
+from cenav import vocabulary
 from server.db.models import FINAL_STATES
 from server.db.store import JobDraft, Store, new_id
 from server.experiments import expand_experiment
@@ -26,15 +27,8 @@ ENTRY_POINTS: dict[str, tuple[str, str]] = {
     "evaluate": ("cenav.eval.runner", "run_evaluation"),
 }
 # stage-2 variant -> the stage-1 expert that guides it (None: unguided RL), paper §ablation
-EXPERT_OF_VARIANT: dict[str, str | None] = {
-    "cenav": "velflow",
-    "lambda-0.5": "velflow",
-    "regr-rl": "regression",
-    "dp-rl": "diffusion",
-    "pure-rl": None,
-    "navrl": None,
-}
-EXPERT_POLICIES = ("velflow", "regression", "diffusion")
+EXPERT_OF_VARIANT: Mapping[str, str | None] = vocabulary.VARIANT_EXPERT
+EXPERT_POLICIES = vocabulary.EXPERT_KINDS
 
 
 class RefusedError(Exception):
@@ -163,8 +157,9 @@ class Planner:
         else:
             job = self.store.get_job(policy)
             if job is None or job.kind not in ("adapt", "pretrain"):
-                raise RefusedError(("policy",), f"policy '{policy}' is neither dwa|velflow|regression|"
-                                           "diffusion, an adapt variant, nor an adapt/pretrain job id")
+                raise RefusedError(("policy",), f"policy '{policy}' is neither "
+                                           f"{'|'.join(vocabulary.POLICIES)}, an adapt variant, "
+                                           "nor an adapt/pretrain job id")
             if job.state in FINAL_STATES and job.state != "succeeded":
                 raise RefusedError(("policy",), f"job '{policy}' ended {job.state}; it has no policy")
             inputs = {"policy_from_job": job.id}
@@ -175,20 +170,28 @@ class Planner:
     def _experiment(self, plan: Plan, spec: ExperimentSpec, submitted_by: str | None) -> JobDraft:
         self._check_robot(spec.robot)
         parent_id = new_id()
-        children, layout = expand_experiment(spec, parent_id, self, plan, submitted_by)
+        children: list[str] = []
+        layout: list[dict[str, Any]] = []
+        for row in expand_experiment(spec):  # plain specs; the jobs are planned here
+            adapt_id = None
+            if row.adapt is not None:
+                adapt_id = self._child_adapt(plan, row.adapt, parent_id, submitted_by)
+                children.append(adapt_id)
+            eval_id = self._child_evaluate(plan, row.evaluate, parent_id, submitted_by, policy_job=adapt_id)
+            children.append(eval_id)
+            layout.append({"method": row.method, "adapt_job": adapt_id, "eval_job": eval_id})
         return JobDraft(kind="experiment", spec=spec.model_dump(), id=parent_id, robot=spec.robot,
                         submitted_by=submitted_by, depends_on=tuple(children),
                         inputs={"layout": layout})
 
-    # used by server.experiments
-    def child_adapt(self, plan: Plan, spec: AdaptSpec, parent_id: str, submitted_by: str | None) -> str:
+    def _child_adapt(self, plan: Plan, spec: AdaptSpec, parent_id: str, submitted_by: str | None) -> str:
         """Plan one adapt child of an experiment; returns its id."""
         self._require("adapt", ("table",))
         d = _with(self._adapt(plan, spec, submitted_by), parent_id=parent_id)
         plan.drafts.append(d)
         return d.id
 
-    def child_evaluate(self, plan: Plan, spec: EvaluateSpec, parent_id: str, submitted_by: str | None,
+    def _child_evaluate(self, plan: Plan, spec: EvaluateSpec, parent_id: str, submitted_by: str | None,
                        policy_job: str | None = None) -> str:
         """Plan one evaluate child (of a policy job planned in this call when `policy_job`)."""
         self._require("evaluate", ("table",))

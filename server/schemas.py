@@ -3,9 +3,12 @@
 from __future__ import annotations
 
 import datetime as dt
+import typing
 from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import BaseModel, ConfigDict, Field, ValidationInfo, field_validator, model_validator
+
+from cenav import vocabulary
 
 __all__ = [
     "ADAPT_VARIANTS",
@@ -26,23 +29,46 @@ __all__ = [
     "ResultsTable",
     "RobotList",
     "RobotPublic",
+    "Vocabulary",
 ]
 
-ADAPT_VARIANTS = ("cenav", "pure-rl", "regr-rl", "dp-rl", "lambda-0.5", "navrl")
-Variant = Literal["cenav", "pure-rl", "regr-rl", "dp-rl", "lambda-0.5", "navrl"]
-ExpertKind = Literal["velflow", "regression", "diffusion"]
+# the request enums, derived from cenav.vocabulary (Literal[tuple] == Literal[*tuple])
+ADAPT_VARIANTS = vocabulary.VARIANTS
+Variant = Literal[vocabulary.VARIANTS]  # type: ignore[valid-type]
+ExpertKind = Literal[vocabulary.EXPERT_KINDS]  # type: ignore[valid-type]
+Preset = Literal[vocabulary.PRESETS]  # type: ignore[valid-type]
+SuiteName = Literal[vocabulary.SUITES]  # type: ignore[valid-type]
+TableName = Literal[vocabulary.TABLES]  # type: ignore[valid-type]
+JobState = Literal[vocabulary.JOB_STATES]  # type: ignore[valid-type]
 Seed = Annotated[int, Field(ge=0, le=2**31 - 1, description="random seed")]
 RobotName = Annotated[str, Field(min_length=1, max_length=64, description="a known robot profile name")]
 
 
+def _is_number(annotation: Any) -> bool:
+    """Whether a field takes numbers (int / float, optionally None) and nothing else."""
+    args = set(typing.get_args(annotation) or (annotation,)) - {type(None)}
+    return bool(args) and args <= {int, float}
+
+
 class _Spec(BaseModel):
-    model_config = ConfigDict(extra="forbid")
+    model_config = ConfigDict(extra="forbid", allow_inf_nan=False)  # NaN / Infinity: "finite number"
+
+    @field_validator("*", mode="before")
+    @classmethod
+    def _json_numbers_only(cls, value: Any, info: ValidationInfo) -> Any:
+        """A number field takes a JSON number, not `true` or "5" (pydantic's lax mode would)."""
+        field = cls.model_fields.get(info.field_name or "")
+        if field is not None and _is_number(field.annotation) and value is not None and (
+            isinstance(value, bool) or not isinstance(value, int | float)
+        ):
+            raise ValueError(f"must be a number, got {value!r}")
+        return value
 
 
 class PretrainSpec(_Spec):
     """Stage 1: generate the DWA dataset and train a general expert."""
 
-    preset: Literal["quick", "paper", "tiny"] = "quick"
+    preset: Preset = "quick"
     expert: ExpertKind = "velflow"
     seed: Seed = 0
 
@@ -65,22 +91,70 @@ class AdaptSpec(_Spec):
         return self
 
 
+Finite = Annotated[float, Field(allow_inf_nan=False)]
+Half = Annotated[float, Field(ge=0, le=1e4, allow_inf_nan=False)]
+
+
+class UserWorld(_Spec):
+    """A user's world, sent as content (docs/API.md "User worlds"): boxes in metres
+    (`extent` + `boxes`, the box-file format of `cenav.world.io`) or an occupancy grid
+    (`grid` rows top to bottom, 1 = occupied, + `resolution`)."""
+
+    extent: tuple[Annotated[float, Field(gt=0, le=1e4, allow_inf_nan=False)],
+                  Annotated[float, Field(gt=0, le=1e4, allow_inf_nan=False)]] | None = None
+    boxes: list[tuple[Finite, Finite, Half, Half, Finite]] | None = Field(
+        default=None, min_length=1, max_length=10_000, description="[cx, cy, hx, hy, yaw] per box [m, rad]")
+    grid: list[list[Literal[0, 1]]] | None = Field(default=None, min_length=1, max_length=1000)
+    resolution: float | None = Field(default=None, gt=0, le=10, allow_inf_nan=False, description="[m/cell]")
+
+    @model_validator(mode="after")
+    def _one_form(self) -> UserWorld:
+        boxes = self.extent is not None or self.boxes is not None
+        grid = self.grid is not None or self.resolution is not None
+        if boxes == grid:
+            raise ValueError("give either 'extent' + 'boxes' or 'grid' + 'resolution'")
+        if boxes and (self.extent is None or self.boxes is None):
+            raise ValueError("a box world needs both 'extent' and 'boxes'")
+        if grid and (self.grid is None or self.resolution is None):
+            raise ValueError("a grid world needs both 'grid' and 'resolution'")
+        if self.grid is not None and (len({len(r) for r in self.grid}) != 1 or not 1 <= len(self.grid[0]) <= 1000):
+            raise ValueError("'grid' rows must all have the same length, 1 to 1000 cells")
+        return self
+
+
+class UserPair(_Spec):
+    """One start-goal pair of a user world [m]; `yaw` [rad] defaults to facing the goal."""
+
+    start: tuple[Finite, Finite]
+    goal: tuple[Finite, Finite]
+    yaw: Finite | None = None
+
+
 class EvaluateSpec(_Spec):
-    """Evaluate a policy on a suite for one robot."""
+    """Evaluate a policy on a suite for one robot, or on the user's `world` with `pairs`."""
 
     robot: RobotName
     policy: str = Field(
         default="dwa", min_length=1, max_length=64,
-        description="dwa | velflow | regression | diffusion | an adapt variant | a job id",
+        description=f"{vocabulary.choices(vocabulary.POLICIES)} | an adapt variant | a job id",
     )
-    suite: Literal["paper", "quick", "smoke"] = "paper"
+    suite: SuiteName = "paper"
     seed: Seed = 0
+    world: UserWorld | None = Field(default=None, description="a user world instead of the suite")
+    pairs: list[UserPair] | None = Field(default=None, min_length=1, max_length=1000,
+                                         description="the start-goal pairs of `world`")
+
+    @model_validator(mode="after")
+    def _world_with_pairs(self) -> EvaluateSpec:
+        if (self.world is None) != (self.pairs is None):
+            raise ValueError("'world' and 'pairs' go together: give both or neither")
+        return self
 
 
 class ExperimentSpec(_Spec):
     """A paper table: ablation (Table 1), main (Table 2), cross (Table 3)."""
 
-    table: Literal["ablation", "main", "cross"]
+    table: TableName
     robot: RobotName = "go2"
     minutes: float = Field(default=60.0, gt=0, le=1e6, description="adapt budget per run [min]")
 
@@ -120,7 +194,7 @@ class JobPublic(BaseModel):
 
     id: str
     kind: str
-    state: Literal["queued", "running", "succeeded", "failed", "cancelled"]
+    state: JobState
     spec: dict[str, Any]
     progress: float
     message: str
@@ -168,10 +242,15 @@ class ArtifactList(BaseModel):
     artifacts: list[ArtifactInfo]
 
 
+# One axis of a robot's command limits, as in its profile file: a number s for the range
+# (-s, s), or [min, max] (min <= 0 <= max; [0, 0] / 0 for an axis the robot lacks).
+AxisLimit = float | tuple[float, float]
+
+
 class Limits(BaseModel):
-    vx: float
-    vy: float
-    vyaw: float
+    vx: AxisLimit = Field(description="[m/s] s for (-s, s), or [min, max]")
+    vy: AxisLimit = Field(description="[m/s] s for (-s, s), or [min, max]; 0 if the robot cannot strafe")
+    vyaw: AxisLimit = Field(description="[rad/s] s for (-s, s), or [min, max]")
 
 
 class RobotPublic(BaseModel):
@@ -204,6 +283,7 @@ class Cell(BaseModel):
     value: float | None
     paper: float | None
     job_id: str | None
+    state: JobState | None = Field(default=None, description="state of the job behind the cell; null: no job")
 
 
 class ResultRow(BaseModel):
@@ -230,3 +310,19 @@ class ConfigPublic(BaseModel):
     mlflow_url: str
     viewer_url: str | None
     version: str
+
+
+class Vocabulary(BaseModel):
+    """The shared names (cenav.vocabulary): what the dashboard offers and validates against."""
+
+    job_kinds: list[str]
+    job_states: list[str]
+    final_states: list[str]
+    variants: list[str]
+    variant_experts: dict[str, str | None]
+    expert_kinds: list[str]
+    presets: list[str]
+    suites: list[str]
+    tables: list[str]
+    robots: list[str] = Field(description="built-in robot profiles (GET /api/robots lists user ones too)")
+    policies: list[str] = Field(description="evaluate policies named without a job id (besides variants)")

@@ -34,6 +34,10 @@ class Settings(BaseSettings):
     mlflow_uri: str | None = None  # tracking server URL; None: http://127.0.0.1:<mlflow_port>
     experiment: str = "cenav"  # MLflow experiment (one per study)
     api_token: str | None = None  # when set, every POST needs `Authorization: Bearer <token>`
+    # Host header names the API answers (any port); anything else gets 400, so a page on
+    # another site cannot reach the API through DNS rebinding. `public_host` is added.
+    # Environment: CENAV_ALLOWED_HOSTS='["127.0.0.1", "cenav.lab"]' (a JSON list).
+    allowed_hosts: list[str] = ["127.0.0.1", "localhost", "[::1]"]
     max_running_jobs: int = 0  # jobs dispatched to Ray at once; 0: the cluster's CPU count
     cancel_grace_s: float = 5.0  # [s] after a cancel, the worker is killed if still running
     poll_interval_s: float = 0.2  # [s] dispatcher loop period
@@ -48,6 +52,19 @@ class Settings(BaseSettings):
         if self.database_url:
             return self.database_url
         return f"sqlite:///{(self.data_dir / 'cenav.db').resolve()}"
+
+    @property
+    def trusted_hosts(self) -> list[str]:
+        """`allowed_hosts` plus `public_host` (lower case, IPv6 literals in brackets)."""
+        names = [*self.allowed_hosts, *([self.public_host] if self.public_host else [])]
+        out = []
+        for name in names:
+            name = name.strip().lower()
+            if ":" in name and not name.startswith("["):
+                name = f"[{name}]"  # a bare IPv6 literal: the Host header brackets it
+            if name and name not in out:
+                out.append(name)
+        return out
 
     @property
     def tracking_uri(self) -> str:

@@ -22,11 +22,11 @@ def free_port() -> int:
 
 @pytest.fixture(scope="session")
 def ray_session() -> Iterator[None]:
-    """A real local Ray instance (2 CPUs, no dashboard) shared by the session."""
+    """A real local Ray instance (2 CPUs, no dashboard, loopback only) shared by the session."""
     ray = pytest.importorskip("ray")
-    if not ray.is_initialized():
-        ray.init(num_cpus=2, include_dashboard=False, namespace="cenav", log_to_driver=False,
-                 _node_ip_address="127.0.0.1")
+    from server.embedded_ray import start_embedded_ray
+
+    start_embedded_ray(num_cpus=2)  # on 127.0.0.1 only, as the service's embedded Ray
     yield
     ray.shutdown()
 

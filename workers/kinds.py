@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from cenav.reporting import Reporter
 from server.db.models import Job
 from server.db.store import Store
 from workers.reporter import ServiceReporter
@@ -109,7 +110,59 @@ def _policy_arg(store: Store, job: Job) -> str:
     return expert if expert is not None else str(job.spec["policy"])
 
 
-def run_pretrain(job: Job, store: Store, reporter: ServiceReporter, out_dir: Path) -> JobOutcome:
+class _LibraryReporter:
+    """The reporter an entry point gets: everything goes to the job's `ServiceReporter`,
+    but the entry point's own params are namespaced "<kind>." (`adapt.robot`, ...).
+
+    The worker logs the job's params itself (kind, robot *name*, spec.*); an entry point
+    may log the same key with another value — a user robot reaches it as a YAML path — and
+    MLflow refuses to change a param. Namespacing keeps each param logged once, one value.
+    """
+
+    def __init__(self, reporter: ServiceReporter, kind: str) -> None:
+        self._reporter = reporter
+        self._prefix = f"{kind}."
+
+    def progress(self, fraction: float, message: str = "") -> None:
+        self._reporter.progress(fraction, message)
+
+    def metric(self, name: str, value: float, step: int | None = None) -> None:
+        self._reporter.metric(name, value, step)
+
+    def params(self, values: dict[str, object]) -> None:
+        p = self._prefix
+        self._reporter.params({k if k.startswith(p) else p + k: v for k, v in values.items()})
+
+    def artifact(self, path: Path, kind: str = "file") -> None:
+        self._reporter.artifact(path, kind)
+
+    def should_stop(self) -> bool:
+        return self._reporter.should_stop()
+
+
+def _user_world_args(spec: dict[str, Any], out_dir: Path) -> dict[str, Any]:
+    """EvalRequest fields of an evaluate spec with a user world: the uploaded world and
+    pairs written beside the job (world.json, or world.npy + resolution; pairs.json)."""
+    world = spec.get("world")
+    if world is None:
+        return {}
+    if world.get("grid") is not None:
+        import numpy as np
+
+        world_file = out_dir / "world.npy"
+        np.save(world_file, np.asarray(world["grid"], dtype=bool))
+        resolution = float(world["resolution"])
+    else:
+        world_file = out_dir / "world.json"
+        world_file.write_text(json.dumps({"extent": world["extent"], "boxes": world["boxes"]}))
+        resolution = None
+    pairs_file = out_dir / "pairs.json"
+    pairs = [{k: v for k, v in p.items() if v is not None} for p in spec["pairs"]]
+    pairs_file.write_text(json.dumps(pairs))
+    return {"world": str(world_file), "resolution": resolution, "pairs": str(pairs_file)}
+
+
+def run_pretrain(job: Job, store: Store, reporter: Reporter, out_dir: Path) -> JobOutcome:
     """`cenav.expert.pretrain.pretrain(PretrainConfig(preset, expert, seed), out_dir, reporter)`."""
     from cenav.expert.pretrain import PretrainConfig, pretrain
 
@@ -123,7 +176,7 @@ def run_pretrain(job: Job, store: Store, reporter: ServiceReporter, out_dir: Pat
                       files=[Path(expert_path), _write_report(out_dir, res)])
 
 
-def run_adapt(job: Job, store: Store, reporter: ServiceReporter, out_dir: Path) -> JobOutcome:
+def run_adapt(job: Job, store: Store, reporter: Reporter, out_dir: Path) -> JobOutcome:
     """`cenav.rl.adapt.adapt(AdaptConfig(robot, variant, expert, minutes, iterations, seed, num_envs), out_dir, reporter)`."""
     from cenav.rl.adapt import AdaptConfig, adapt
 
@@ -139,40 +192,23 @@ def run_adapt(job: Job, store: Store, reporter: ServiceReporter, out_dir: Path) 
                       files=[Path(ckpt), _write_report(out_dir, res)])
 
 
-def run_evaluate(job: Job, store: Store, reporter: ServiceReporter, out_dir: Path) -> JobOutcome:
+def run_evaluate(job: Job, store: Store, reporter: Reporter, out_dir: Path) -> JobOutcome:
     """`cenav.eval.runner.run_evaluation(EvalRequest(robot, policy, suite, seed), out_dir, reporter)`."""
     from cenav.eval.runner import EvalRequest, run_evaluation
 
     spec = job.spec
     req = EvalRequest(robot=_robot_arg(store, spec["robot"], out_dir), policy=_policy_arg(store, job),
-                      suite=spec["suite"], seed=spec["seed"])
+                      suite=spec["suite"], seed=spec["seed"], **_user_world_args(spec, out_dir))
     report = run_evaluation(req, out_dir, reporter)
     metrics = _float_metrics(report.metrics)
     return JobOutcome(metrics=metrics, result={"metrics": metrics},
                       files=[_write_report(out_dir, report)])
 
 
-def run_experiment(job: Job, store: Store, reporter: ServiceReporter, out_dir: Path) -> JobOutcome:
-    """Fill the experiment's table from its children (they have all finished)."""
-    from server.experiments import fill_table
-
-    layout = (job.inputs or {}).get("layout", [])
-    children = {j.id: j for j in store.get_jobs(job.depends_on)}
-    table = fill_table(job.spec["table"], layout, children)
-    failed = [j.id for j in children.values() if j.state != "succeeded"]
-    path = out_dir / "table.json"
-    path.write_text(json.dumps(table, indent=2))
-    reporter.progress(1.0, "table filled")
-    error = None
-    if failed:
-        error = f"child jobs did not succeed: {', '.join(sorted(failed))}; table partly filled"
-    return JobOutcome(result={"table": table}, files=[path], error=error)
-
-
-RUNNERS = {"pretrain": run_pretrain, "adapt": run_adapt, "evaluate": run_evaluate,
-           "experiment": run_experiment}
+# experiments run no worker: the dispatcher (server side) fills their tables
+RUNNERS = {"pretrain": run_pretrain, "adapt": run_adapt, "evaluate": run_evaluate}
 
 
 def run_kind(job: Job, store: Store, reporter: ServiceReporter, out_dir: Path) -> JobOutcome:
-    """Dispatch on `job.kind`."""
-    return RUNNERS[job.kind](job, store, reporter, out_dir)
+    """Dispatch on `job.kind`; the entry point logs its params under "<kind>."."""
+    return RUNNERS[job.kind](job, store, _LibraryReporter(reporter, job.kind), out_dir)

@@ -60,6 +60,11 @@ class ServiceReporter:
             self.store.set_metrics(self.job_id, dict(self._latest))
             self._last_metrics = now
 
+    @property
+    def reported(self) -> frozenset[str]:
+        """Names of the metrics the entry point reported (already in MLflow with their steps)."""
+        return frozenset(self._latest)
+
     def params(self, values: dict[str, object]) -> None:
         if self.run is not None:
             self.run.params(values)

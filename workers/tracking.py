@@ -35,7 +35,9 @@ def git_commit() -> str:
 class RunLogger:
     """One MLflow run per job; metrics are buffered and sent in batches (≤ 1 request/s)."""
 
-    def __init__(self, tracking_uri: str, experiment: str, run_name: str, tags: dict[str, str]) -> None:
+    def __init__(self, tracking_uri: str, experiment: str, run_name: str, tags: dict[str, str],
+                 run_id: str | None = None) -> None:
+        """Open a new run, or re-open run `run_id` (a resumed job continues its run)."""
         from mlflow import MlflowClient
 
         self.client = MlflowClient(tracking_uri=tracking_uri)
@@ -51,8 +53,14 @@ class RunLogger:
         else:
             exp_id = exp.experiment_id
         self.experiment_id = str(exp_id)
-        run = self.client.create_run(self.experiment_id, run_name=run_name, tags=tags)
-        self.run_id = run.info.run_id
+        if run_id is not None:
+            self.client.update_run(run_id, status="RUNNING")
+            for key, value in tags.items():
+                self.client.set_tag(run_id, key, value)
+            self.run_id = run_id
+        else:
+            run = self.client.create_run(self.experiment_id, run_name=run_name, tags=tags)
+            self.run_id = run.info.run_id
         self._pending: list[Any] = []
         self._lock = threading.Lock()
         self._last_flush = time.monotonic()
@@ -88,6 +96,13 @@ class RunLogger:
             self.client.log_artifacts(self.run_id, str(path), artifact_path)
         else:
             self.client.log_artifact(self.run_id, str(path), artifact_path)
+
+    def suspend(self) -> None:
+        """Flush and mark the run SCHEDULED: the job went back to the queue to resume it."""
+        try:
+            self.flush()
+        finally:
+            self.client.update_run(self.run_id, status="SCHEDULED")
 
     def end(self, status: str) -> None:
         """Flush and close the run (`FINISHED`, `FAILED` or `KILLED`)."""

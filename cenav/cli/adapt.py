@@ -9,6 +9,7 @@ from typing import Annotated
 
 import typer
 
+from cenav import vocabulary as vocab
 from cenav.cli.bench import bench_app
 from cenav.cli.output import emit_json
 from cenav.rl.ppo import PPOConfig
@@ -30,7 +31,7 @@ def _set_threads(threads: int) -> None:
 def _adapt(
     robot: Annotated[str, typer.Option(help="robot profile name or profile file")] = "go2",
     expert: Annotated[str | None, typer.Option(help="stage-1 expert checkpoint (guided variants)")] = None,
-    variant: Annotated[str, typer.Option(help="cenav | pure-rl | regr-rl | dp-rl | lambda-0.5 | navrl")] = "cenav",
+    variant: Annotated[str, typer.Option(help=vocab.choices(vocab.VARIANTS))] = "cenav",
     minutes: Annotated[float, typer.Option(help="training budget [min] of training wall-clock")] = 0.0,
     iterations: Annotated[int, typer.Option(help="training budget [PPO iterations]")] = 0,
     out: Annotated[Path, typer.Option(help="run folder; an existing run there is resumed")] = Path("runs/adapt"),
@@ -155,11 +156,7 @@ def _bench_policy(
 
 
 def register(app: typer.Typer) -> None:
-    """Add `adapt` to `app` and `train`, `policy` to the `bench` group; make refiner
-    checkpoints loadable by `eval --policy PATH`."""
-    from cenav.rl.policy import register as register_refiner_loader
-
-    register_refiner_loader()
+    """Add `adapt` to `app` and `train`, `policy` to the `bench` group."""
     app.command("adapt")(_adapt)
     bench_app.command("train")(_bench_train)
     bench_app.command("policy")(_bench_policy)

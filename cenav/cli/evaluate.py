@@ -11,7 +11,9 @@ from rich.console import Console
 from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
+from cenav import vocabulary as vocab
 from cenav.cli.output import emit_json
+from cenav.errors import ConfigError
 from cenav.eval.runner import EvalReport, EvalRequest, run_evaluation
 from cenav.reporting import NullReporter
 
@@ -48,17 +50,30 @@ def _table(report: EvalReport) -> Table:
 def evaluate_command(
     policy: Annotated[str, typer.Option(help="policy name (dwa, ...) or checkpoint path")] = "dwa",
     robot: Annotated[str, typer.Option(help="robot profile name, 'ideal', or profile file")] = "go2",
-    suite: Annotated[str, typer.Option(help="suite: paper, quick, smoke, or a suite JSON")] = "paper",
+    suite: Annotated[str | None, typer.Option(help=f"suite: {vocab.choices(vocab.SUITES)}, or a suite JSON (default paper; not with --world)")] = None,
+    world: Annotated[Path | None, typer.Option(help="your own world: a .json box file or a .png / .npy occupancy grid")] = None,
+    resolution: Annotated[float | None, typer.Option(help="metres per cell of an occupancy-grid --world")] = None,
+    pairs: Annotated[Path | None, typer.Option(help='start-goal pairs of --world: JSON [{"start": [x, y], "goal": [x, y]}, ...]')] = None,
     seed: Annotated[int, typer.Option(help="seed of the plant noise")] = 0,
     out: Annotated[Path | None, typer.Option(help="folder for report.json + trajectories.npz")] = None,
     num_envs: Annotated[int | None, typer.Option(help="cap on envs simulated at once")] = None,
     device: Annotated[str, typer.Option(help="torch device")] = "cpu",
     json_out: Annotated[bool, typer.Option("--json", help="print the report summary as JSON")] = False,
 ) -> None:
-    """Evaluate POLICY on ROBOT over SUITE: SR / SPL per obstacle level, mSR / mSPL."""
+    """Evaluate POLICY on ROBOT over SUITE: SR / SPL per obstacle level, mSR / mSPL.
+
+    With --world FILE --pairs PAIRS.json it runs on your own world instead: ℓ_i is computed
+    for the robot's radius, and pairs inside obstacles or without a path are refused.
+    """
     import tempfile
 
-    request = EvalRequest(robot=robot, policy=policy, suite=suite, seed=seed, num_envs=num_envs, device=device)
+    if world is not None and suite is not None:
+        raise ConfigError("give either --suite or --world (with --pairs), not both")
+    if world is None and (pairs is not None or resolution is not None):
+        raise ConfigError("--pairs and --resolution need --world FILE")
+    request = EvalRequest(robot=robot, policy=policy, suite=suite or "paper", seed=seed, num_envs=num_envs,
+                          device=device, world=None if world is None else str(world), resolution=resolution,
+                          pairs=None if pairs is None else str(pairs))
     err = Console(stderr=True)
     with tempfile.TemporaryDirectory() as tmp:
         out_dir = out if out is not None else Path(tmp)

@@ -10,7 +10,7 @@ from typing import Annotated
 import torch
 import typer
 
-import cenav.models.policy  # noqa: F401  (registers the expert policies for `evaluate`)
+from cenav import vocabulary as vocab
 from cenav.cli.bench import bench_app
 from cenav.cli.output import emit_json
 from cenav.cli.progress import ProgressReporter
@@ -27,8 +27,8 @@ BENCH_TARGET_MS = 2.0  # issue 3: one VelFlow sample, batch 1, one thread
 
 def pretrain_cmd(
     out: Annotated[Path, typer.Option("--out", help="Output folder (dataset/, checkpoints/, expert.pt).")],
-    preset: Annotated[str, typer.Option(help="Dataset preset: tiny | quick | paper.")] = "quick",
-    expert: Annotated[str | None, typer.Option(help="velflow | regression | diffusion (default velflow, or the baseline's).")] = None,
+    preset: Annotated[str, typer.Option(help=f"Dataset preset: {vocab.choices(vocab.PRESETS)}.")] = "quick",
+    expert: Annotated[str | None, typer.Option(help=f"{vocab.choices(vocab.EXPERT_KINDS)} (default velflow, or the baseline's).")] = None,
     baseline: Annotated[
         str | None,
         typer.Option(help="Table 2 imitation baseline: bc (regression) | dp (diffusion), trained on the executed DWA command of each state."),
@@ -52,7 +52,8 @@ def pretrain_cmd(
     --out runs/experts/bc-go2` trains behaviour cloning on Go2's own DWA trajectories; the
     folder is where `cenav-cli eval --policy bc --robot go2` looks for it.
     """
-    from cenav.expert.pretrain import BASELINES, PretrainConfig, pretrain  # heavy: world + DWA
+    from cenav.expert.pretrain import PretrainConfig, pretrain  # heavy: world + DWA
+    from cenav.models.baselines import BASELINES
 
     if baseline is not None and baseline not in BASELINES:
         raise ConfigError(f"--baseline must be one of {list(BASELINES)}, got {baseline!r}")

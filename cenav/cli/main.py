@@ -13,7 +13,7 @@ import sys
 
 import typer
 
-from cenav.cli import adapt, bench, evaluate, expert, robots, service
+from cenav.cli import adapt, bench, evaluate, expert, robots, service, suites
 from cenav.errors import CENavError
 
 __all__ = ["app", "main"]
@@ -26,7 +26,7 @@ _app = typer.Typer(
     add_completion=False,
 )
 
-for _module in (bench, evaluate, robots, expert, adapt, service):
+for _module in (bench, evaluate, robots, expert, adapt, service, suites):
     _module.register(_app)
 
 

@@ -1,29 +1,52 @@
-"""`cenav-cli` commands: robots (list the built-in profiles), tracking-error (measure one)."""
+"""`cenav-cli` commands: robots (list the profiles; `robots add FILE` registers one),
+tracking-error (measure one).
+
+`robots add` validates the file, then registers it with the service (POST /api/robots,
+`--server` as for `submit`) or, when no service answers at the default address (or with
+`--local`), in the local profile store (cenav/embodiments/user_profiles.py).
+"""
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 from typing import Annotated, Any
 
+import httpx
 import typer
+import yaml
 from rich.console import Console
 from rich.table import Table
 
 from cenav.cli.output import emit_json
+from cenav.cli.service import ServerOpt, ServiceError, _base, _detail, _headers
+from cenav.embodiments.plant import AXIS_NAMES
 from cenav.embodiments.profiles import builtin_profiles, get_profile, load_profile
 from cenav.embodiments.robot import RobotProfile
 from cenav.embodiments.tracking import TrackingResult, tracking_error
+from cenav.embodiments.user_profiles import (
+    find_user_profile,
+    save_user_profile,
+    user_profiles,
+)
+from cenav.errors import ConfigError
 
 __all__ = ["register"]
 
 JsonFlag = Annotated[bool, typer.Option("--json", help="Print JSON instead of a table.")]
 
 
+def _axis(value: float | list[float]) -> str:
+    """One limit for the table: "1.50" for (-1.5, 1.5), "-0.50..1.00" for a range."""
+    if isinstance(value, list):
+        return f"{value[0]:.2f}..{value[1]:.2f}"
+    return f"{value:.2f}"
+
+
 def _row(profile: RobotProfile, result: TrackingResult) -> dict[str, Any]:
-    lim = profile.limits
     return {
         "name": profile.name,
-        "limits": {"vx": lim.vx, "vy": lim.vy, "vyaw": lim.vyaw},
+        "limits": profile.limits.to_document(),  # s for (-s, s), or [min, max]
         "radius_m": profile.radius,
         "tracking_error_m": round(result.error_m, 4),
         "final_error_m": round(result.final_error_m, 4),
@@ -39,7 +62,7 @@ def _row(profile: RobotProfile, result: TrackingResult) -> dict[str, Any]:
 def _table(rows: list[dict[str, Any]], title: str) -> Table:
     table = Table(
         title=title,
-        caption="vx, vy in m/s; vyaw in rad/s; radius and errors in m",
+        caption="vx, vy in m/s; vyaw in rad/s (s: -s..s); radius and errors in m",
     )
     table.add_column("robot", no_wrap=True)
     for col in ("vx", "vy", "vyaw", "radius", "error", "paper", "vs paper"):
@@ -48,9 +71,7 @@ def _table(rows: list[dict[str, Any]], title: str) -> Table:
         paper, rel = r["paper_tracking_error_m"], r["relative_to_paper"]
         table.add_row(
             r["name"],
-            f"{r['limits']['vx']:.2f}",
-            f"{r['limits']['vy']:.2f}",
-            f"{r['limits']['vyaw']:.2f}",
+            *(_axis(r["limits"][a]) for a in AXIS_NAMES),
             f"{r['radius_m']:.2f}",
             f"{r['tracking_error_m']:.3f}",
             "—" if paper is None else f"{paper:.2f}",
@@ -60,20 +81,78 @@ def _table(rows: list[dict[str, Any]], title: str) -> Table:
 
 
 def robots(
+    ctx: typer.Context,
     json_out: JsonFlag = False,
     trials: Annotated[int, typer.Option(help="Trials of the tracking-error protocol.")] = 256,
     seed: Annotated[int, typer.Option(help="Seed of commands and plant noise.")] = 0,
 ) -> None:
-    """List the built-in robots: limits, radius, measured tracking error vs the paper's."""
+    """List the robots: the built-in ones, then those of the local store (`robots add`):
+    limits, radius, measured tracking error vs the paper's."""
+    if ctx.invoked_subcommand is not None:
+        return
+    profiles = [*builtin_profiles().values()]
+    profiles += [p for n in user_profiles() if (p := find_user_profile(n)) is not None]
     rows = [
         _row(p, tracking_error(p, num_trials=trials, seed=seed))
-        for p in builtin_profiles().values()  # five profiles, each batched over trials
+        for p in profiles  # a few profiles, each batched over trials
     ]
     if json_out:
         emit_json({"robots": rows})
         return
-    title = "Built-in robots: tracking error vs Table tab:controller_details"
+    title = "Robots: tracking error vs Table tab:controller_details"
     Console().print(_table(rows, title))
+
+
+def _post_robot(document: dict[str, Any], server: str | None) -> dict[str, Any] | None:
+    """POST the profile to the service; None when nothing listens at the default address
+    (an explicit --server that does not answer is an error)."""
+    url = f"{_base(server)}/api/robots"
+    # json.dumps writes an infinite acceleration limit (no limit) as Infinity, which the
+    # API's parser reads back; httpx's json= would refuse it
+    body = json.dumps(document)
+    headers = {**_headers(), "Content-Type": "application/json"}
+    try:
+        resp = httpx.post(url, content=body, headers=headers, timeout=30.0)
+    except (httpx.ConnectError, httpx.ConnectTimeout) as exc:
+        if server is None:
+            return None
+        raise ServiceError(f"cannot reach the service at {_base(server)} ({exc})") from exc
+    except httpx.HTTPError as exc:
+        raise ServiceError(f"the service at {_base(server)} failed: {exc}") from exc
+    if resp.status_code >= 400:
+        raise ServiceError(f"the service refused the robot: {resp.status_code}: {_detail(resp)}")
+    return resp.json()
+
+
+def add_robot(
+    file: Annotated[Path, typer.Argument(help="YAML/JSON profile file (cenav/embodiments/profiles.py).",
+                                         show_default=False)],
+    server: ServerOpt = None,
+    local: Annotated[bool, typer.Option("--local", help="Store it locally even if a service runs.")] = False,
+    json_out: JsonFlag = False,
+) -> None:
+    """Add a robot: validate FILE, then register it with the service (POST /api/robots) or,
+    with --local or when no service answers at the default address, in the local store
+    ($CENAV_ROBOTS_DIR, default ~/.cenav/robots) where --robot NAME then finds it."""
+    profile = load_profile(file)  # ConfigError names the file and the field
+    if profile.name in builtin_profiles():
+        raise ConfigError(f"robot '{profile.name}' is built in; choose another name")
+    text = file.read_text()  # the document as written (defaults left out), already valid
+    document = json.loads(text) if file.suffix.lower() == ".json" else yaml.safe_load(text)
+    public = None if local else _post_robot(document, server)
+    if public is not None:
+        out = {"name": profile.name, "where": "service", "server": _base(server), "robot": public}
+        line = f"added robot '{profile.name}' to the service at {_base(server)}"
+    else:
+        path = save_user_profile(profile)
+        out = {"name": profile.name, "where": "local", "path": str(path),
+               "limits": profile.limits.to_document()}
+        why = "" if local else f" (no service at {_base(server)})"
+        line = f"added robot '{profile.name}' to the local store: {path}{why}"
+    if json_out:
+        emit_json(out)
+        return
+    typer.echo(line)
 
 
 def tracking_error_cmd(
@@ -98,5 +177,9 @@ def tracking_error_cmd(
 
 def register(app: typer.Typer) -> None:
     """Add this module's commands to `app`."""
-    app.command("robots")(robots)
+    group = typer.Typer(invoke_without_command=True, no_args_is_help=False,
+                        help="List the robots; `robots add FILE` adds one.")
+    group.callback()(robots)
+    group.command("add")(add_robot)
+    app.add_typer(group, name="robots")
     app.command("tracking-error")(tracking_error_cmd)

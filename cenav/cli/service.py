@@ -1,8 +1,10 @@
 """`cenav-cli` commands for the service: up, submit, jobs, show, logs, wait, cancel, retry, results.
 
-A REST client (httpx) of docs/API.md; `--server` (default `$CENAV_SERVER` or
-http://127.0.0.1:8765), bearer token from `$CENAV_API_TOKEN`, `--json` on every command.
-`up` starts `python -m server.launch` as a subprocess: the library never imports the service.
+A REST client (httpx) of docs/API.md; `--server` (default `$CENAV_SERVER`, else
+http://127.0.0.1:`$CENAV_PORT`, the port `up` serves on; 8765 when unset), bearer token from
+`$CENAV_API_TOKEN`, `--json` on every command. Choices in the help come from
+`cenav.vocabulary`. `up` starts `python -m server.launch` as a subprocess: the library never
+imports the service.
 """
 
 from __future__ import annotations
@@ -19,17 +21,22 @@ from typing import Annotated, Any
 import httpx
 import typer
 
+from cenav import vocabulary as vocab
 from cenav.cli.output import emit_json
 from cenav.errors import CENavError
 
 __all__ = ["ServiceError", "register"]
 
-DEFAULT_SERVER = "http://127.0.0.1:8765"
-_FINAL = {"succeeded", "failed", "cancelled"}
-_STOP_TIMEOUT_S = 60.0  # [s] `up`: after Ctrl-C, the launcher's group is killed if still running
+DEFAULT_PORT = 8765  # the service's default port (server.settings.Settings.port)
+DEFAULT_SERVER = f"http://127.0.0.1:{DEFAULT_PORT}"
+_FINAL = frozenset(vocab.FINAL_STATES)
+# [s] `up`: after Ctrl-C, the launcher's group is killed if still running; longer than the
+# dispatcher's wait for running jobs to checkpoint (server.dispatcher, shutdown_grace_s = 30 s)
+_STOP_TIMEOUT_S = 60.0
 
-ServerOpt = Annotated[str | None, typer.Option("--server", help="API URL (default $CENAV_SERVER or "
-                                                                 f"{DEFAULT_SERVER})")]
+ServerOpt = Annotated[str | None, typer.Option("--server", help="API URL (default $CENAV_SERVER, else "
+                                                                 "http://127.0.0.1:$CENAV_PORT, "
+                                                                 f"port {DEFAULT_PORT} when unset)")]
 JsonOpt = Annotated[bool, typer.Option("--json", help="print JSON")]
 
 
@@ -37,8 +44,25 @@ class ServiceError(CENavError):
     """The service refused a request or could not be reached."""
 
 
+def default_server() -> str:
+    """The API URL when no --server is given: `$CENAV_SERVER`, else loopback at `$CENAV_PORT`
+    (the port `cenav-cli up` and the service read), else DEFAULT_SERVER."""
+    if os.environ.get("CENAV_SERVER"):
+        return os.environ["CENAV_SERVER"]
+    raw = os.environ.get("CENAV_PORT", "").strip()
+    if not raw:
+        return DEFAULT_SERVER
+    try:
+        port = int(raw)
+    except ValueError:
+        port = -1
+    if not 0 < port < 65536:
+        raise ServiceError(f"CENAV_PORT must be a port number in 1..65535, got {raw!r}")
+    return f"http://127.0.0.1:{port}"
+
+
 def _base(server: str | None) -> str:
-    return (server or os.environ.get("CENAV_SERVER") or DEFAULT_SERVER).rstrip("/")
+    return (server or default_server()).rstrip("/")
 
 
 def _headers() -> dict[str, str]:
@@ -149,8 +173,8 @@ WaitOpt = Annotated[bool, typer.Option("--wait", help="wait for the job, with a 
 
 @submit_app.command("pretrain")
 def submit_pretrain(
-    preset: Annotated[str, typer.Option(help="quick | paper | tiny")] = "quick",
-    expert: Annotated[str, typer.Option(help="velflow | regression | diffusion")] = "velflow",
+    preset: Annotated[str, typer.Option(help=vocab.choices(vocab.PRESETS))] = "quick",
+    expert: Annotated[str, typer.Option(help=vocab.choices(vocab.EXPERT_KINDS))] = "velflow",
     seed: int = 0, server: ServerOpt = None, json_: JsonOpt = False, key: KeyOpt = None,
     wait: WaitOpt = False,
 ) -> None:
@@ -161,7 +185,7 @@ def submit_pretrain(
 @submit_app.command("adapt")
 def submit_adapt(
     robot: Annotated[str, typer.Option(help="robot profile name")],
-    variant: Annotated[str, typer.Option(help="cenav | pure-rl | regr-rl | dp-rl | lambda-0.5 | navrl")] = "cenav",
+    variant: Annotated[str, typer.Option(help=vocab.choices(vocab.VARIANTS))] = "cenav",
     expert: Annotated[str | None, typer.Option(help="expert id (default: newest, or chain a pretrain)")] = None,
     minutes: Annotated[float | None, typer.Option(help="wall-clock budget [min]")] = None,
     iterations: Annotated[int | None, typer.Option(help="PPO iterations (instead of --minutes)")] = None,
@@ -179,8 +203,8 @@ def submit_adapt(
 @submit_app.command("eval")
 def submit_eval(
     robot: Annotated[str, typer.Option(help="robot profile name")],
-    policy: Annotated[str, typer.Option(help="dwa | velflow | regression | diffusion | variant | job id")] = "dwa",
-    suite: Annotated[str, typer.Option(help="paper | quick | smoke")] = "paper",
+    policy: Annotated[str, typer.Option(help=vocab.choices([*vocab.POLICIES, "variant", "job id"]))] = "dwa",
+    suite: Annotated[str, typer.Option(help=vocab.choices(vocab.SUITES))] = "paper",
     seed: int = 0, server: ServerOpt = None, json_: JsonOpt = False, key: KeyOpt = None,
     wait: WaitOpt = False,
 ) -> None:
@@ -191,7 +215,7 @@ def submit_eval(
 
 @submit_app.command("experiment")
 def submit_experiment(
-    table: Annotated[str, typer.Argument(help="ablation | main | cross")],
+    table: Annotated[str, typer.Argument(help=vocab.choices(vocab.TABLES))],
     robot: str = "go2", minutes: Annotated[float, typer.Option(help="adapt budget per run [min]")] = 60.0,
     server: ServerOpt = None, json_: JsonOpt = False, key: KeyOpt = None, wait: WaitOpt = False,
 ) -> None:
@@ -217,7 +241,9 @@ def up(
 
     def forward(signum: int, _frame: object) -> None:
         asked.append(time.monotonic())
-        if proc.poll() is None:
+        if len(asked) == 1 and proc.poll() is None:  # once: running jobs are checkpointing
+            typer.echo("stopping: running jobs write their checkpoints and go back to the queue "
+                       f"(they resume on the next `up`); at most {_STOP_TIMEOUT_S:.0f} s", err=True)
             proc.send_signal(signum)
 
     previous = {s: signal.signal(s, forward) for s in (signal.SIGINT, signal.SIGTERM)}
@@ -234,8 +260,9 @@ def up(
 
 
 def jobs(
-    kind: Annotated[str | None, typer.Option(help="pretrain | adapt | evaluate | experiment")] = None,
-    robot: str | None = None, state: str | None = None,
+    kind: Annotated[str | None, typer.Option(help=vocab.choices(vocab.JOB_KINDS))] = None,
+    robot: str | None = None,
+    state: Annotated[str | None, typer.Option(help=vocab.choices(vocab.JOB_STATES))] = None,
     limit: int = 50, offset: int = 0, server: ServerOpt = None, json_: JsonOpt = False,
 ) -> None:
     """List jobs, newest first."""
@@ -294,7 +321,7 @@ def retry(job_id: str, server: ServerOpt = None, json_: JsonOpt = False) -> None
 
 
 def results(
-    table: Annotated[str, typer.Option("--table", help="ablation | main | cross")] = "main",
+    table: Annotated[str, typer.Option("--table", help=vocab.choices(vocab.TABLES))] = "main",
     server: ServerOpt = None, json_: JsonOpt = False,
 ) -> None:
     """A paper table filled with measured numbers (paper values in brackets)."""
@@ -303,21 +330,40 @@ def results(
         emit_json(out)
         return
     from rich.console import Console
+
+    Console().print(results_grid(out))
+
+
+# what a cell without a measured value shows, by the state of the job behind it
+_NO_VALUE = {"failed": "failed", "cancelled": "cancelled", "queued": "pending", "running": "running",
+             "succeeded": "n/a", None: "–"}
+
+
+def cell_text(cell: dict[str, Any]) -> str:
+    """One results cell as text: the measured value (or what its job is doing) and the paper's
+    value in brackets, e.g. "0.8100 [0.8575]", "failed [0.64]", "pending", "–" (no job)."""
+    if cell.get("value") is not None:
+        value = f"{cell['value']:.4f}"
+    else:
+        value = _NO_VALUE.get(cell.get("state"), str(cell.get("state")))
+    paper = "" if cell.get("paper") is None else f" [{cell['paper']:.4g}]"
+    return value + paper
+
+
+def results_grid(out: dict[str, Any]) -> Any:
+    """The rich Table of a `GET /api/results` body; text is escaped (rich would read
+    "[paper]" as markup and drop it)."""
+    from rich.markup import escape
     from rich.table import Table
 
-    grid = Table(title=f"{table} (measured [paper])")
+    grid = Table(title=escape(f"{out['table']} (measured [paper])"))
     grid.add_column("method")
     for col in out["columns"]:
-        grid.add_column(col, justify="right")
+        grid.add_column(escape(col), justify="right")
     for row in out["rows"]:
-        cells = []
-        for col in out["columns"]:
-            c = row["cells"][col]
-            value = "—" if c["value"] is None else f"{c['value']:.4f}"
-            paper = "" if c["paper"] is None else f" [{c['paper']:.4g}]"
-            cells.append(value + paper)
-        grid.add_row(row["method"], *cells)
-    Console().print(grid)
+        cells = [escape(cell_text(row["cells"].get(col) or {})) for col in out["columns"]]
+        grid.add_row(escape(row["method"]), *cells)
+    return grid
 
 
 def register(app: typer.Typer) -> None:

@@ -2,7 +2,7 @@
 
 from cenav.embodiments.controller import ControllerPlant, make_plant
 from cenav.embodiments.ideal import DWA_LIMITS, IdealPlant
-from cenav.embodiments.plant import Plant, PlantOutput, VelocityLimits
+from cenav.embodiments.plant import AXIS_NAMES, Plant, PlantOutput, VelocityLimits
 from cenav.embodiments.profiles import builtin_profiles, get_profile, load_profile
 from cenav.embodiments.robot import Axes, ControllerParams, RobotProfile, TiltAxes
 from cenav.embodiments.tracking import (
@@ -13,6 +13,7 @@ from cenav.embodiments.tracking import (
 )
 
 __all__ = [
+    "AXIS_NAMES",
     "DWA_LIMITS",
     "PAPER_TRACKING_ERROR",
     "Axes",

@@ -46,7 +46,12 @@ class ControllerPlant:
         self.device = torch.device(device)
         self._generator = torch.Generator(device=self.device).manual_seed(seed)
         dev = self.device
-        self._lim = profile.limits.as_tensor(dev)
+        self._lo, self._hi = profile.limits.bounds(dev)  # command range (3,), (3,)
+        # max(|lo|, hi) per axis, 1 on an absent axis (whose velocity is 0) for g below
+        mag = profile.limits.as_tensor(dev)
+        self._lim = torch.where(mag > 0, mag, torch.ones_like(mag))
+        present = profile.limits.present
+        self._present = None if all(present) else torch.tensor(present, device=dev)  # (3,) bool
         self._tau = c.time_constant.as_tensor(dev)
         self._accel = c.accel_limit.as_tensor(dev)
         self._gain = c.tracking_gain.as_tensor(dev)
@@ -103,13 +108,14 @@ class ControllerPlant:
         """Advance one control step under `command` (num_envs, 3) [m/s, m/s, rad/s].
 
         Returns the step-averaged achieved velocity (num_envs, 3) and the tilt (num_envs, 2)
-        at the end of the step. The command is clipped to the limits first. dt [s] must stay
-        the same between resets of the whole batch (it fixes the delay line).
+        at the end of the step. The command is clipped to [limits.lower, limits.upper] first;
+        an axis the robot lacks (zero range) reports zero velocity. dt [s] must stay the
+        same between resets of the whole batch (it fixes the delay line).
         """
         if self._dt is None or abs(dt - self._dt) > 1e-9:
             self._configure(dt)
         c = self.profile.controller
-        cmd = torch.maximum(torch.minimum(command.to(self._velocity), self._lim), -self._lim)
+        cmd = torch.maximum(torch.minimum(command.to(self._velocity), self._hi), self._lo)
         # history[:, k] = command issued k steps ago
         self._history = torch.cat([cmd[:, None], self._history[:, :-1]], dim=1)
         h = dt / c.substeps
@@ -131,6 +137,8 @@ class ControllerPlant:
         sway = self._sway_velocity(dt, activity)
         self._advance_noise(dt, c.noise_correlation_time)
         velocity = v_mean + sway + self._noise
+        if self._present is not None:  # an axis the robot lacks: no motion, no sway, no noise
+            velocity = torch.where(self._present, velocity, 0.0)
         self._time = self._time + dt
         self.tilt = self._tilt(v0, v, dt, activity)
         return PlantOutput(velocity=velocity, tilt=self.tilt)

@@ -15,7 +15,7 @@ DWA_LIMITS = VelocityLimits(vx=1.5, vy=1.5, vyaw=1.57)
 
 
 class IdealPlant:
-    """Achieved velocity = command clipped to the limits; no lag, no tilt.
+    """Achieved velocity = command clipped to the limits' range per axis; no lag, no tilt.
 
     Args:
         num_envs: batch size.
@@ -36,13 +36,13 @@ class IdealPlant:
         self.num_envs = num_envs
         self.limits = limits
         self.radius = radius
-        self._lim = limits.as_tensor(device)
+        self._lo, self._hi = limits.bounds(device)
         self._tilt = torch.zeros(num_envs, 2, device=device)
 
     def reset(self, mask: Tensor | None = None) -> None:
         """Nothing to reset: the ideal plant has no internal state."""
 
     def step(self, command: Tensor, dt: float) -> PlantOutput:
-        """Achieved velocity (num_envs, 3) = clip(command, -limits, limits)."""
-        velocity = torch.maximum(torch.minimum(command, self._lim), -self._lim)
+        """Achieved velocity (num_envs, 3) = clip(command, limits.lower, limits.upper)."""
+        velocity = torch.maximum(torch.minimum(command, self._hi), self._lo)
         return PlantOutput(velocity=velocity, tilt=self._tilt)

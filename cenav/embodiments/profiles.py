@@ -4,7 +4,9 @@ A profile file (YAML or JSON) mirrors `RobotProfile`:
 
     name: myrobot
     radius: 0.3                       # [m]
-    limits: {vx: 1.0, vy: 0.5, vyaw: 1.0}
+    limits: {vx: 1.0, vy: 0.5, vyaw: 1.0}   # symmetric: vx in [-1.0, 1.0] [m/s, m/s, rad/s]
+    # or (min, max) per axis, zero for an axis the robot lacks (differential drive):
+    # limits: {vx: [-0.5, 1.0], vy: 0, vyaw: 1.0}
     controller:                       # optional; every key optional (default = ideal tracker)
       latency: 0.05                   # [s]
       time_constant: {vx: 0.2, vy: 0.2, vyaw: 0.15}
@@ -13,6 +15,8 @@ A profile file (YAML or JSON) mirrors `RobotProfile`:
 
 Loading refuses unknown keys, missing required fields, wrong types and out-of-range values
 with a ConfigError naming the field, e.g. "profile field 'limits.vx' must be > 0, got -1".
+A limit is a number s (the range (-s, s); >= 0, and > 0 for vx) or a pair [min, max] with
+min <= 0 <= max (and max > 0 for vx: the robot must be able to drive forward).
 """
 
 from __future__ import annotations
@@ -28,6 +32,8 @@ from typing import Any
 
 import yaml
 
+from cenav.embodiments.plant import AXIS_NAMES, VelocityLimits
+from cenav.embodiments.ranges import check_profile_ranges
 from cenav.embodiments.robot import RobotProfile
 from cenav.errors import ConfigError
 
@@ -48,7 +54,6 @@ BUILTIN_ORDER = ("go2", "spot", "magicdog", "h1", "hummingbird")
 # Fields that must be strictly positive (the rest must be >= 0); fnmatch patterns on the path.
 _POSITIVE = (
     "radius",
-    "limits.*",
     "controller.accel_limit.*",
     "controller.tracking_gain.*",
     "controller.roll_threshold",
@@ -74,6 +79,8 @@ def _number(value: Any, path: str, integer: bool) -> float | int:
     kind = "an integer" if integer else "a number"
     if isinstance(value, bool) or not isinstance(value, int | float):
         raise _fail(path, f"must be {kind}, got {value!r}")
+    if integer and isinstance(value, float) and value.is_integer():
+        value = int(value)  # 4.0 is the integer 4 (JSON Schema's "integer" admits it)
     if integer and not isinstance(value, int):
         raise _fail(path, f"must be {kind}, got {value!r}")
     if math.isnan(value) or (math.isinf(value) and not _matches(path, _MAY_BE_INF)):
@@ -84,6 +91,55 @@ def _number(value: Any, path: str, integer: bool) -> float | int:
     elif value < 0:
         raise _fail(path, f"must be >= 0, got {value!r}")
     return int(value) if integer else float(value)
+
+
+def _limit_axis(value: Any, path: str) -> float | tuple[float, float]:
+    """One axis of `limits`: a number s (range (-s, s)) or a pair [min, max], min <= 0 <= max.
+    vx must allow forward motion (s > 0, max > 0): time limits and rewards use it."""
+    forward = path.endswith(".vx")
+    if isinstance(value, list | tuple):
+        if len(value) != 2:
+            raise _fail(path, f"must be a number or a [min, max] pair, got {value!r}")
+        lo = _signed(value[0], f"{path}[0]")
+        hi = _signed(value[1], f"{path}[1]")
+        if lo > 0:
+            raise _fail(path, f"min must be <= 0 (the robot must be able to stop), got {value!r}")
+        if hi < 0:
+            raise _fail(path, f"max must be >= 0 (the robot must be able to stop), got {value!r}")
+        if forward and hi <= 0:
+            raise _fail(path, f"max must be > 0 (forward motion), got {value!r}")
+        return (lo, hi)
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise _fail(path, f"must be a number or a [min, max] pair, got {value!r}")
+    s = _signed(value, path)
+    if forward and s <= 0:
+        raise _fail(path, f"must be > 0, got {value!r}")
+    if s < 0:
+        raise _fail(path, f"must be >= 0 (or a [min, max] pair), got {value!r}")
+    return s
+
+
+def _signed(value: Any, path: str) -> float:
+    """A finite number of either sign."""
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise _fail(path, f"must be a number, got {value!r}")
+    if not math.isfinite(value):
+        raise _fail(path, f"must be finite, got {value!r}")
+    return float(value)
+
+
+def _limits(data: Any, path: str) -> VelocityLimits:
+    """`limits` mapping {vx, vy, vyaw} -> VelocityLimits (see `_limit_axis`)."""
+    if not isinstance(data, dict):
+        raise _fail(path, f"must be a mapping, got {data!r}")
+    for key in data:
+        if key not in AXIS_NAMES:
+            raise _fail(f"{path}.{key}", f"is unknown; known: {', '.join(AXIS_NAMES)}")
+    for name in AXIS_NAMES:
+        if name not in data:
+            raise _fail(f"{path}.{name}", "is missing")
+    vx, vy, vyaw = (_limit_axis(data[n], f"{path}.{n}") for n in AXIS_NAMES)
+    return VelocityLimits(vx=vx, vy=vy, vyaw=vyaw)
 
 
 def _build(cls: type, data: Any, prefix: str) -> Any:
@@ -109,7 +165,9 @@ def _build(cls: type, data: Any, prefix: str) -> Any:
                 continue
             raise _fail(path, "is missing")
         hint, value = hints[name], data[name]
-        if dataclasses.is_dataclass(hint):
+        if hint is VelocityLimits:
+            values[name] = _limits(value, path)
+        elif dataclasses.is_dataclass(hint):
             values[name] = _build(hint, value, path)
         elif hint is str:
             if not isinstance(value, str):
@@ -124,6 +182,7 @@ def _profile_from_dict(data: Any) -> RobotProfile:
     profile = _build(RobotProfile, data, "")
     if not profile.name.strip():
         raise _fail("name", "must not be empty")
+    check_profile_ranges(profile)  # physical ranges and a safe name (ranges.py)
     return profile
 
 
@@ -161,19 +220,26 @@ def builtin_profiles() -> dict[str, RobotProfile]:
 
 
 def get_profile(name_or_path: str | Path) -> RobotProfile:
-    """A built-in profile by name ("go2", ...) or a profile file (.yaml/.yml/.json) by path.
+    """A built-in profile by name ("go2", ...), a robot of the local store by name
+    (`cenav-cli robots add`, cenav/embodiments/user_profiles.py) or a profile file
+    (.yaml/.yml/.json) by path.
 
     Raises:
         ConfigError: "unknown robot 'xyz'; known: go2, ..." or an invalid profile file.
     """
+    from cenav.embodiments.user_profiles import find_user_profile, user_profiles
+
     builtins = builtin_profiles()
     key = str(name_or_path)
     if key in builtins:
         return builtins[key]
+    stored = find_user_profile(key)
+    if stored is not None:
+        return stored
     path = Path(key)
     if path.suffix.lower() in (".yaml", ".yml", ".json") or path.exists():
         return load_profile(path)
-    raise ConfigError(f"unknown robot '{key}'; known: {', '.join(builtins)}")
+    raise ConfigError(f"unknown robot '{key}'; known: {', '.join([*builtins, *user_profiles()])}")
 
 
 def resolve_profile(robot: str | Path | RobotProfile) -> RobotProfile | None:
@@ -189,5 +255,8 @@ def resolve_profile(robot: str | Path | RobotProfile) -> RobotProfile | None:
 
 
 def profile_to_dict(profile: RobotProfile) -> dict[str, Any]:
-    """The profile as a plain mapping (the file format; inverse of load_profile)."""
-    return dataclasses.asdict(profile)
+    """The profile as a plain mapping (the file format; inverse of load_profile): limits as
+    {"vx": s | [min, max], ...}, a number for a symmetric axis."""
+    data = dataclasses.asdict(profile)
+    data["limits"] = profile.limits.to_document()
+    return data

@@ -91,7 +91,8 @@ class RobotProfile:
 
     Attributes:
         name: profile name, e.g. "go2".
-        limits: command limits L_emb (paper app:scale) [m/s, m/s, rad/s].
+        limits: command range per axis [m/s, m/s, rad/s]; its largest magnitudes are
+            L_emb of paper app:scale.
         radius: collision radius of the footprint [m].
         controller: low-level controller model.
         source: where the numbers come from (specification citations, assumptions).

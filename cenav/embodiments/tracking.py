@@ -7,7 +7,8 @@ built-in, user-defined or a future MuJoCo one, is measured the same way:
 1. Each of `num_trials` trials starts from rest at the origin, heading 0.
 2. It commands a piecewise-constant random body velocity: a new command every
    `segment` = 2 s for `duration` = 10 s (5 commands), each axis drawn uniformly in
-   [-f L_i, f L_i] with f = `command_fraction` = 0.6 of the robot's limit L_i.
+   [f lo_i, f hi_i] with f = `command_fraction` = 0.6 of the robot's command range
+   [lo_i, hi_i] (= [-f L_i, f L_i] for a symmetric limit L_i).
 3. The ideal trajectory integrates the commands; the achieved trajectory integrates the
    plant's output velocity; both use the same SE(2) integrator at dt = 0.1 s
    (heading at the step's mid-point: yaw_m = yaw + vyaw dt / 2,
@@ -115,12 +116,16 @@ def _integrate(pose: Tensor, velocity: Tensor, dt: float) -> Tensor:
 
 
 def random_commands(
-    limits: Tensor, num_trials: int, protocol: TrackingProtocol, generator: torch.Generator
+    lower: Tensor, upper: Tensor, num_trials: int, protocol: TrackingProtocol,
+    generator: torch.Generator,
 ) -> Tensor:
-    """Piecewise-constant command segments (S, num_trials, 3), uniform in [-f L, f L]."""
+    """Piecewise-constant command segments (S, num_trials, 3), uniform in f [lower, upper]
+    per axis: f (c + (2u - 1) h), c = (lower + upper) / 2, h = (upper - lower) / 2
+    (= (2u - 1) f L for a symmetric range (-L, L))."""
     num_segments = math.ceil(protocol.num_steps / protocol.steps_per_segment)
-    u = torch.rand(num_segments, num_trials, 3, generator=generator, device=limits.device)
-    return (2 * u - 1) * protocol.command_fraction * limits
+    u = torch.rand(num_segments, num_trials, 3, generator=generator, device=lower.device)
+    centre, half = (lower + upper) / 2, (upper - lower) / 2
+    return (2 * u - 1) * protocol.command_fraction * half + protocol.command_fraction * centre
 
 
 def tracking_error(
@@ -152,9 +157,9 @@ def tracking_error(
     else:
         plant = robot
     n = plant.num_envs
-    limits = plant.limits.as_tensor(device)
+    lower, upper = plant.limits.bounds(device)
     generator = torch.Generator(device=torch.device(device)).manual_seed(seed)
-    segments = random_commands(limits, n, protocol, generator)
+    segments = random_commands(lower, upper, n, protocol, generator)
     plant.reset()
     ideal = torch.zeros(n, 3, device=device)
     achieved = torch.zeros(n, 3, device=device)

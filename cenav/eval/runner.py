@@ -35,6 +35,7 @@ __all__ = ["EvalReport", "EvalRequest", "evaluate", "run_evaluation"]
 log = logging.getLogger(__name__)
 
 PlantFactory = Callable[[int], Plant]
+IDEAL_RADIUS = 0.2  # [m] the stage-1 circular agent, Table tab:dwa_params
 
 
 @dataclass(frozen=True)
@@ -45,10 +46,16 @@ class EvalRequest:
         robot: built-in profile name ("go2"), "ideal", or a profile file path.
         policy: registered policy name ("dwa", ...) or a checkpoint path
             (`cenav.eval.policies.build_policy`).
-        suite: suite name ("paper", "quick", "smoke") or suite JSON path.
+        suite: suite name ("paper", "quick", "smoke") or suite JSON path (unused with
+            `world`).
         seed: seed of the plants' noise.
         num_envs: cap on envs simulated at once (None: all pairs in one batch).
         device: torch device.
+        world: a user's world file (.json boxes, .png / .npy occupancy grid) evaluated
+            with the start–goal pairs of `pairs` instead of `suite`
+            (`cenav.eval.user_suite`); None for a benchmark suite.
+        resolution: metres per cell of an occupancy-grid `world`.
+        pairs: the pairs JSON file of `world`.
     """
 
     robot: str = "go2"
@@ -57,6 +64,24 @@ class EvalRequest:
     seed: int = 0
     num_envs: int | None = None
     device: str = "cpu"
+    world: str | None = None
+    resolution: float | None = None
+    pairs: str | None = None
+
+    def load_suite(self) -> Suite:
+        """The suite to run: the user suite of `world` + `pairs`, or `get_suite(suite)`."""
+        if self.world is None:
+            if self.pairs is not None:
+                raise ConfigError("pairs need a world file (--world)")
+            return get_suite(self.suite)
+        if self.pairs is None:
+            raise ConfigError("a world file needs its start-goal pairs (--pairs)")
+        from cenav.embodiments.profiles import resolve_profile
+        from cenav.eval.user_suite import load_user_suite
+
+        profile = resolve_profile(self.robot)
+        radius = IDEAL_RADIUS if profile is None else float(profile.radius)
+        return load_user_suite(self.world, self.pairs, radius, self.resolution)
 
 
 @dataclass(frozen=True)
@@ -75,6 +100,9 @@ class EvalReport:
         trajectories: (N, T+1, 3) float16 poses (x, y, yaw), valid up to steps[i]
             (later rows repeat the last pose), or None.
         wall_time_s: wall-clock of the run [s].
+        achieved_velocity: {"vx": [min, max], "vy": ..., "vyaw": ...} of the plant's achieved
+            body velocity over every running step of every episode [m/s, m/s, rad/s] (a
+            robot without an axis shows [0, 0] there), or None.
     """
 
     suite: str
@@ -93,6 +121,7 @@ class EvalReport:
     metrics: dict[str, float]
     wall_time_s: float
     trajectories: np.ndarray | None = field(default=None, repr=False)
+    achieved_velocity: dict[str, list[float]] | None = None
 
     def to_json(self) -> dict[str, object]:
         """Summary and per-episode table (no trajectories) as a JSON-serialisable dict."""
@@ -117,6 +146,7 @@ class EvalReport:
             "metrics": self.metrics,
             "levels": [asdict(lv) for lv in self.levels],
             "wall_time_s": self.wall_time_s,
+            "achieved_velocity": self.achieved_velocity,
             "episodes": episodes,
         }
 
@@ -183,6 +213,8 @@ def _run_chunk(
     if traj is not None:
         traj[0] = sim.pose
     zero = torch.zeros(E, 3, device=device)
+    v_min = torch.full((E, 3), torch.inf, device=device)  # achieved velocity range while running
+    v_max = torch.full((E, 3), -torch.inf, device=device)
     for k in range(T):
         if reporter.should_stop():
             raise Cancelled("evaluation cancelled")
@@ -194,6 +226,8 @@ def _run_chunk(
         prev = sim.pose[:, :2].clone()
         res = sim.step(cmd)
         obs = res.obs
+        v_min = torch.where(active[:, None], torch.minimum(v_min, res.velocity), v_min)
+        v_max = torch.where(active[:, None], torch.maximum(v_max, res.velocity), v_max)
         # p_i += ||x_{k+1} - x_k|| while running
         path += torch.where(active, torch.linalg.vector_norm(sim.pose[:, :2] - prev, dim=1), 0.0).double()
         steps += active.long()
@@ -216,6 +250,8 @@ def _run_chunk(
         "outcome": outcome.cpu().numpy(),
         "path_length": path.cpu().numpy(),
         "steps": steps.cpu().numpy(),
+        "velocity_min": v_min.cpu().numpy(),
+        "velocity_max": v_max.cpu().numpy(),
     }
     if traj is not None:
         out["trajectories"] = traj.transpose(0, 1).to(torch.float16).cpu().numpy()
@@ -272,6 +308,9 @@ def evaluate(
         padded = [np.concatenate([p["trajectories"], np.repeat(p["trajectories"][:, -1:], T - p["trajectories"].shape[1], 1)], 1)
                   for p in parts]
         trajectories = np.concatenate(padded)
+    v_lo = np.concatenate([p["velocity_min"] for p in parts]).min(axis=0)
+    v_hi = np.concatenate([p["velocity_max"] for p in parts]).max(axis=0)
+    achieved = {n: [float(v_lo[i]), float(v_hi[i])] for i, n in enumerate(("vx", "vy", "vyaw"))}
     dt = SimParams().dt
     success = cat["outcome"] == Outcome.SUCCESS
     levels = summarise_levels(
@@ -299,6 +338,7 @@ def evaluate(
         metrics=metrics,
         wall_time_s=time.perf_counter() - t0,
         trajectories=trajectories,
+        achieved_velocity=achieved,
     )
 
 
@@ -308,9 +348,9 @@ def run_evaluation(request: EvalRequest, out_dir: Path, reporter: Reporter | Non
     from cenav.eval.policies import build_policy
 
     reporter = reporter or NullReporter()
-    suite = get_suite(request.suite)
+    suite = request.load_suite()
     policy = build_policy(request.policy, request.robot, request.device)
-    reporter.params({**asdict(request), "suite_checksum": suite.checksum})
+    reporter.params({**asdict(request), "suite_name": suite.name, "suite_checksum": suite.checksum})
     report = evaluate(
         policy, request.robot, suite, device=request.device, seed=request.seed,
         reporter=reporter, num_envs=request.num_envs, policy_name=request.policy,

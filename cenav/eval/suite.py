@@ -27,7 +27,7 @@ import numpy as np
 import torch
 
 from cenav.errors import ConfigError
-from cenav.world.forest import ForestParams, forest_boxes
+from cenav.world.forest import V1_FOREST, ForestParams, forest_boxes, forest_side
 from cenav.world.world import World
 
 __all__ = ["SUITES", "SUITE_DIR", "Suite", "SuiteSpec", "generate_suite", "get_suite"]
@@ -44,12 +44,16 @@ class SuiteSpec:
     Attributes:
         name: suite name ("paper", "quick", "smoke").
         version: bump when anything below changes; part of the seed and the checksum.
-        size: forest side l [m] (paper §4: 20).
+        size: side of the square [m] (paper §4: l = 20 m, read as the half-extent:
+            `forest_side(20)` = 40 m; v1: 20 m).
         levels: N_o of each level (paper §4: 100, 300, 500, 700).
         pairs_per_level: fixed start–goal pairs per level (paper §4: 100).
         seed: base seed of the suite.
-        agent_radius: radius for which a path must exist, and of ℓ_i [m] (Table
-            tab:dwa_params robot_radius).
+        agent_radius: radius of ℓ_i [m] (Table tab:dwa_params robot_radius: the paper's
+            DWA table defines the agent).
+        pair_radius: a pair is kept only when a path exists for a disc of this radius [m]
+            (v2: 0.35 = every built-in robot's radius + 0.05 m; v1: the agent's 0.2 m).
+        forest: obstacle shape of the levels (docs/DESIGN.md §3 "World").
         endpoint_clearance: clearance of start and goal from every box [m] (largest
             built-in robot radius, Spot 0.60 m).
         min_distance: smallest straight-line start–goal distance [m] (docs/DESIGN.md §3: 10).
@@ -63,15 +67,22 @@ class SuiteSpec:
     pairs_per_level: int = 100  # paper §4
     seed: int = 2025
     agent_radius: float = 0.2  # [m] Table tab:dwa_params
+    pair_radius: float = 0.35  # [m] widest built-in robot (spot, 0.30) + 0.05
+    forest: ForestParams = field(default_factory=ForestParams)
     endpoint_clearance: float = 0.4  # [m] >= every built-in radius but Spot (0.60; see module doc)
     min_distance: float = 10.0  # [m] docs/DESIGN.md §3
     margin: float = 0.7  # [m]
 
 
+# v2 (docs/DESIGN.md §3 "World"): l = 20 m read as the half-extent (a 40 m square), NavRL's
+# obstacle widths, pairs passable for a 0.35 m disc. v1 stays loadable as "paper-v1".
+_V1 = {"version": 1, "pair_radius": 0.2, "forest": V1_FOREST}
 SUITES: dict[str, SuiteSpec] = {
-    "paper": SuiteSpec("paper"),
-    "quick": SuiteSpec("quick", pairs_per_level=10, seed=3031),
-    "smoke": SuiteSpec("smoke", levels=(100,), pairs_per_level=4, seed=4047),
+    "paper": SuiteSpec("paper", version=2, size=forest_side(20.0)),
+    "paper-v1": SuiteSpec("paper", **_V1),
+    "quick": SuiteSpec("quick", version=2, size=forest_side(20.0), pairs_per_level=10, seed=3031),
+    "quick-v1": SuiteSpec("quick", pairs_per_level=10, seed=3031, **_V1),
+    "smoke": SuiteSpec("smoke", levels=(100,), pairs_per_level=4, seed=4047, **_V1),
 }
 
 
@@ -89,6 +100,7 @@ class Suite:
         level: (N,) int64 level (= world index) of each pair.
         shortest: (N,) float64 ℓ_i, shortest path of the 0.2 m agent [m].
         agent_radius: radius ℓ_i was computed for [m].
+        pair_radius: every pair is passable for a disc of this radius [m].
         checksum: sha256 hex over name, version, size, levels, boxes and pairs.
     """
 
@@ -104,6 +116,7 @@ class Suite:
     shortest: np.ndarray
     agent_radius: float
     checksum: str
+    pair_radius: float = 0.2
     _world: list[World] = field(default_factory=list, repr=False, compare=False)
 
     @property
@@ -128,6 +141,7 @@ class Suite:
             "size": self.size,
             "levels": list(self.levels),
             "agent_radius": self.agent_radius,
+            "pair_radius": self.pair_radius,
             "checksum": self.checksum,
             "boxes": self.boxes.astype(np.float64).tolist(),
             "start": self.start.astype(np.float64).tolist(),
@@ -153,6 +167,7 @@ class Suite:
             levels = tuple(int(n) for n in data["levels"])  # type: ignore[attr-defined]
             shortest = np.asarray(data["shortest"], dtype=np.float64)
             agent_radius = float(data["agent_radius"])  # type: ignore[arg-type]
+            pair_radius = float(data.get("pair_radius", agent_radius))  # type: ignore[arg-type]
             stored = str(data["checksum"])
         except (KeyError, TypeError, ValueError) as exc:
             raise ConfigError(f"invalid suite file: {exc}") from exc
@@ -160,7 +175,7 @@ class Suite:
         if digest != stored:
             raise ConfigError(f"suite '{name}' v{version}: checksum mismatch ({digest} != {stored})")
         return Suite(name, version, size, levels, shortest=shortest, agent_radius=agent_radius,
-                     checksum=digest, **arrays)
+                     checksum=digest, pair_radius=pair_radius, **arrays)
 
 
 def suite_checksum(
@@ -182,46 +197,87 @@ def suite_checksum(
     return h.hexdigest()
 
 
+def passable_labels(world: World, w: int, radius: float) -> np.ndarray:
+    """(H, W) int labels of the free regions of world `w` for a disc of `radius` [m] at the
+    path grid (4-connected, the connectivity of the path search: its diagonal moves need
+    both side cells free); 0 marks occupied cells."""
+    from scipy import ndimage
+
+    from cenav.world.occupancy import rasterise
+    from cenav.world.paths import PATH_RESOLUTION
+
+    labels, _ = ndimage.label(~rasterise(world, w, PATH_RESOLUTION, radius))
+    return labels
+
+
+def passable(world: World, w: int, start: np.ndarray, goal: np.ndarray, radius: float) -> np.ndarray:
+    """(N,) bool: a collision-free path joins start (N, 2) and goal (N, 2) [m] in world `w`
+    for a disc of `radius` [m] (both endpoints free and in the same region)."""
+    from cenav.world.paths import PATH_RESOLUTION, snap_to_free
+
+    labels = passable_labels(world, w, radius)
+    free, flat = labels > 0, labels.reshape(-1)
+    sc = snap_to_free(np.asarray(start, np.float64), free, PATH_RESOLUTION)
+    gc = snap_to_free(np.asarray(goal, np.float64), free, PATH_RESOLUTION)
+    ls, lg = flat[np.maximum(sc, 0)], flat[np.maximum(gc, 0)]
+    return (sc >= 0) & (gc >= 0) & (ls > 0) & (ls == lg)
+
+
+def candidate_pairs(
+    world: World, w: int, spec: SuiteSpec, rng: np.random.Generator, batch: int = 1024
+) -> np.ndarray:
+    """(M, 2, 2) float32 (start | goal, xy) pairs of world `w` from `batch` uniform draws in
+    [margin, size - margin]^2: |goal - start| >= min_distance and both endpoints clear of
+    every box by endpoint_clearance (no passability test yet)."""
+    lo, hi = spec.margin, spec.size - spec.margin
+    pts = rng.uniform(lo, hi, size=(batch, 2, 2)).astype(np.float32)
+    pts = pts[np.linalg.norm(pts[:, 1] - pts[:, 0], axis=1) >= spec.min_distance]
+    flat = torch.from_numpy(pts.reshape(-1, 2))
+    idx = torch.full((flat.shape[0],), w, dtype=torch.long)
+    clear = ~world.collides(flat, spec.endpoint_clearance, idx).numpy().reshape(-1, 2)
+    return pts[clear.all(1)]
+
+
+def suite_worlds(spec: SuiteSpec) -> World:
+    """The L level forests of a spec as one World (levels padded with copies of a wall)."""
+    per_level = [
+        forest_boxes(spec.size, n_o, np.random.default_rng([spec.seed, spec.version, i, 0]), spec.forest)
+        for i, n_o in enumerate(spec.levels)  # a few levels
+    ]
+    B = max(b.shape[0] for b in per_level)
+    # Pad with copies of the level's last wall so every row stays a real (valid) box.
+    boxes = np.stack([np.concatenate([b, np.repeat(b[-1:], B - b.shape[0], 0)]) for b in per_level])
+    b = torch.from_numpy(boxes.astype(np.float32))
+    extent = torch.full((len(spec.levels), 2), float(spec.size))
+    return World(b, torch.ones(b.shape[:2], dtype=torch.bool), extent)
+
+
 def _level_pairs(
     world: World, w: int, spec: SuiteSpec, rng: np.random.Generator
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Rejection-sample `pairs_per_level` pairs in world `w`, kept in draw order: endpoints
-    clear of boxes by `endpoint_clearance`, |goal - start| >= min_distance, start and goal in
-    the same connected free region for `agent_radius` (4-connected labels of the inflated
-    path grid, the connectivity of the path search), then ℓ_i finite."""
-    from scipy import ndimage
+    clear of boxes by `endpoint_clearance`, |goal - start| >= min_distance, passable for a
+    disc of `pair_radius` (`passable`), then ℓ_i (at `agent_radius`) finite."""
+    from cenav.world.paths import shortest_path_lengths
 
-    from cenav.world.occupancy import rasterise
-    from cenav.world.paths import PATH_RESOLUTION, shortest_path_lengths, snap_to_free
-
-    free = ~rasterise(world, w, PATH_RESOLUTION, spec.agent_radius)
-    labels, _ = ndimage.label(free)
-    flat_labels = labels.reshape(-1)
-    lo, hi = spec.margin, spec.size - spec.margin
     n, batch = spec.pairs_per_level, 1024
     pool: list[np.ndarray] = []
     have = 0
     starts, goals, lengths = [], [], []
     for _attempt in range(400):  # batches of candidates until enough pairs are found
-        pts = rng.uniform(lo, hi, size=(batch, 2, 2)).astype(np.float32)  # (n, start|goal, xy)
-        far = np.linalg.norm(pts[:, 1] - pts[:, 0], axis=1) >= spec.min_distance
-        pts = pts[far]
-        flat = torch.from_numpy(pts.reshape(-1, 2))
-        idx = torch.full((flat.shape[0],), w, dtype=torch.long)
-        clear = ~world.collides(flat, spec.endpoint_clearance, idx).numpy().reshape(-1, 2)
-        pts = pts[clear.all(1)]
+        pts = candidate_pairs(world, w, spec, rng, batch)
         if pts.shape[0] == 0:
             continue
-        sc = snap_to_free(pts[:, 0], free, PATH_RESOLUTION)
-        gc = snap_to_free(pts[:, 1], free, PATH_RESOLUTION)
-        ls, lg = flat_labels[np.maximum(sc, 0)], flat_labels[np.maximum(gc, 0)]
-        same = (sc >= 0) & (gc >= 0) & (ls > 0) & (ls == lg)
+        same = passable(world, w, pts[:, 0], pts[:, 1], spec.pair_radius)
         pool.append(pts[same])
         have += int(same.sum())
         if have < n - sum(x.shape[0] for x in starts):
             continue
+        # ℓ_i of just the pairs still needed (in draw order); the rest stay pooled
         cand = np.concatenate(pool)
-        pool, have = [], 0
+        need = n - sum(x.shape[0] for x in starts)
+        cand, rest = cand[:need], cand[need:]
+        pool, have = [rest], rest.shape[0]
         ell = np.asarray(shortest_path_lengths(world, w, cand[:, 0], cand[:, 1], spec.agent_radius))
         ok = np.isfinite(ell)
         starts.append(cand[ok, 0])
@@ -234,17 +290,8 @@ def _level_pairs(
 
 def generate_suite(spec: SuiteSpec) -> Suite:
     """Generate a suite from its spec (deterministic; see module docstring)."""
-    params = ForestParams()
-    per_level = [
-        forest_boxes(spec.size, n_o, np.random.default_rng([spec.seed, spec.version, i, 0]), params)
-        for i, n_o in enumerate(spec.levels)  # a few levels
-    ]
-    B = max(b.shape[0] for b in per_level)
-    # Pad with copies of the level's last wall so every row stays a real (valid) box.
-    boxes = np.stack([np.concatenate([b, np.repeat(b[-1:], B - b.shape[0], 0)]) for b in per_level])
-    boxes = boxes.astype(np.float32)
-    extent = torch.full((len(spec.levels), 2), float(spec.size))
-    world = World(torch.from_numpy(boxes), torch.ones(boxes.shape[:2], dtype=torch.bool), extent)
+    world = suite_worlds(spec)
+    boxes = world.boxes.numpy()
     s, g, ell, lv = [], [], [], []
     for i in range(len(spec.levels)):
         rng = np.random.default_rng([spec.seed, spec.version, i, 1])
@@ -259,7 +306,7 @@ def generate_suite(spec: SuiteSpec) -> Suite:
     level = np.concatenate(lv)
     digest = suite_checksum(spec.name, spec.version, spec.size, spec.levels, boxes, start, goal, yaw, level)
     return Suite(spec.name, spec.version, spec.size, tuple(spec.levels), boxes, start, goal, yaw,
-                 level, np.concatenate(ell), spec.agent_radius, digest, [world])
+                 level, np.concatenate(ell), spec.agent_radius, digest, spec.pair_radius, [world])
 
 
 def suite_path(name: str, version: int) -> Path:

@@ -55,6 +55,11 @@ class DWAParams:
     obstacle_cost_gain: float = 0.5  # [m] Table tab:dwa_params obstacle_cost_gain
     delta: float = 0.1  # [-] keep Score >= (1 - delta) * Score_max, paper §3.3.1
     clearance_cap: float = 2.0  # [m] clearance beyond this counts as this (ours; cost floor 0.25)
+    # Motion model of the rollouts (ours, docs/DESIGN.md §3 "DWA tuned to a robot"); the
+    # defaults give the paper's constant-velocity rollouts of the ideal agent.
+    latency: float = 0.0  # [s] the current velocity persists this long before a command acts
+    response_time: float = 0.0  # [s] first-order time constant of vx, vy (0: instantaneous)
+    yaw_response_time: float = 0.0  # [s] first-order time constant of vyaw (0: instantaneous)
 
     @property
     def num_steps(self) -> int:
@@ -133,7 +138,8 @@ def dynamic_window(
 
     Window per axis from `_axis_window` (linear axes: max_accel / -min_accel; yaw:
     max_delta_yaw_rate / -min_delta_yaw_rate), clipped to the kinematic limits
-    (Table tab:dwa_params, intersected with the robot's `limits` when given). Each axis is
+    (Table tab:dwa_params, intersected with the robot's range [limits.lower, limits.upper]
+    when given; an axis the robot lacks collapses to 0). Each axis is
     sampled at n evenly spaced values lo + (hi - lo)·k/(n-1), k = 0..n-1, n from
     `DWAParams.num_linear_samples` / `num_yaw_samples`.
 
@@ -145,10 +151,11 @@ def dynamic_window(
     vmax, vmin = params.max_speed, params.min_speed
     wmax, wmin = params.max_yaw_rate, params.min_yaw_rate
     vx_hi, vx_lo, vy_hi, vy_lo = vmax, vmin, vmax, vmin
-    if limits is not None:
-        vx_hi, vx_lo = min(vmax, limits.vx), max(vmin, -limits.vx)
-        vy_hi, vy_lo = min(vmax, limits.vy), max(vmin, -limits.vy)
-        wmax, wmin = min(wmax, limits.vyaw), max(wmin, -limits.vyaw)
+    if limits is not None:  # the robot's range per axis, [lower_i, upper_i]
+        (x_lo, y_lo, w_lo), (x_hi, y_hi, w_hi) = limits.lower, limits.upper
+        vx_hi, vx_lo = min(vmax, x_hi), max(vmin, x_lo)
+        vy_hi, vy_lo = min(vmax, y_hi), max(vmin, y_lo)
+        wmax, wmin = min(wmax, w_hi), max(wmin, w_lo)
     a, d, dt = params.max_accel, -params.min_accel, params.dt
     wa, wd = params.max_delta_yaw_rate, -params.min_delta_yaw_rate
     bounds = (
@@ -175,27 +182,72 @@ def dynamic_window(
     return grid.reshape(E, nx * ny * nw, 3)
 
 
-def rollout(pose: Tensor, candidates: Tensor, dt: float, steps: int) -> Tensor:
-    """Constant-velocity rollouts of every candidate (forward Euler, as the simulator):
+def rollout(
+    pose: Tensor,
+    candidates: Tensor,
+    dt: float,
+    steps: int,
+    velocity: Tensor | None = None,
+    response: tuple[float, float, float] = (0.0, 0.0, 0.0),
+    latency: float = 0.0,
+) -> Tensor:
+    """Rollouts of every candidate (forward Euler, as the simulator).
 
+    Constant velocity (the paper's DWA; `response` all 0 and `latency` 0):
         yaw_k = yaw_0 + k·vyaw·dt
         p_{k+1} = p_k + R(yaw_k)·(vx, vy)·dt,  k = 0..T-1
+    With a first-order response of time constants tau = `response` (per axis) from the
+    current `velocity` v_0, the velocity during step k is
+        v_k = c + (v_0 - c)·exp(-(k + 1)·dt / tau)
+    (the step-end value of the lag), and yaw_k = yaw_0 + dt·sum_{j<k} vyaw_j. With `latency`
+    L the rollout starts from the pose that v_0 reaches after L: (p_0 + R(yaw_0)·v_0·L,
+    yaw_0 + vyaw_0·L).
 
     Args:
         pose: (E, 3) world pose (x, y, yaw).
-        candidates: (E, C, 3) body commands (vx, vy, vyaw).
+        candidates: (E, C, 3) body commands c = (vx, vy, vyaw).
+        velocity: (E, 3) current body velocity v_0 (needed when `response` or `latency` is
+            non-zero).
+        response: (tau_vx, tau_vy, tau_vyaw) [s].
+        latency: L [s].
     Returns:
         (E, C, T, 3) poses after steps 1..T.
     """
     k = torch.arange(steps, device=pose.device, dtype=pose.dtype)  # (T,)
-    vx, vy, w = candidates[..., 0:1], candidates[..., 1:2], candidates[..., 2:3]  # (E, C, 1)
-    yaw_k = pose[:, None, None, 2] + w * dt * k  # (E, C, T) heading during step k
+    lagged = any(t > 0 for t in response)
+    if velocity is not None and latency > 0:
+        c0, s0 = torch.cos(pose[:, 2]), torch.sin(pose[:, 2])
+        shift = torch.stack(
+            (
+                (c0 * velocity[:, 0] - s0 * velocity[:, 1]) * latency,
+                (s0 * velocity[:, 0] + c0 * velocity[:, 1]) * latency,
+                velocity[:, 2] * latency,
+            ),
+            dim=1,
+        )
+        pose = pose + shift
+    if lagged and velocity is not None:
+        tau = torch.tensor(response, device=pose.device, dtype=pose.dtype)  # (3,)
+        # decay_k = exp(-(k+1) dt / tau), 0 for tau = 0: (T, 3)
+        decay = torch.where(
+            tau > 0, torch.exp(-(k[:, None] + 1) * dt / tau.clamp_min(1e-9)), torch.zeros_like(tau)
+        )
+        c = candidates[:, :, None, :]  # (E, C, 1, 3)
+        vel = c + (velocity[:, None, None, :] - c) * decay  # (E, C, T, 3)
+        vx, vy, w = vel[..., 0], vel[..., 1], vel[..., 2]
+        turned = torch.cumsum(w, dim=-1) - w  # sum_{j<k} vyaw_j
+        yaw_k = pose[:, None, None, 2] + dt * turned
+        yaw_end = yaw_k[..., -1:] + w[..., -1:] * dt
+        yaw_end = torch.cat((yaw_k[..., 1:], yaw_end), dim=-1)
+    else:
+        vx, vy, w = candidates[..., 0:1], candidates[..., 1:2], candidates[..., 2:3]  # (E, C, 1)
+        yaw_k = pose[:, None, None, 2] + w * dt * k  # (E, C, T) heading during step k
+        yaw_end = yaw_k + w * dt
     c, s = torch.cos(yaw_k), torch.sin(yaw_k)
     dx = (c * vx - s * vy) * dt
     dy = (s * vx + c * vy) * dt
     x = pose[:, None, None, 0] + torch.cumsum(dx, dim=-1)
     y = pose[:, None, None, 1] + torch.cumsum(dy, dim=-1)
-    yaw_end = yaw_k + w * dt
     return torch.stack((x, y, yaw_end), dim=-1)
 
 
@@ -228,14 +280,15 @@ class DWAPlanner:
 
     Args:
         params: DWA parameters (Table tab:dwa_params).
-        limits: robot command limits; the window is clipped to them (None: only the table's
-            kinematic constraints).
+        limits: robot command range; the window is clipped to it per axis and the target
+            forward speed is at most its forward limit (None: only the table's kinematic
+            constraints).
     """
 
     def __init__(self, params: DWAParams = DWAParams(), limits: VelocityLimits | None = None):
         self.params = params
         self.limits = limits
-        fwd = params.max_speed if limits is None else min(params.max_speed, limits.vx)
+        fwd = params.max_speed if limits is None else min(params.max_speed, limits.forward)
         self._forward_max = fwd
 
     def plan(self, obs: Observation) -> DWAPlan:
@@ -243,7 +296,8 @@ class DWAPlanner:
         world_idx). Shapes: E = num_envs, C = params.num_candidates, T = params.num_steps."""
         p = self.params
         cand = dynamic_window(obs.velocity, p, self.limits)  # (E, C, 3)
-        traj = rollout(obs.pose, cand, p.dt, p.num_steps)  # (E, C, T, 3)
+        response = (p.response_time, p.response_time, p.yaw_response_time)
+        traj = rollout(obs.pose, cand, p.dt, p.num_steps, obs.velocity, response, p.latency)  # (E, C, T, 3)
         E, C, T, _ = traj.shape
         # Rollouts end at the goal: a rollout that enters the goal disc (goal_tolerance)
         # stops there, so its later points are neither checked nor scored.

@@ -38,7 +38,7 @@ from cenav.expert.dwa_tuning import dwa_params_for
 from cenav.reporting import Cancelled, NullReporter, Reporter
 from cenav.sim.nav_sim import NavSim, SimParams
 from cenav.world.corridor import corridor_world
-from cenav.world.forest import obstacle_forest
+from cenav.world.forest import forest_side, obstacle_forest
 from cenav.world.sampling import sample_start_goal
 from cenav.world.world import World, concat_worlds
 
@@ -88,8 +88,8 @@ class DatasetPreset:
     pairs_per_shard: int
     heldout_shards: int = 1
     num_envs: int = 128
-    forest_levels: tuple[int, ...] = (100, 250, 400)
-    forest_size: float = 20.0  # [m] evaluation side (paper §4)
+    forest_levels: tuple[int, ...] = (100, 300, 500, 700)  # the benchmark's levels (paper §4)
+    forest_size: float = forest_side(20.0)  # [m] the benchmark's square (docs/DESIGN.md §3 "World")
     forest_repeats: int = 2
     corridors: int = 2
     min_goal_distance: float = 6.0  # [m]
@@ -373,10 +373,12 @@ def generate_dataset(
         stats.seconds = time.perf_counter() - t0
         reporter.metric("dataset/pairs_per_s", stats.pairs_per_second, step=writer.num_pairs)
         reporter.metric("dataset/success_rate", roll.successes / max(roll.episodes, 1), step=k)
+        # done when both targets are met: num_pairs pairs and min_shards shards
         reporter.progress(
-            min(writer.num_pairs / preset.num_pairs, 1.0),
-            f"dataset shard {k}: {writer.num_pairs}/{preset.num_pairs} pairs "
-            f"({stats.pairs_per_second:.0f} pairs/s)",
+            min(writer.num_pairs / preset.num_pairs, k / preset.min_shards, 1.0),
+            f"dataset shard {k}: {len(roll.action)} pairs; {writer.num_pairs} pairs in {k} shards "
+            f"(target {preset.num_pairs} pairs, >= {preset.min_shards} shards; "
+            f"{stats.pairs_per_second:.0f} pairs/s)",
         )
     writer.finish()
     return ShardedDataset(out_dir), stats

@@ -22,19 +22,18 @@ import torch
 from cenav.errors import ConfigError
 from cenav.expert.dataset import ShardedDataset
 from cenav.expert.generate import GenerationStats, generate_dataset, get_preset
+from cenav.models.baselines import BASELINES
 from cenav.models.checkpoint import build_expert, save_expert
 from cenav.models.expert import EXPERT_KINDS, ExpertBatch
 from cenav.reporting import Cancelled, NullReporter, Reporter
 
-__all__ = ["BASELINES", "LOSS_NAMES", "TRAIN_STEPS", "PretrainConfig", "PretrainResult", "pretrain"]
+__all__ = ["LOSS_NAMES", "TRAIN_STEPS", "PretrainConfig", "PretrainResult", "pretrain"]
 
 _log = logging.getLogger(__name__)
 
 LOSS_NAMES = {"velflow": "nll", "regression": "mse", "diffusion": "denoise"}
 # optimisation steps per preset when PretrainConfig.steps is None
 TRAIN_STEPS = {"tiny": 30, "quick": 1500, "paper": 200_000}
-# Table 2 imitation baselines -> the expert architecture they train
-BASELINES = {"bc": "regression", "dp": "diffusion"}
 
 
 @dataclass(frozen=True)

@@ -1,9 +1,9 @@
 """ExpertPolicy: a stage-1 expert driven directly ("GE-only", Table tab:ablation_results).
 
-Importing this module registers, in `cenav.eval.policies`, the names "velflow",
-"regression", "diffusion" (trained checkpoints at `default_expert_path(kind)`), the Table 2
-imitation baselines "bc" and "dp" (per robot: `baseline_expert_paths(baseline, robot)`), and a
-loader for any expert checkpoint path.
+The policy registry (`cenav.eval.policies`) names the factories of this module: the
+GE-only policies "velflow", "regression", "diffusion" (trained checkpoints at
+`default_expert_path(kind)`), the Table 2 imitation baselines "bc" and "dp" (per robot:
+`baseline_expert_paths(baseline, robot)`), and the loader of any expert checkpoint file.
 """
 
 from __future__ import annotations
@@ -14,21 +14,21 @@ from pathlib import Path
 import torch
 from torch import Tensor, nn
 
+from cenav.embodiments.robot import RobotProfile
 from cenav.errors import ConfigError, NotBuiltError
+from cenav.models.baselines import BASELINE_NAMES, BASELINES
 from cenav.models.checkpoint import load_expert, load_expert_file
-from cenav.models.expert import EXPERT_KINDS
 from cenav.sim.observation import Observation
 
 __all__ = [
     "BASELINE_NAMES",
     "ExpertPolicy",
     "baseline_expert_paths",
+    "baseline_policy",
     "default_expert_path",
-    "register_expert_policies",
+    "expert_checkpoint_policy",
+    "named_expert_policy",
 ]
-
-# Table 2 imitation baselines (architectures: cenav.expert.pretrain.BASELINES)
-BASELINE_NAMES = ("bc", "dp")
 
 
 def default_expert_path(kind: str) -> Path:
@@ -73,70 +73,38 @@ class ExpertPolicy:
         return self.expert.sample(scan, state, n=1)[:, 0].to(obs.scan.device)
 
 
-def _named(kind: str):
-    def factory(robot: object, device: str) -> ExpertPolicy:
-        path = default_expert_path(kind)
-        if not path.exists():
-            raise NotBuiltError(
-                f"no trained {kind} expert at {path}; run `cenav-cli pretrain --expert {kind}` "
-                f"and copy its expert.pt there (or pass the checkpoint path as the policy)"
-            )
-        return ExpertPolicy(load_expert(path, expect_kind=kind, device=device), device)
-
-    return factory
-
-
-def _baseline(baseline: str):
-    def factory(profile: object, device: str) -> ExpertPolicy:
-        from cenav.expert.pretrain import BASELINES  # heavy (worlds, DWA): only when asked
-
-        robot = "ideal" if profile is None else str(profile.name)  # type: ignore[attr-defined]
-        paths = baseline_expert_paths(baseline, robot)
-        path = next((p for p in paths if p.is_file()), None)
-        if path is None:
-            raise ConfigError(
-                f"no trained {baseline} baseline for robot {robot!r} at {paths[0]} or {paths[1]}; "
-                f"create it with `cenav-cli pretrain --baseline {baseline} --robot {robot} "
-                f"--preset quick --out {paths[1].parent}` (or pass a checkpoint path as the policy)"
-            )
-        extra = load_expert_file(path).get("extra", {})
-        trained_for = extra.get("robot") if isinstance(extra, dict) else None
-        if trained_for is not None and trained_for != robot:
-            raise ConfigError(
-                f"{path} is a {baseline} baseline trained for robot {trained_for!r}, not {robot!r}"
-            )
-        expert = load_expert(path, expect_kind=BASELINES[baseline], device=device)
-        return ExpertPolicy(expert, device)
-
-    return factory
+def named_expert_policy(name: str, profile: RobotProfile | None, device: str) -> ExpertPolicy:
+    """Registry factory of the GE-only policies "velflow" | "regression" | "diffusion": the
+    trained expert at `default_expert_path(name)`; NotBuiltError when it is missing."""
+    path = default_expert_path(name)
+    if not path.exists():
+        raise NotBuiltError(
+            f"no trained {name} expert at {path}; run `cenav-cli pretrain --expert {name}` "
+            f"and copy its expert.pt there (or pass the checkpoint path as the policy)"
+        )
+    return ExpertPolicy(load_expert(path, expect_kind=name, device=device), device)
 
 
-def _loader(path: Path, robot: object, device: str) -> ExpertPolicy | None:
-    """An ExpertPolicy if `path` is an expert checkpoint (a file or a pretrain folder)."""
-    if path.is_dir():
-        path = path / "expert.pt"
-    if not path.is_file():
-        return None
-    try:
-        payload = load_expert_file(path)
-    except ConfigError:
-        return None
-    if payload.get("kind") not in EXPERT_KINDS:
-        return None
+def baseline_policy(name: str, profile: RobotProfile | None, device: str) -> ExpertPolicy:
+    """Registry factory of the Table 2 baselines "bc" | "dp": the checkpoint trained for
+    this robot (`baseline_expert_paths`), refused when it was trained for another robot or
+    holds another architecture than `BASELINES[name]`."""
+    robot = "ideal" if profile is None else str(profile.name)
+    paths = baseline_expert_paths(name, robot)
+    path = next((p for p in paths if p.is_file()), None)
+    if path is None:
+        raise ConfigError(
+            f"no trained {name} baseline for robot {robot!r} at {paths[0]} or {paths[1]}; "
+            f"create it with `cenav-cli pretrain --baseline {name} --robot {robot} "
+            f"--preset quick --out {paths[1].parent}` (or pass a checkpoint path as the policy)"
+        )
+    extra = load_expert_file(path).get("extra", {})
+    trained_for = extra.get("robot") if isinstance(extra, dict) else None
+    if trained_for is not None and trained_for != robot:
+        raise ConfigError(f"{path} is a {name} baseline trained for robot {trained_for!r}, not {robot!r}")
+    return ExpertPolicy(load_expert(path, expect_kind=BASELINES[name], device=device), device)
+
+
+def expert_checkpoint_policy(path: Path, profile: RobotProfile | None, device: str) -> ExpertPolicy:
+    """Registry loader of expert checkpoint files (any of EXPERT_KINDS, the baselines too)."""
     return ExpertPolicy(load_expert(path, device=device), device)
-
-
-def register_expert_policies() -> None:
-    """Register the three expert names, the bc / dp baselines and the checkpoint loader in
-    cenav.eval.policies."""
-    from cenav.eval.policies import CHECKPOINT_LOADERS, register_checkpoint_loader, register_policy
-
-    for kind in EXPERT_KINDS:
-        register_policy(kind, _named(kind))
-    for baseline in BASELINE_NAMES:
-        register_policy(baseline, _baseline(baseline))
-    if _loader not in CHECKPOINT_LOADERS:
-        register_checkpoint_loader(_loader)
-
-
-register_expert_policies()

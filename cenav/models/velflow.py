@@ -12,9 +12,12 @@ from torch import Tensor, nn
 from cenav.models.encoder import EncoderParams, StateEncoder
 from cenav.models.expert import ExpertBatch, action_scale
 
-__all__ = ["AffineCoupling", "VelFlow", "VelFlowParams", "coupling_masks"]
+__all__ = ["SAMPLE_TEMPERATURE", "AffineCoupling", "VelFlow", "VelFlowParams", "coupling_masks"]
 
 ACTION_DIM = 3
+# Base-noise temperature of every VelFlow sample (GE-only and v_ref): docs/DESIGN.md §3
+# "Sampling the expert" gives the measurement behind the value.
+SAMPLE_TEMPERATURE = 1.0
 
 
 def coupling_masks(num_layers: int) -> Tensor:
@@ -132,6 +135,7 @@ class VelFlow(nn.Module):
             AffineCoupling(m, params.hidden, params.scale_bound)
             for m in coupling_masks(params.num_layers)
         )
+        self.temperature = SAMPLE_TEMPERATURE
         self.register_buffer("scale", action_scale(), persistent=False)
         self.register_buffer("dequant", torch.tensor(params.dequant), persistent=False)
 
@@ -164,11 +168,23 @@ class VelFlow(nn.Module):
         return log_base + ladj - self.scale.log().sum()
 
     def sample(
-        self, scan: Tensor, state: Tensor, n: int = 1, generator: torch.Generator | None = None
+        self,
+        scan: Tensor,
+        state: Tensor,
+        n: int = 1,
+        generator: torch.Generator | None = None,
+        temperature: float | None = None,
     ) -> Tensor:
-        """n commands per env (E, n, 3) in physical units, clipped to the DWA limits."""
+        """n commands per env (E, n, 3) in physical units, clipped to the DWA limits.
+
+        z ~ N(0, T^2 I) with T = `temperature` (None: `self.temperature`, the project's
+        sampling rule for GE-only and for the refiner's v_ref alike; docs/DESIGN.md §3
+        "Sampling the expert"): T < 1 draws from the typical set of the flow's density, the
+        usual practice for flows (Kingma & Dhariwal 2018, Glow §5); T = 0 gives f^{-1}(0).
+        """
+        t = self.temperature if temperature is None else float(temperature)
         ctx = self.contexts(scan, state).unsqueeze(2)  # (L, E, 1, hidden)
-        z = torch.randn(
+        z = t * torch.randn(
             scan.shape[0], n, ACTION_DIM, generator=generator, device=scan.device
         ).to(self.scale.dtype)
         u = self.from_base(z, ctx)

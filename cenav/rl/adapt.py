@@ -189,7 +189,7 @@ class TrainingRun:
         has_file = self.expert is not None and Path(cfg.expert or "").is_file()
         payload: dict[str, Any] = {
             "robot": cfg.robot, "variant": cfg.variant,
-            "limits": (self.plant.limits.vx, self.plant.limits.vy, self.plant.limits.vyaw),
+            "limits": self.plant.limits.axes(),  # per axis s or (lo, hi): VelocityLimits(*axes)
             "refiner_params": dataclasses.asdict(self.model.params),
             "model": self.model.state_dict(), "optimizer": self.ppo.optimizer.state_dict(),
             "iteration": self.iteration, "planned_iterations": self.planned,
@@ -365,7 +365,10 @@ def adapt(config: AdaptConfig, out_dir: Path | str, reporter: Reporter | None = 
     resumed = run.resume()
     reporter.params({"robot": config.robot, "variant": config.variant, "seed": config.seed,
                      "num_envs": config.num_envs, "minutes": config.minutes,
-                     "iterations": config.iterations, "resumed_at": run.iteration if resumed else 0})
+                     "iterations": config.iterations})
+    if resumed:  # a metric, not a param: a run resumed twice keeps one MLflow run (params are write-once)
+        _log.info("resumed at iteration %d (%.1f s trained)", run.iteration, run.elapsed_s)
+        reporter.metric("resumed_at", float(run.iteration), step=run.iteration)
     val_on = bool(config.validation_suite)
     while not run.finished():
         metrics = run.train_iteration()

@@ -1,7 +1,8 @@
 """Refiner training checkpoints: everything needed to resume a stage-2 run or deploy it.
 
 A checkpoint is one torch file (written atomically) holding a dict:
-    format ("cenav-refiner"), version, robot, variant, limits (vx, vy, vyaw),
+    format ("cenav-refiner"), version, robot, variant, limits (vx, vy, vyaw; each a
+    number s for the range (-s, s) or a pair (lo, hi), `VelocityLimits.axes()`),
     refiner_params, model (state_dict), optimizer (state_dict), iteration (next iteration
     to run), planned_iterations (or None while a minutes budget is still being estimated),
     schedule (LambdaSchedule fields or None), elapsed_s (training wall-clock so far),
@@ -16,6 +17,7 @@ from __future__ import annotations
 import os
 import pickle
 import zipfile
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -26,9 +28,11 @@ from cenav.errors import ConfigError
 __all__ = [
     "CHECKPOINT_FORMAT",
     "CHECKPOINT_VERSION",
+    "ResumePoint",
     "is_refiner_checkpoint",
     "load_checkpoint",
     "resolve_checkpoint",
+    "resume_point",
     "save_checkpoint",
 ]
 
@@ -76,3 +80,29 @@ def is_refiner_checkpoint(path: Path | str) -> bool:
     except ConfigError:
         return False
     return True
+
+
+@dataclass(frozen=True)
+class ResumePoint:
+    """Where a run resumed from its checkpoint continues.
+
+    Attributes:
+        iteration: the next PPO iteration to run (= iterations completed).
+        elapsed_s: training wall-clock already spent [s] (counts against a minutes budget).
+        planned_iterations: the frozen planned N of the λ schedule (None: not fixed yet).
+        validation_points: validation points recorded so far (the curve continues after them).
+    """
+
+    iteration: int
+    elapsed_s: float
+    planned_iterations: int | None
+    validation_points: int
+
+
+def resume_point(path: Path | str) -> ResumePoint:
+    """What resuming from refiner checkpoint `path` continues from; ConfigError if unreadable."""
+    p = load_checkpoint(path)
+    planned = p.get("planned_iterations")
+    return ResumePoint(iteration=int(p["iteration"]), elapsed_s=float(p["elapsed_s"]),
+                       planned_iterations=None if planned is None else int(planned),
+                       validation_points=len(p.get("history") or []))

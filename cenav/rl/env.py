@@ -19,7 +19,7 @@ from cenav.embodiments.plant import Plant
 from cenav.errors import ConfigError
 from cenav.rl.rewards import RewardFn, RewardInputs, RewardParams, RewardWeights, compute_rewards
 from cenav.sim.nav_sim import NavSim, SimParams
-from cenav.world.forest import obstacle_forest
+from cenav.world.forest import forest_side, obstacle_forest
 from cenav.world.world import World, concat_worlds
 
 __all__ = ["EnvParams", "EnvStep", "NavEnv", "RewardFn", "cenav_reward_fn"]
@@ -29,7 +29,8 @@ class EnvParams:
     """Training environment settings.
 
     Attributes:
-        world_size: forest side l [m] (paper §4.1 training: 40).
+        world_size: side of the training square [m] (paper §4.1: l = 40 m; docs/DESIGN.md §3
+            "World" reads l as the half-extent, so 80 m).
         num_obstacles: N_o (paper §4.1 training: 500).
         num_worlds: size W of the world pool (ours).
         replace_fraction: share of the pool replaced by `refresh_worlds` (ours).
@@ -41,7 +42,7 @@ class EnvParams:
         sim: simulator settings (dt 0.1 s, 144 rays, 4 m).
     """
 
-    world_size: float = 40.0  # [m] paper §4.1
+    world_size: float = forest_side(40.0)  # [m] paper §4.1 l = 40 m, read as the half-extent (80 m)
     num_obstacles: int = 500  # paper §4.1
     num_worlds: int = 16  # ours
     replace_fraction: float = 0.25  # ours

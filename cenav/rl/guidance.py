@@ -9,6 +9,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import torch
 from torch import Tensor
 
 from cenav.embodiments.ideal import DWA_LIMITS
@@ -81,20 +82,44 @@ class LambdaSchedule:
 
 
 def guidance_scale(embodiment: VelocityLimits, expert: VelocityLimits = DWA_LIMITS) -> float:
-    """scale = min(v_emb^x / v_dwa^x, v_emb^y / v_dwa^y, v_emb^yaw / v_dwa^yaw).
+    """scale = min over the robot's axes i of v_emb^i / v_dwa^i (eq. eq:scale_definition).
 
-    Eq. eq:scale_definition (Appendix app:scale) with the expert limits of Table
-    tab:dwa_params (1.5 m/s, 1.5 m/s, 1.57 rad/s).
+    Appendix app:scale with the expert limits of Table tab:dwa_params (1.5 m/s, 1.5 m/s,
+    1.57 rad/s). For a (min, max) range v_emb^i is its largest magnitude max(|min|, max),
+    the paper's "max forward/backward velocity" (ours: the paper has symmetric limits
+    only). An axis the robot lacks (zero range, e.g. vy of a differential-drive base) is
+    left out of the min: a zero there would zero the whole guidance; its guide target is
+    clipped to 0 by `guidance_loss` instead.
+
+    Raises:
+        ConfigError: the robot has no axis with a non-zero range.
     """
-    return min(embodiment.vx / expert.vx, embodiment.vy / expert.vy, embodiment.vyaw / expert.vyaw)
+    ratios = [
+        emb / exp
+        for emb, exp, present in zip((embodiment.vx, embodiment.vy, embodiment.vyaw),
+                                     (expert.vx, expert.vy, expert.vyaw), embodiment.present,
+                                     strict=True)
+        if present
+    ]
+    if not ratios:
+        raise ConfigError(f"guidance scale: {embodiment} has no axis to move on")
+    return min(ratios)
 
 
-def guidance_loss(mean_command: Tensor, v_ref: Tensor, scale: float) -> Tensor:
-    """L_guide = E_envs ||π_refiner(s_guided) - scale * v_ref||^2 (eq. eq:guide_loss).
+def guidance_loss(mean_command: Tensor, v_ref: Tensor, scale: float,
+                  limits: Tensor | None = None) -> Tensor:
+    """L_guide = E_envs ||π_refiner(s_guided) - clip(scale * v_ref, lo, hi)||^2 (eq. eq:guide_loss).
 
     Both in PHYSICAL units (m/s, m/s, rad/s): `mean_command` is the refiner's mean command
-    V_lim * (2 E[v_norm] - 1), `v_ref` the expert's sample.
+    lo + (hi - lo) E[v_norm], `v_ref` the expert's sample. With `limits` the target is
+    clipped to the robot's range [lo, hi] (ours): one scalar scale cannot keep scale * v_ref
+    inside an asymmetric or zero range (app:scale's purpose); for a symmetric range and
+    |v_ref| within the expert limits the clip changes nothing.
 
-    Args: mean_command: (N, 3); v_ref: (N, 3). Returns a scalar.
+    Args: mean_command: (N, 3); v_ref: (N, 3); limits: (2, 3) rows [lo; hi] or None.
+    Returns a scalar.
     """
-    return (mean_command - scale * v_ref).square().sum(dim=-1).mean()
+    target = scale * v_ref
+    if limits is not None:
+        target = torch.maximum(torch.minimum(target, limits[1]), limits[0])
+    return (mean_command - target).square().sum(dim=-1).mean()

@@ -8,12 +8,20 @@ import torch
 from torch import Tensor, nn
 
 from cenav.embodiments.plant import VelocityLimits
+from cenav.embodiments.robot import RobotProfile
 from cenav.errors import ConfigError
 from cenav.rl.checkpoint import load_checkpoint, resolve_checkpoint
 from cenav.rl.refiner import ActorCritic, refiner_params_from_dict
 from cenav.sim.observation import Observation
 
-__all__ = ["RefinerPolicy", "build_refiner", "load_expert_beside", "load_refiner_policy", "register", "sample_reference"]
+__all__ = [
+    "RefinerPolicy",
+    "build_refiner",
+    "load_expert_beside",
+    "load_refiner_policy",
+    "refiner_checkpoint_policy",
+    "sample_reference",
+]
 
 
 def sample_reference(expert: nn.Module | None, scan: Tensor, state: Tensor,
@@ -77,25 +85,11 @@ def load_expert_beside(path: Path, payload: dict, device: torch.device | str = "
     return load_expert(Path(path).parent / name, payload.get("expert_kind"), device)
 
 
-def _checkpoint_loader(path: Path, profile: object, device: str) -> RefinerPolicy | None:
-    """Policy-registry hook: a RefinerPolicy for refiner checkpoints (a file, or a run folder
-    holding checkpoints/last.pt), None for other files."""
-    from cenav.rl.checkpoint import is_refiner_checkpoint
-
-    path = Path(path)
-    if path.is_dir():
-        path = path / "checkpoints" / "last.pt"
-    if not path.is_file() or not is_refiner_checkpoint(path):
-        return None
+def refiner_checkpoint_policy(path: Path, profile: RobotProfile | None, device: str) -> RefinerPolicy:
+    """Registry loader (`cenav.eval.policies.CHECKPOINT_LOADERS["refiner"]`): the
+    RefinerPolicy of a refiner checkpoint file. The refiner keeps the limits it was trained
+    with, so a policy trained for one robot can be evaluated on another (Table 3)."""
     return load_refiner_policy(path, device)
-
-
-def register() -> None:
-    """Add the refiner checkpoint loader to `cenav.eval.policies` (idempotent)."""
-    from cenav.eval.policies import CHECKPOINT_LOADERS, register_checkpoint_loader
-
-    if _checkpoint_loader not in CHECKPOINT_LOADERS:
-        register_checkpoint_loader(_checkpoint_loader)
 
 
 def load_refiner_policy(path: Path | str, device: torch.device | str = "cpu", seed: int = 0) -> RefinerPolicy:

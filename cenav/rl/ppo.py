@@ -115,7 +115,7 @@ class PPO:
                     dist = self.model.distribution_from(guided)
                     value = self.model.value_from(guided)
                 v_norm = mb.v_norm.clamp(ACTION_EPS, 1.0 - ACTION_EPS)
-                log_prob = dist.log_prob(v_norm).sum(-1)
+                log_prob = self.model.log_prob(dist, v_norm)  # over the robot's axes
                 ratio = torch.exp(log_prob - mb.log_prob)
                 surrogate = -torch.min(
                     ratio * mb.advantage, ratio.clamp(1 - cfg.clip, 1 + cfg.clip) * mb.advantage
@@ -123,11 +123,11 @@ class PPO:
                 # value clipping: V_clip = V_old + clip(V - V_old, -c, c)
                 v_clipped = mb.value + (value - mb.value).clamp(-cfg.value_clip, cfg.value_clip)
                 value_loss = torch.max((value - mb.ret).square(), (v_clipped - mb.ret).square()).mean()
-                entropy = dist.entropy().sum(-1).mean()
+                entropy = self.model.entropy(dist).mean()
                 ppo_loss = surrogate + cfg.value_coef * value_loss - cfg.entropy_coef * entropy
                 if use_guide:
                     mean_cmd = scale_action(dist.mean, self.model.limits)
-                    guide = guidance_loss(mean_cmd, mb.v_ref, self.guide_scale)
+                    guide = guidance_loss(mean_cmd, mb.v_ref, self.guide_scale, self.model.limits)
                 else:
                     guide = torch.zeros((), device=ppo_loss.device)
                 total = ppo_loss + guide_weight * guide

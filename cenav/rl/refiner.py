@@ -2,8 +2,9 @@
 
 guided state s_guided = StateEncoder(scan, state) ⊕ v_ref / V_dwa (3, normalised);
 the actor gives a Beta distribution over v_norm ∈ [0, 1]^3 and the command is
-v_final = V_lim · (2 · v_norm − 1) (eq. eq:action_scale). The encoder is shared by actor
-and critic (the paper's "shared feature extractor").
+v_final = lo + (hi − lo) · v_norm per axis over the robot's command range [lo, hi], which
+is eq. eq:action_scale, V_lim · (2 · v_norm − 1), for a symmetric range (−V_lim, V_lim).
+The encoder is shared by actor and critic (the paper's "shared feature extractor").
 
 References: CE-Nav paper §3.4.1 (observation, eq:action_scale), §3.4.2 (refiner design).
 """
@@ -58,14 +59,33 @@ def refiner_params_from_dict(values: dict) -> RefinerParams:
     return RefinerParams(encoder=EncoderParams(**enc), **values)
 
 
+def _centre_half(limits: Tensor) -> tuple[Tensor, Tensor]:
+    """(c, h) = ((lo + hi) / 2, (hi − lo) / 2) of `limits`: (2, 3) rows [lo; hi], or (3,)
+    V_lim meaning the symmetric range (−V_lim, V_lim) (c = 0, h = V_lim)."""
+    if limits.dim() == 1:
+        return torch.zeros_like(limits), limits
+    lo, hi = limits[0], limits[1]
+    return (lo + hi) * 0.5, (hi - lo) * 0.5
+
+
 def scale_action(v_norm: Tensor, limits: Tensor) -> Tensor:
-    """v_final = V_lim · (2 · v_norm − 1) (eq. eq:action_scale). (..., 3), (3,) -> (..., 3)."""
-    return limits * (2.0 * v_norm - 1.0)
+    """v_final = lo + (hi − lo) · v_norm = c + h · (2 · v_norm − 1) per axis (eq.
+    eq:action_scale on the range [lo, hi]; V_lim · (2 · v_norm − 1) when lo = −hi = −V_lim).
+
+    Args: v_norm (..., 3) in [0, 1]; limits (2, 3) rows [lo; hi], or (3,) V_lim.
+    Returns: (..., 3) commands [m/s, m/s, rad/s].
+    """
+    centre, half = _centre_half(limits)
+    return half * (2.0 * v_norm - 1.0) + centre
 
 
 def unscale_action(command: Tensor, limits: Tensor) -> Tensor:
-    """Inverse of `scale_action`: v_norm = (command / V_lim + 1) / 2, clipped to [0, 1]."""
-    return ((command / limits + 1.0) * 0.5).clamp(0.0, 1.0)
+    """Inverse of `scale_action`: v_norm = ((command − c) / h + 1) / 2, clipped to [0, 1];
+    0.5 on an axis with zero range (every v_norm gives its only command, 0)."""
+    centre, half = _centre_half(limits)
+    safe = torch.where(half > 0, half, torch.ones_like(half))
+    v_norm = (((command - centre) / safe + 1.0) * 0.5).clamp(0.0, 1.0)
+    return torch.where(half > 0, v_norm, torch.full_like(v_norm, 0.5))
 
 
 def _mlp(sizes: list[int]) -> nn.Sequential:
@@ -81,7 +101,8 @@ class ActorCritic(nn.Module):
     """Refiner actor-critic over the guided state.
 
     Args:
-        limits: the robot's command limits V_lim (eq. eq:action_scale).
+        limits: the robot's command range; buffer `limits` (2, 3) holds its rows
+            [lower; upper] (eq. eq:action_scale on that range).
         params: architecture.
     """
 
@@ -92,11 +113,20 @@ class ActorCritic(nn.Module):
         guided = self.encoder.embed_dim + (3 if params.use_reference else 0)
         self.actor = _mlp([guided, *params.actor_hidden, 6])
         self.critic = _mlp([guided, *params.critic_hidden, 1])
-        # Small last actor layer: initial Beta(≈1.7, ≈1.7) centred on zero command.
+        # Small last actor layer: initial Beta(≈1.7, ≈1.7), mean v_norm = 1/2: the middle of
+        # the range (zero command for a symmetric range).
         nn.init.uniform_(self.actor[-1].weight, -1e-3, 1e-3)
         nn.init.zeros_(self.actor[-1].bias)
-        self.register_buffer("limits", limits.as_tensor())
+        self.register_buffer("limits", torch.stack(limits.bounds()))  # (2, 3) [lower; upper]
         self.register_buffer("ref_scale", DWA_LIMITS.as_tensor())
+
+    def _load_from_state_dict(self, state_dict: dict, prefix: str, *args: object, **kwargs: object) -> None:
+        """Accept checkpoints written before ranges: a (3,) `limits` V_lim is (−V_lim, V_lim)."""
+        key = prefix + "limits"
+        old = state_dict.get(key)
+        if isinstance(old, Tensor) and old.dim() == 1:
+            state_dict[key] = torch.stack([-old, old])
+        super()._load_from_state_dict(state_dict, prefix, *args, **kwargs)  # type: ignore[arg-type]
 
     def guided_state(self, scan: Tensor, state: Tensor, v_ref: Tensor | None) -> Tensor:
         """s_guided (E, 256[+3]) = embedding ⊕ v_ref / V_dwa; v_ref (E, 3) physical units."""
@@ -116,15 +146,29 @@ class ActorCritic(nn.Module):
         """V(s_guided) (E,) float32."""
         return self.critic(guided).float().squeeze(-1)
 
+    def _present(self, like: Tensor) -> Tensor:
+        """(3,) 1 for an axis with a non-zero range, 0 for one the robot lacks."""
+        return (self.limits[1] > self.limits[0]).to(like.dtype)
+
+    def log_prob(self, dist: Beta, v_norm: Tensor) -> Tensor:
+        """log π(v_norm) (E,) = Σ_i log Beta_i(v_norm_i) over the robot's axes: an axis it
+        lacks has one command whatever v_norm_i, so it is not part of the action."""
+        return (dist.log_prob(v_norm) * self._present(v_norm)).sum(-1)
+
+    def entropy(self, dist: Beta) -> Tensor:
+        """Entropy (E,) of the action: Σ over the robot's axes (see `log_prob`)."""
+        ent = dist.entropy()
+        return (ent * self._present(ent)).sum(-1)
+
     def act(self, scan: Tensor, state: Tensor, v_ref: Tensor | None) -> tuple[Tensor, Tensor, Tensor]:
         """Sample v_norm: returns (v_norm (E, 3), log_prob (E,), value (E,))."""
         guided = self.guided_state(scan, state, v_ref)
         dist = self.distribution_from(guided)
         v_norm = dist.sample().clamp(ACTION_EPS, 1.0 - ACTION_EPS)
-        return v_norm, dist.log_prob(v_norm).sum(-1), self.value_from(guided)
+        return v_norm, self.log_prob(dist, v_norm), self.value_from(guided)
 
     def mean_command(self, scan: Tensor, state: Tensor, v_ref: Tensor | None) -> Tensor:
-        """Deterministic command V_lim (2 E[v_norm] - 1) (E, 3) in physical units."""
+        """Deterministic command lo + (hi - lo) E[v_norm] (E, 3) in physical units."""
         dist = self.distribution_from(self.guided_state(scan, state, v_ref))
         return scale_action(dist.mean, self.limits)
 

@@ -1,10 +1,14 @@
 """Stage-2 variants by name: CE-Nav, its ablations (Table tab:ablation_results) and the
-NavRL baseline (Table tab:main_results), all trained by the same runner."""
+NavRL baseline (Table tab:main_results), all trained by the same runner.
+
+The names and each variant's guide kind come from `cenav.vocabulary`; this module holds
+the recipes."""
 
 from __future__ import annotations
 
 from dataclasses import dataclass
 
+from cenav import vocabulary
 from cenav.errors import ConfigError
 from cenav.rl.guidance import LambdaSchedule
 
@@ -44,18 +48,24 @@ class Variant:
         return LambdaSchedule.static(self.static_lambda if self.uses_expert else 0.0)
 
 
+# what each variant of `cenav.vocabulary.VARIANTS` changes besides its guide's kind
+_RECIPES: dict[str, dict[str, object]] = {
+    "cenav": {"description": "VelFlow guide + λ curriculum (CE-Nav)"},
+    "pure-rl": {"curriculum": False, "description": "no guide, no v_ref (CE-Nav_pure-rl)"},
+    "regr-rl": {"description": "MLP regression guide (CE-Nav_regr-rl)"},
+    "dp-rl": {"description": "diffusion-policy guide (CE-Nav_dp-rl)"},
+    "lambda-0.5": {"curriculum": False, "static_lambda": 0.5,
+                   "description": "VelFlow guide, static λ = 0.5 (CE-Nav_λ=0.5)"},
+    "navrl": {"curriculum": False, "reward": "navrl",
+              "description": "end-to-end PPO with NavRL's reward (baseline)"},
+}
+if set(_RECIPES) != set(vocabulary.VARIANTS):  # a name added to the vocabulary needs its recipe here
+    raise RuntimeError(f"variant recipes {sorted(_RECIPES)} != cenav.vocabulary.VARIANTS "
+                       f"{sorted(vocabulary.VARIANTS)}")
+
 VARIANTS: dict[str, Variant] = {
-    v.name: v
-    for v in (
-        Variant("cenav", "velflow", description="VelFlow guide + λ curriculum (CE-Nav)"),
-        Variant("pure-rl", None, curriculum=False, description="no guide, no v_ref (CE-Nav_pure-rl)"),
-        Variant("regr-rl", "regression", description="MLP regression guide (CE-Nav_regr-rl)"),
-        Variant("dp-rl", "diffusion", description="diffusion-policy guide (CE-Nav_dp-rl)"),
-        Variant("lambda-0.5", "velflow", curriculum=False, static_lambda=0.5,
-                description="VelFlow guide, static λ = 0.5 (CE-Nav_λ=0.5)"),
-        Variant("navrl", None, curriculum=False, reward="navrl",
-                description="end-to-end PPO with NavRL's reward (baseline)"),
-    )
+    name: Variant(name, vocabulary.VARIANT_EXPERT[name], **_RECIPES[name])  # type: ignore[arg-type]
+    for name in vocabulary.VARIANTS
 }
 
 

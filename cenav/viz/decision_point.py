@@ -33,8 +33,14 @@ __all__ = [
     "decision_point",
     "decision_point_starts",
     "decision_point_world",
+    "format_centres",
+    "frame_camera",
+    "panel_bounds",
     "two_means",
+    "velocity_panel_origins",
 ]
+
+VELOCITY_SCALE = 2.5  # [m per m/s or rad/s] size of the viewer's velocity-space panels
 
 # sampler(scan (E,144), state (E,7), n) -> (E, n, 3) commands [m/s, m/s, rad/s]
 Sampler = Callable[[Tensor, Tensor, int], Tensor]
@@ -239,3 +245,58 @@ def decision_point(
         v_ref=v_ref.numpy(), v_ref_labels=labels.numpy(), weights=weights.numpy(),
         separation=sep, centres=centres.numpy(), v_final=v_final, v_final_labels=v_final_labels,
     )
+
+
+# ---- drawing helpers of the viewer (numpy only) -------------------------------------------
+
+
+def format_centres(centres: np.ndarray) -> str:
+    """Cluster centres (2, 3) as text with 2 decimals: "left (+1.06, +0.05, +0.15),
+    right (+1.05, -0.01, -0.18)" (vx [m/s], vy [m/s], vyaw [rad/s])."""
+    def one(c: np.ndarray) -> str:
+        return "(" + ", ".join(f"{float(v):+.2f}" for v in c) + ")"
+
+    c = np.asarray(centres, np.float64).reshape(2, 3)
+    return f"left {one(c[0])}, right {one(c[1])}"
+
+
+def velocity_panel_origins(
+    extent: tuple[float, float], limits: np.ndarray, scale: float = VELOCITY_SCALE, gap: float = 1.0
+) -> np.ndarray:
+    """Origins (2, 3) of the v_ref and v_final panels [m]: beside the world (x > l_x), one
+    above the other in y, far enough apart that their clouds cannot overlap.
+
+    A panel draws command v at origin + scale * v, so it spans origin ± scale * limits;
+    the panels sit `gap` [m] from the world and from each other, and above the floor.
+    """
+    ex, ey = (float(v) for v in extent)
+    half = scale * np.asarray(limits, np.float64).reshape(3)  # (3,) half-size of a panel
+    x = ex + gap + half[0]
+    dy = half[1] + 0.5 * gap
+    z = half[2] + 0.5 * gap
+    return np.array([[x, 0.5 * ey + dy, z], [x, 0.5 * ey - dy, z]])
+
+
+def panel_bounds(origin: np.ndarray, limits: np.ndarray, scale: float = VELOCITY_SCALE) -> tuple[np.ndarray, np.ndarray]:
+    """Axis-aligned box (lo, hi) [m] that a panel's cloud fills at most."""
+    half = scale * np.asarray(limits, np.float64).reshape(3)
+    o = np.asarray(origin, np.float64).reshape(3)
+    return o - half, o + half
+
+
+def frame_camera(
+    lo: np.ndarray, hi: np.ndarray, fov: float, direction: tuple[float, float, float] = (0.0, -1.0, 1.2),
+    margin: float = 1.1,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Camera (position, look_at) [m] that sees the whole box [lo, hi] from `direction`.
+
+    The box's bounding sphere (centre c, radius r) fits a cone of half-angle fov / 2 at
+    distance d = margin * r / sin(fov / 2); `fov` is the smaller field of view [rad].
+    """
+    lo, hi = np.asarray(lo, np.float64), np.asarray(hi, np.float64)
+    centre = 0.5 * (lo + hi)
+    radius = max(0.5 * float(np.linalg.norm(hi - lo)), 1e-3)
+    u = np.asarray(direction, np.float64)
+    u = u / np.linalg.norm(u)
+    distance = margin * radius / math.sin(0.5 * fov)
+    return centre + distance * u, centre

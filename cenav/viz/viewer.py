@@ -21,16 +21,23 @@ import numpy as np
 import torch
 import viser
 
+from cenav.embodiments.plant import VelocityLimits
 from cenav.errors import ConfigError
+from cenav.models.expert import action_scale
 from cenav.sim.observation import NUM_RAYS, SCAN_RANGE
 from cenav.viz.decision_point import (
+    VELOCITY_SCALE,
     DecisionPoint,
     DecisionPointParams,
     Sampler,
     body_state,
     decision_point,
     decision_point_world,
+    format_centres,
+    frame_camera,
+    panel_bounds,
     two_means,
+    velocity_panel_origins,
 )
 from cenav.viz.rollouts import RolloutSet, find_runs, load_rollouts
 from cenav.viz.scene import (
@@ -60,6 +67,8 @@ class ViewerConfig:
         runs_root: folder searched (recursively) for run folders with `trajectories.npz`.
         experts: expert name -> checkpoint path or an object with `.sample(scan, state, n)`.
         refiner: deployed refiner `act(scan, state) -> (E, 3)` for v_final, or None.
+        robot_limits: the refiner's robot command range, drawn as a box in the v_final panel
+            (flat on an axis the robot lacks), or None.
         robot_radius: drawn robot radius [m] (paper DWA radius 0.2 m, Table tab:dwa_params).
         fps: playback frame rate [1/s].
         decision: decision-point scene parameters.
@@ -69,6 +78,7 @@ class ViewerConfig:
     runs_root: Path | None = None
     experts: Mapping[str, Any] = field(default_factory=dict)
     refiner: Callable[[torch.Tensor, torch.Tensor], torch.Tensor] | None = None
+    robot_limits: VelocityLimits | None = None
     robot_radius: float = 0.2  # [m] Table tab:dwa_params
     fps: float = 20.0  # [1/s]
     decision: DecisionPointParams = field(default_factory=DecisionPointParams)
@@ -100,6 +110,7 @@ class Viewer:
         self._rays: viser.LineSegmentsHandle | None = None
         self._experts: dict[str, Any] = {}
         self._decision: DecisionPoint | None = None
+        self.decision_camera: tuple[np.ndarray, np.ndarray] | None = None  # (position, look_at) [m]
         self._place: list[np.ndarray] = []
         self._build_gui()
         self._thread = threading.Thread(target=self._play_loop, name="cenav-viewer-play", daemon=True)
@@ -208,16 +219,24 @@ class Viewer:
                 "/decision/paths", seg, np.repeat(side_colors[:, None], 2, axis=1),
                 thickness=self.config.style.trajectory_thickness,
             )
-            origin_ref, origin_final = self._velocity_panels(world)
-            self._add_velocity_cloud("/decision/v_ref", dp.v_ref, dp.v_ref_labels, origin_ref, "v_ref (expert)")
+            limits = self._panel_limits(dp)
+            if self.config.robot_limits is not None:  # the panels hold the robot's range too
+                limits = np.maximum(limits, self.config.robot_limits.as_tensor().numpy())
+            origin_ref, origin_final = velocity_panel_origins(
+                (float(world.extent[0, 0]), float(world.extent[0, 1])), limits)
+            self._add_velocity_cloud("/decision/v_ref", dp.v_ref, dp.v_ref_labels, origin_ref, "v_ref (expert)", limits)
             if dp.v_final is not None and dp.v_final_labels is not None:
-                self._add_velocity_cloud("/decision/v_final", dp.v_final, dp.v_final_labels, origin_final, "v_final (refiner)")
+                self._add_velocity_cloud("/decision/v_final", dp.v_final, dp.v_final_labels, origin_final,
+                                         "v_final (refiner)", limits)
+                if self.config.robot_limits is not None:
+                    self._add_range_box("/decision/v_final/range", self.config.robot_limits, origin_final)
+            self._frame_decision_point(world, [origin_ref, origin_final], limits)
             left = float((dp.side > 0).mean())
             self._dp_text.content = (
                 f"**{n} robots**: {left:.0%} pass left, {1 - left:.0%} right.  \n"
                 f"v_ref cluster weights: left **{dp.weights[0]:.2f}**, right **{dp.weights[1]:.2f}**  \n"
                 f"separation (Ashman D): **{dp.separation:.1f}** (> 2: two modes)  \n"
-                f"centres (vx, vy, vyaw): {np.round(dp.centres, 2).tolist()}"
+                f"centres (vx, vy, vyaw): {format_centres(dp.centres)}"
             )
         return dp
 
@@ -365,21 +384,49 @@ class Viewer:
             model = expert
         return lambda scan, state, n: model.sample(scan, state, n)
 
-    def _velocity_panels(self, world: World) -> tuple[np.ndarray, np.ndarray]:
-        """Origins of the v_ref and v_final velocity-space panels, beside the world."""
-        ex, ey = (float(v) for v in world.extent[0])
-        return np.array([ex + 4.0, 0.75 * ey, 1.0]), np.array([ex + 4.0, 0.15 * ey, 1.0])
+    @staticmethod
+    def _panel_limits(dp: DecisionPoint) -> np.ndarray:
+        """(3,) half-range of the velocity panels: the experts' limits, or more when a
+        command exceeds them (a panel must hold every point)."""
+        points = [dp.v_ref] + ([dp.v_final] if dp.v_final is not None else [])
+        reach = np.abs(np.concatenate(points)).max(0) if len(dp.v_ref) else np.zeros(3)
+        return np.maximum(action_scale().numpy().astype(np.float64), reach)
 
-    def _add_velocity_cloud(self, name: str, v: np.ndarray, labels: np.ndarray, origin: np.ndarray, title: str) -> None:
-        """Point cloud of commands in velocity space: position = origin + 2.5 (vx, vy, vyaw)
-        [2.5 m per m/s or rad/s]."""
+    def _frame_decision_point(self, world: World, origins: list[np.ndarray], limits: np.ndarray) -> None:
+        """Point the camera (the initial one and every open client's) at the world and both
+        velocity panels."""
+        ex, ey = (float(v) for v in world.extent[0])
+        boxes = [(np.zeros(3), np.array([ex, ey, 1.0]))] + [panel_bounds(o, limits) for o in origins]
+        lo = np.min([b[0] for b in boxes], axis=0)
+        hi = np.max([b[1] for b in boxes], axis=0)
+        position, look_at = frame_camera(lo, hi, self.server.initial_camera.fov)
+        self.decision_camera = (position, look_at)
+        self.server.initial_camera.look_at = look_at
+        self.server.initial_camera.position = position
+        for client in self.server.get_clients().values():
+            client.camera.look_at = look_at
+            client.camera.position = position
+
+    def _add_velocity_cloud(self, name: str, v: np.ndarray, labels: np.ndarray, origin: np.ndarray, title: str,
+                            limits: np.ndarray | None = None) -> None:
+        """Point cloud of commands in velocity space: position = origin + s (vx, vy, vyaw)
+        [s = VELOCITY_SCALE m per m/s or rad/s]; the title floats above the panel."""
         scene = self.server.scene
-        scene.add_frame(f"{name}/axes", axes_length=2.5, axes_radius=0.02, position=tuple(origin))
-        scene.add_label(f"{name}/title", title, position=tuple(origin + np.array([0.0, 0.0, 3.0])))
+        top = VELOCITY_SCALE * float((action_scale().numpy() if limits is None else limits)[2]) + 0.5
+        scene.add_frame(f"{name}/axes", axes_length=VELOCITY_SCALE, axes_radius=0.02, position=tuple(origin))
+        scene.add_label(f"{name}/title", title, position=tuple(origin + np.array([0.0, 0.0, top])))
         scene.add_point_cloud(
-            f"{name}/points", 2.5 * np.asarray(v, np.float32), CLUSTER_COLORS[np.asarray(labels, np.int64)],
+            f"{name}/points", VELOCITY_SCALE * np.asarray(v, np.float32), CLUSTER_COLORS[np.asarray(labels, np.int64)],
             point_size=0.08, point_shape="circle", position=tuple(origin),
         )
+
+    def _add_range_box(self, name: str, limits: VelocityLimits, origin: np.ndarray) -> None:
+        """Wireframe box of the command range [lower, upper] in a velocity panel: centre
+        origin + s (lower + upper) / 2, size s (upper - lower) (s = VELOCITY_SCALE)."""
+        lo, hi = (np.asarray(b, np.float64) for b in (limits.lower, limits.upper))
+        size = np.maximum(VELOCITY_SCALE * (hi - lo), 0.01)  # an absent axis: a flat box
+        self.server.scene.add_box(name, color=(16, 185, 129), dimensions=tuple(size), wireframe=True,
+                                  position=tuple(np.asarray(origin) + VELOCITY_SCALE * 0.5 * (lo + hi)))
 
     def _on_scene_click(self, event: viser.SceneClickEvent) -> None:
         """Place-robot mode: first click = position, second = heading; then show v_ref there."""

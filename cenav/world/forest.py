@@ -11,22 +11,42 @@ from cenav.errors import ConfigError
 from cenav.world.walls import WALL_THICKNESS, boundary_walls
 from cenav.world.world import World
 
-__all__ = ["ForestParams", "obstacle_forest"]
+__all__ = ["FOREST_SIDE_PER_L", "V1_FOREST", "ForestParams", "forest_side", "obstacle_forest"]
+
+# Reading of the paper's forest size l (docs/DESIGN.md §3 "World", calibrated): l is the
+# half-extent of the square, as in NavRL's code (map_range = [20, 20] -> a 40 m x 40 m
+# terrain), so "l = 20 m" is a 40 m x 40 m forest and "l = 40 m" an 80 m x 80 m one.
+FOREST_SIDE_PER_L = 2.0
+
+
+def forest_side(l_paper: float) -> float:
+    """Side of the square [m] of a forest the paper calls `l_paper` [m] (reading above)."""
+    return FOREST_SIDE_PER_L * l_paper
 
 
 @dataclass(frozen=True)
 class ForestParams:
-    """Shape of the forest's obstacles (docs/DESIGN.md §3; the paper does not give sizes).
+    """Shape of the forest's obstacles (the paper gives no sizes; docs/DESIGN.md §3 "World").
+
+    Side lengths ~ U[min_side, max_side], drawn independently per side. Defaults: NavRL's
+    obstacle widths (Isaac Lab HfDiscreteObstaclesTerrainCfg, obstacle_width_range
+    U[0.4, 1.1] m), kept because the tuned DWA on Go2 lands on the paper's DWA row with them
+    (docs/DESIGN.md §3 calibration table).
 
     Attributes:
-        min_side: smallest box side length [m] (docs/DESIGN.md §3: 0.2).
-        max_side: largest box side length [m] (docs/DESIGN.md §3: 0.6).
+        min_side: smallest box side length [m].
+        max_side: largest box side length [m].
         wall_thickness: thickness of the walls closing the square [m].
     """
 
-    min_side: float = 0.2  # [m] docs/DESIGN.md §3
-    max_side: float = 0.6  # [m] docs/DESIGN.md §3
+    min_side: float = 0.4  # [m] NavRL obstacle_width_range, docs/DESIGN.md §3
+    max_side: float = 1.1  # [m] NavRL obstacle_width_range, docs/DESIGN.md §3
     wall_thickness: float = WALL_THICKNESS  # [m]
+
+
+# Suite v1's obstacles (20 m side read as the whole square): too large for the dense levels
+# (docs/DESIGN.md §3: no pair of N_o = 700 passable for a 0.25 m robot).
+V1_FOREST = ForestParams(min_side=0.2, max_side=0.6)
 
 
 def forest_boxes(size: float, num_obstacles: int, rng: np.random.Generator, params: ForestParams) -> np.ndarray:

@@ -82,6 +82,8 @@ class RobotProfileRow(Base):
     name: Mapped[str] = mapped_column(String(64), primary_key=True)
     document: Mapped[dict[str, Any]] = mapped_column(JSON)
     created_at: Mapped[dt.datetime] = mapped_column(DateTime(timezone=True), default=utcnow)
+    # [m] measured once in the background after the profile is added; None until then
+    tracking_error_m: Mapped[float | None] = mapped_column(Float, nullable=True, default=None)
 
 
 class Expert(Base):

@@ -160,6 +160,13 @@ class Store:
         """Forget a dispatch (the worker never started), so the job is dispatched again."""
         return self._update(job_id, ["queued"], None, dispatched_at=None, worker=None)
 
+    def requeue(self, job_id: str, reason: str) -> bool:
+        """running (or dispatched) → queued again, to resume from its checkpoint when dispatched."""
+        return self._update(
+            job_id, ["running", "queued"], {"type": "state", "state": "queued", "reason": reason},
+            state="queued", dispatched_at=None, worker=None, message=reason[:500],
+        )
+
     def mark_running(self, job_id: str, mlflow_run_id: str | None) -> bool:
         """queued → running (the worker started the entry point)."""
         return self._update(
@@ -183,11 +190,13 @@ class Store:
                 job.metrics = {**(job.metrics or {}), **metrics}
 
     def add_artifact(self, job_id: str, path: str, kind: str) -> None:
-        """Remember an artifact the worker kept (relative to the job's output folder)."""
+        """Remember an artifact the worker kept (relative to the job's output folder); a path
+        already listed is listed once, with the newest kind."""
         with self.session.begin() as s:
             job = s.get(Job, job_id)
             if job is not None:
-                job.artifacts = [*(job.artifacts or []), {"path": path, "kind": kind}]
+                others = [a for a in (job.artifacts or []) if a.get("path") != path]
+                job.artifacts = [*others, {"path": path, "kind": kind}]
 
     def set_run_id(self, job_id: str, run_id: str, experiment_id: str) -> None:
         """Attach the MLflow run (and its experiment) to the job."""
@@ -266,7 +275,8 @@ class Store:
 
     # ---- robots -----------------------------------------------------------------------
     def add_robot(self, name: str, document: dict[str, Any]) -> RobotProfileRow:
-        """Store (or replace) a user robot profile document."""
+        """Store (or replace) a validated user robot profile document; its tracking error
+        is unknown (None) until `set_robot_tracking_error`."""
         with self.session.begin() as s:
             row = s.get(RobotProfileRow, name)
             if row is None:
@@ -274,7 +284,18 @@ class Store:
                 s.add(row)
             else:
                 row.document = document
+                row.tracking_error_m = None
         return row
+
+    def set_robot_tracking_error(self, name: str, document: dict[str, Any], error_m: float) -> bool:
+        """Record the tracking error measured for `document`; False (nothing written) when
+        the profile was removed or replaced by another document meanwhile."""
+        with self.session.begin() as s:
+            row = s.get(RobotProfileRow, name)
+            if row is None or row.document != document:
+                return False
+            row.tracking_error_m = float(error_m)
+        return True
 
     def list_robots(self) -> list[RobotProfileRow]:
         """User-added robot profiles, by name."""

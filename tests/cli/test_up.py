@@ -91,7 +91,8 @@ def test_up_serves_dashboard_api_mlflow_and_viewer_and_sigint_stops_the_whole_tr
         to_viewer = httpx.get(f"http://127.0.0.1:{port}/viewer", timeout=10)
         assert to_viewer.status_code == 303 and to_viewer.headers["location"].startswith(
             f"http://127.0.0.1:{viewer_port}")
-        assert httpx.get(f"http://127.0.0.1:{port}/viewer", params={"run": "j-none"}, timeout=10).status_code == 404
+        opened = httpx.post(f"http://127.0.0.1:{port}/api/viewer", json={"run": "j-none"}, timeout=10)
+        assert opened.status_code == 404  # loading a run is a (token-checked) POST
 
         tree = _descendants(proc.pid)
         assert len(tree) >= 3, f"expected launcher, MLflow and Ray processes below cenav-cli, got {tree}"

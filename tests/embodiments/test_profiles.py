@@ -66,12 +66,20 @@ _DELETE = object()
     ("path", "value", "message"),
     [
         ("limits.vx", -1, "profile field 'limits.vx' must be > 0, got -1"),
-        ("limits.vyaw", 0, "profile field 'limits.vyaw' must be > 0, got 0"),
+        ("limits.vx", 0, "profile field 'limits.vx' must be > 0, got 0"),
+        ("limits.vy", -0.5, "profile field 'limits.vy' must be >= 0 (or a [min, max] pair), got -0.5"),
+        ("limits.vx", [0.2, 1.0], "profile field 'limits.vx' min must be <= 0"),
+        ("limits.vy", [-1.0, -0.2], "profile field 'limits.vy' max must be >= 0"),
+        ("limits.vx", [-0.5, 0.0], "profile field 'limits.vx' max must be > 0 (forward motion)"),
+        ("limits.vx", [-0.5, 1.0, 2.0], "profile field 'limits.vx' must be a number or a [min, max] pair"),
+        ("limits.vx", [-0.5, "fast"], "profile field 'limits.vx[1]' must be a number, got 'fast'"),
+        ("limits.vyaw", [float("-inf"), 1.0], "profile field 'limits.vyaw[0]' must be finite"),
+        ("limits.vz", 1.0, "profile field 'limits.vz' is unknown; known: vx, vy, vyaw"),
         ("radius", 0.0, "profile field 'radius' must be > 0, got 0.0"),
         ("limits.vy", _DELETE, "profile field 'limits.vy' is missing"),
         ("name", _DELETE, "profile field 'name' is missing"),
         ("radius", "big", "profile field 'radius' must be a number, got 'big'"),
-        ("limits.vx", True, "profile field 'limits.vx' must be a number, got True"),
+        ("limits.vx", True, "profile field 'limits.vx' must be a number or a [min, max] pair, got True"),
         ("limits.vx", float("nan"), "profile field 'limits.vx' must be finite, got nan"),
         ("name", 3, "profile field 'name' must be a string, got 3"),
         ("controller.latency", -0.1, "profile field 'controller.latency' must be >= 0, got -0.1"),
@@ -117,3 +125,25 @@ def test_an_unknown_robot_name_lists_the_known_ones() -> None:
     with pytest.raises(ConfigError, match=re.escape(
             "unknown robot 'xyz'; known: go2, spot, magicdog, h1, hummingbird")):
         get_profile("xyz")
+
+
+def test_asymmetric_and_zero_limits_load_and_round_trip_through_a_file(tmp_path: Path) -> None:
+    # differential drive: reverses at 0.5 m/s, drives at 1.0 m/s, no lateral axis
+    data = _go2() | {"name": "diffdrive", "limits": {"vx": [-0.5, 1.0], "vy": 0, "vyaw": [-1.2, 1.2]}}
+    p = load_profile(data)
+    assert p.limits.lower == (-0.5, 0.0, -1.2) and p.limits.upper == (1.0, 0.0, 1.2)
+    assert p.limits.present == (True, False, True)
+    assert (p.limits.vx, p.limits.vy, p.limits.vyaw) == (1.0, 0.0, 1.2)  # largest magnitudes
+    # a symmetric pair is written back as its scalar; zero as 0
+    assert profile_to_dict(p)["limits"] == {"vx": [-0.5, 1.0], "vy": 0.0, "vyaw": 1.2}
+    path = tmp_path / "diffdrive.yaml"
+    path.write_text(yaml.safe_dump(profile_to_dict(p)))
+    assert get_profile(str(path)) == p
+
+
+def test_scalar_limits_of_todays_profiles_mean_the_symmetric_range() -> None:
+    for p in builtin_profiles().values():
+        lim = p.limits
+        assert lim.symmetric and lim.lower == tuple(-v for v in lim.upper)
+        assert lim.upper == (lim.vx, lim.vy, lim.vyaw)
+        assert profile_to_dict(p)["limits"] == {"vx": lim.vx, "vy": lim.vy, "vyaw": lim.vyaw}

@@ -7,21 +7,43 @@ import pytest
 import torch
 
 from cenav.errors import ConfigError
-from cenav.eval.suite import SUITES, generate_suite, get_suite
+from cenav.eval.suite import SUITES, generate_suite, get_suite, passable
 
-PAPER_CHECKSUM = "3b6fc596a6b4fb43a73362b1760b23d58b1f506d52054a476fb4cc632c54ea4f"
+PAPER_CHECKSUM = "@PAPER_V2@"
+PAPER_V1_CHECKSUM = "3b6fc596a6b4fb43a73362b1760b23d58b1f506d52054a476fb4cc632c54ea4f"
 
 
-def test_paper_suite_is_pinned_by_its_checksum() -> None:
+def test_paper_suite_v2_is_pinned_by_its_checksum() -> None:
     suite = get_suite("paper")
+    assert (suite.name, suite.version) == ("paper", 2)
     assert suite.checksum == PAPER_CHECKSUM
-    assert suite.levels == (100, 300, 500, 700) and suite.size == 20.0
-    assert suite.num_pairs == 400
+    assert suite.levels == (100, 300, 500, 700) and suite.size == 40.0
+    assert suite.num_pairs == 400 and suite.pair_radius == 0.35 and suite.agent_radius == 0.2
     assert np.bincount(suite.level).tolist() == [100, 100, 100, 100]
 
 
-def test_paper_pairs_are_far_apart_free_and_have_finite_shortest_paths() -> None:
+def test_paper_v1_stays_loadable_under_its_own_name() -> None:
+    v1 = get_suite("paper-v1")
+    assert (v1.name, v1.version, v1.size, v1.checksum) == ("paper", 1, 20.0, PAPER_V1_CHECKSUM)
+
+
+def test_every_paper_pair_is_passable_for_a_035_m_disc_recomputed() -> None:
     suite = get_suite("paper")
+    world = suite.world()
+    for w in range(len(suite.levels)):
+        sel = suite.level == w
+        assert passable(world, w, suite.start[sel], suite.goal[sel], 0.35).all()
+
+
+def test_passability_test_can_fail_v1_dense_levels_are_closed_to_a_035_m_disc() -> None:
+    v1 = get_suite("paper-v1")
+    sel = v1.level == 3
+    assert not passable(v1.world(), 3, v1.start[sel], v1.goal[sel], 0.35).any()
+
+
+@pytest.mark.parametrize("name", ["paper", "paper-v1"])
+def test_paper_pairs_are_far_apart_free_and_have_finite_shortest_paths(name: str) -> None:
+    suite = get_suite(name)
     d = np.linalg.norm(suite.goal - suite.start, axis=1)
     assert (d >= 10.0).all()
     assert np.isfinite(suite.shortest).all() and (suite.shortest >= d - 0.11).all()
@@ -46,6 +68,7 @@ def test_regenerating_the_smoke_suite_reproduces_the_cached_one_bit_for_bit() ->
 def test_regenerating_the_paper_suite_reproduces_the_cache() -> None:
     fresh = generate_suite(SUITES["paper"])
     assert fresh.checksum == PAPER_CHECKSUM
+    assert fresh.pair_radius == 0.35
     assert np.allclose(fresh.shortest, get_suite("paper").shortest)
 
 

@@ -50,6 +50,42 @@ def test_window_respects_robot_limits_and_kinematic_constraints() -> None:
     assert torch.allclose(cand[1, :, 0].abs().max(), torch.tensor(0.15))
 
 
+# A differential-drive base: reverses at 0.5 m/s, drives at 1.0 m/s, cannot strafe.
+DIFF_DRIVE = VelocityLimits(vx=(-0.5, 1.0), vy=0.0, vyaw=(-1.0, 1.0))
+
+
+def test_window_stays_inside_an_asymmetric_range_and_collapses_an_absent_axis() -> None:
+    velocity = torch.tensor([[-0.45, 0.0, 0.0], [1.0, 0.0, 0.95], [0.0, 0.0, 0.0]])
+    cand = dynamic_window(velocity, DWAParams(), DIFF_DRIVE)
+    assert bool((cand[..., 1] == 0).all())  # no lateral candidate at all
+    assert float(cand[..., 0].min()) == np.float32(-0.5)  # reversing reaches -0.5, not -0.6
+    assert float(cand[..., 0].max()) == np.float32(1.0)  # driving stops at 1.0, not 1.15
+    assert float(cand[..., 2].min()) >= -1.0 - 1e-6 and float(cand[..., 2].max()) <= 1.0 + 1e-6
+    # the window is still the dynamic one: from -0.45 m/s it brakes to 0 in 0.09 s and
+    # speeds up for the last 0.01 s: vx <= 1.5 * 0.01 = 0.015 m/s
+    torch.testing.assert_close(cand[0, :, 0].max(), torch.tensor(0.015))
+
+
+def test_dwa_drives_a_differential_drive_base_to_a_goal_behind_it_without_strafing() -> None:
+    world = _world(12.0, [])
+    sim = NavSim(world, IdealPlant(2, limits=DIFF_DRIVE))
+    start = torch.tensor([[6.0, 6.0], [2.0, 2.0]])
+    goal = torch.tensor([[6.0, 10.0], [9.0, 2.0]])
+    obs = sim.reset(start, torch.tensor([-math.pi / 2, math.pi]), goal, torch.zeros(2, dtype=torch.long))
+    policy = DWAPolicy(limits=DIFF_DRIVE)
+    reached = torch.zeros(2, dtype=torch.bool)
+    for _ in range(300):  # 30 s: a half turn at <= 1 rad/s, then <= 7 m at <= 1 m/s
+        cmd = policy.act(obs)
+        assert bool((cmd[:, 1] == 0).all()) and float(cmd[:, 0].max()) <= 1.0
+        assert float(cmd[:, 0].min()) >= -0.5
+        res = sim.step(cmd)
+        obs = res.obs
+        reached |= res.reached
+        if bool(reached.all()):
+            break
+    assert bool(reached.all())
+
+
 def test_rollout_of_a_pure_forward_command_is_a_straight_line() -> None:
     pose = torch.tensor([[1.0, 2.0, math.pi / 2]])
     traj = rollout(pose, torch.tensor([[[1.0, 0.0, 0.0]]]), dt=0.1, steps=10)

@@ -90,9 +90,7 @@ def test_guided_run_saves_a_policy_that_eval_can_load(tmp_path):
     cmd = policy.command(torch.full((3, 144), 4.0), state)
     assert cmd.shape == (3, 3)
     from cenav.eval.policies import build_policy
-    from cenav.rl.policy import register
 
-    register()
     assert build_policy(str(res.checkpoint), "go2").__class__.__name__ == "RefinerPolicy"
     assert build_policy(str(tmp_path / "run"), "go2").__class__.__name__ == "RefinerPolicy"
 
@@ -110,7 +108,7 @@ def test_minutes_budget_plans_iterations_from_measured_time_and_keeps_schedule(t
 
 
 def test_foreign_or_corrupt_files_are_not_refiner_checkpoints(tmp_path):
-    from cenav.rl.policy import _checkpoint_loader
+    from cenav.eval.policies import checkpoint_kind
 
     flow = save_expert(tmp_path / "flow.pt", build_expert("velflow", VelFlowParams(num_layers=2, hidden=32, encoder=ENC)))
     junk = tmp_path / "junk.pt"
@@ -118,8 +116,9 @@ def test_foreign_or_corrupt_files_are_not_refiner_checkpoints(tmp_path):
     for path in (flow, junk, tmp_path / "missing.pt"):
         with pytest.raises(ConfigError):
             load_checkpoint(path)
-    assert _checkpoint_loader(flow, None, "cpu") is None
-    assert _checkpoint_loader(junk, None, "cpu") is None
+    assert checkpoint_kind(flow) == "velflow"
+    with pytest.raises(ConfigError, match="corrupt or unreadable"):
+        checkpoint_kind(junk)
 
 
 @pytest.mark.parametrize("robot", ["go2", "spot", "magicdog", "h1", "hummingbird"])

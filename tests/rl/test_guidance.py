@@ -63,3 +63,27 @@ def test_guidance_loss_is_squared_error_to_scaled_reference():
     ref = torch.tensor([[1.0, 0.0, 0.0], [0.0, 0.0, 0.0]])
     # env0: (0.5 - 0.5*1)^2 = 0; env1: 1^2 = 1 -> mean 0.5
     assert float(guidance_loss(mean, ref, scale=0.5)) == pytest.approx(0.5)
+
+
+def test_scale_of_a_min_max_range_uses_its_largest_magnitude_and_skips_absent_axes():
+    # differential drive: vx in [-0.5, 1.0] -> 1.0 / 1.5; vy absent; vyaw 1.2 / 1.57
+    diff = VelocityLimits(vx=(-0.5, 1.0), vy=0.0, vyaw=1.2)
+    assert guidance_scale(diff) == pytest.approx(min(1.0 / 1.5, 1.2 / 1.57))
+    # a zero axis would have zeroed the guidance; a faster reverse counts as the magnitude
+    assert guidance_scale(VelocityLimits(vx=(-1.5, 0.75), vy=0.0, vyaw=1.57)) == pytest.approx(1.0)
+    # today's scalar profiles keep the paper's value
+    for lim in (VelocityLimits(1.0, 0.6, 2.0), VelocityLimits(1.5, 1.5, 1.57)):
+        assert guidance_scale(lim) == min(lim.vx / 1.5, lim.vy / 1.5, lim.vyaw / 1.57)
+
+
+def test_guidance_target_is_clipped_to_the_robot_range():
+    diff = VelocityLimits(vx=(-0.5, 1.0), vy=0.0, vyaw=1.0)
+    bounds = torch.stack(diff.bounds())
+    ref = torch.tensor([[-1.5, 0.8, 0.5]])  # the expert reverses and strafes
+    # target clip(0.5 * ref) = (-0.5, 0, 0.25): a mean command there costs nothing
+    assert float(guidance_loss(torch.tensor([[-0.5, 0.0, 0.25]]), ref, 0.5, bounds)) == 0.0
+    assert float(guidance_loss(torch.tensor([[-0.5, 0.0, 0.25]]), ref, 0.5)) == pytest.approx(0.25**2 + 0.4**2)
+    # inside a symmetric range the clip changes nothing
+    sym = torch.stack(VelocityLimits(1.5, 1.5, 1.57).bounds())
+    mean, ref = torch.randn(16, 3), (torch.rand(16, 3) * 2 - 1) * torch.tensor([1.5, 1.5, 1.57])
+    assert torch.equal(guidance_loss(mean, ref, 1.0, sym), guidance_loss(mean, ref, 1.0))

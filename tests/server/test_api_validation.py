@@ -126,4 +126,53 @@ def test_results_table_lists_the_paper_rows_with_paper_values(client: TestClient
     table = client.get("/api/results", params={"table": "main"}).json()
     assert table["columns"] == ["msr", "mspl", "ett_h"]
     ours = next(r for r in table["rows"] if r["method"] == "Ours")
-    assert ours["cells"]["msr"] == {"value": None, "paper": 0.8575, "job_id": None}
+    assert ours["cells"]["msr"] == {"value": None, "paper": 0.8575, "job_id": None, "state": None}
+
+
+def _strict_json(text: str) -> object:
+    def refuse(name: str) -> None:
+        raise AssertionError(f"the body is not JSON: it holds {name}")
+
+    import json
+
+    return json.loads(text, parse_constant=refuse)
+
+
+@pytest.mark.parametrize("raw", ["NaN", "Infinity", "-Infinity"])
+@pytest.mark.parametrize(
+    ("template", "field"),
+    [
+        ('{"kind":"adapt","spec":{"robot":"go2","minutes":%s}}', "minutes"),
+        ('{"kind":"experiment","spec":{"table":"main","minutes":%s}}', "minutes"),
+        ('{"kind":"adapt","spec":{"robot":"go2","iterations":%s}}', "iterations"),
+        ('{"kind":"evaluate","spec":{"robot":"go2","seed":%s}}', "seed"),
+        ('{"kind":"pretrain","spec":{"preset":%s}}', "preset"),
+        ('{"kind":"adapt","spec":{"robot":"go2","minutes":1},"submitted_by":%s}', "submitted_by"),
+    ],
+)
+def test_non_finite_numbers_are_a_422_in_valid_json_naming_the_field(
+    client: TestClient, raw: str, template: str, field: str
+) -> None:
+    resp = client.post("/api/jobs", content=template % raw, headers={"content-type": "application/json"})
+    assert resp.status_code == 422, resp.text
+    body = _strict_json(resp.text)
+    assert any(field in ".".join(map(str, d["loc"])) for d in body["detail"]), body  # type: ignore[index]
+    assert _total(client) == 0
+
+
+def test_a_non_finite_minutes_is_refused_as_not_finite(client: TestClient) -> None:
+    resp = client.post("/api/jobs", content='{"kind":"adapt","spec":{"robot":"go2","minutes":NaN}}',
+                       headers={"content-type": "application/json"})
+    assert resp.status_code == 422
+    assert "finite" in resp.text, resp.text
+
+
+@pytest.mark.parametrize("name", ["a" * 300, "b/" + "c" * 256, "x/" * 600, "%00"])
+def test_an_impossible_artifact_name_is_a_clean_404(client: TestClient, name: str) -> None:
+    from server.db.store import JobDraft
+
+    store = client.app.state.store  # type: ignore[attr-defined]
+    (job,) = store.create_jobs([JobDraft(kind="evaluate", spec={})])
+    resp = client.get(f"/api/jobs/{job.id}/artifacts/{name}")
+    assert resp.status_code == 404, resp.text
+    assert "no file" in resp.json()["detail"] and len(resp.json()["detail"]) < 200

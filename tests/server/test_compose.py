@@ -60,3 +60,12 @@ def test_compose_ports_match_the_settings_defaults() -> None:
     assert _compose()["services"]["mlflow"]["ports"] == [f"127.0.0.1:{s.mlflow_port}:5000"]
     api_env = _compose()["services"]["api"]["environment"]
     assert int(api_env["CENAV_PORT"]) == s.port and int(api_env["CENAV_VIEWER_PORT"]) == s.viewer_port
+
+
+def test_ray_stays_on_the_private_network_and_published_ports_are_loopback_only() -> None:
+    services = _compose()["services"]
+    for name in ("ray-head", "ray-worker"):
+        assert "ports" not in services[name], f"{name} publishes Ray ports to the host"
+    for name, svc in services.items():
+        for mapping in svc.get("ports") or []:
+            assert str(mapping).startswith("127.0.0.1:"), f"{name} publishes {mapping} beyond loopback"

@@ -1,4 +1,5 @@
-"""`/viewer?run=ID` (the dashboard's "open in viewer"): loads the job's rollouts, then redirects."""
+"""`POST /api/viewer {"run": ID}` (the dashboard's "open in viewer"): token-checked, loads the
+job's rollouts and answers the viewer's URL; `GET /viewer` only redirects."""
 
 from __future__ import annotations
 
@@ -13,6 +14,13 @@ from cenav.viz.rollouts import RolloutSet
 from cenav.viz.viewer import start_viewer
 from server.app import create_app
 from server.settings import Settings
+
+
+def make_settings(tmp_path: Path, **overrides: object) -> Settings:
+    values: dict[str, object] = {"data_dir": tmp_path / "data", "dispatch": False, "api_token": None,
+                                 "mlflow_uri": "http://127.0.0.1:9",
+                                 "allowed_hosts": ["127.0.0.1", "testserver"]}
+    return Settings(**(values | overrides))  # type: ignore[arg-type]
 
 
 def _free_port() -> int:
@@ -31,25 +39,33 @@ def _rollouts(n: int = 4, t: int = 20) -> RolloutSet:
 
 def test_open_in_viewer_loads_the_jobs_rollouts_and_redirects_to_the_viewer(tmp_path: Path) -> None:
     port = _free_port()
-    settings = Settings(data_dir=tmp_path / "data", dispatch=False, api_token=None,
-                        mlflow_uri="http://127.0.0.1:9", viewer_port=port)
+    settings = make_settings(tmp_path, api_token="s3cret", viewer_port=port)
     _rollouts().save(settings.jobs_dir / "j-0123456789ab" / "eval")
     viewer = start_viewer(port=port, runs_root=settings.jobs_dir)
+    auth = {"Authorization": "Bearer s3cret"}
     try:
         with TestClient(create_app(settings, viewer=viewer)) as client:
             assert "/rollout/paths" not in viewer.node_names()
-            r = client.get("/viewer", params={"run": "j-0123456789ab"}, follow_redirects=False)
-            assert r.status_code == 303 and r.headers["location"] == f"http://127.0.0.1:{port}"
+            # a link (GET) or a request without the token changes nothing
+            assert client.get("/viewer", params={"run": "j-0123456789ab"}, follow_redirects=False).status_code == 400
+            assert client.post("/api/viewer", json={"run": "j-0123456789ab"}).status_code == 401
+            assert viewer._run.value != "j-0123456789ab/eval"
+            r = client.post("/api/viewer", json={"run": "j-0123456789ab"}, headers=auth)
+            assert r.status_code == 200, r.text
+            assert r.json() == {"run": "j-0123456789ab/eval", "url": f"http://127.0.0.1:{port}"}
             assert viewer._run.value == "j-0123456789ab/eval"
             assert "/rollout/paths" in viewer.node_names()
-            missing = client.get("/viewer", params={"run": "j-ffffffffffff"}, follow_redirects=False)
+            missing = client.post("/api/viewer", json={"run": "j-ffffffffffff"}, headers=auth)
             assert missing.status_code == 404 and "no rollouts" in missing.json()["detail"]
+            bad = client.post("/api/viewer", json={"run": "../../etc"}, headers=auth)
+            assert bad.status_code in (404, 422)
+            to_viewer = client.get("/viewer", follow_redirects=False)
+            assert to_viewer.status_code == 303 and to_viewer.headers["location"] == f"http://127.0.0.1:{port}"
     finally:
         viewer.stop()
 
 
 def test_open_in_viewer_without_a_viewer_says_so(tmp_path: Path) -> None:
-    settings = Settings(data_dir=tmp_path / "data", dispatch=False, api_token=None, mlflow_uri="http://127.0.0.1:9")
-    with TestClient(create_app(settings)) as client:
-        r = client.get("/viewer", params={"run": "j-1"}, follow_redirects=False)
+    with TestClient(create_app(make_settings(tmp_path))) as client:
+        r = client.post("/api/viewer", json={"run": "j-1"})
         assert r.status_code == 503 and "viewer is not running" in r.json()["detail"]

@@ -73,3 +73,45 @@ def test_regression_proposals_collapse_to_one_blob(experts) -> None:
     assert abs(float(dp.v_ref[:, 1].mean())) < 0.3
     assert abs(dp.centres[0, 1] - dp.centres[1, 1]) < 0.4
     assert dp.v_final is None
+
+
+def test_cluster_centres_print_with_two_decimals() -> None:
+    import numpy as np
+
+    from cenav.viz.decision_point import format_centres
+
+    centres = np.array([[0.6299999952316284, 0.05, 0.151], [1.05, -0.0149, -0.18]], np.float32)
+    assert format_centres(centres) == "left (+0.63, +0.05, +0.15), right (+1.05, -0.01, -0.18)"
+
+
+def test_the_two_velocity_panels_lie_beside_the_world_and_never_overlap() -> None:
+    import numpy as np
+
+    from cenav.models.expert import action_scale
+    from cenav.viz.decision_point import panel_bounds, velocity_panel_origins
+
+    limits = action_scale().numpy()
+    ref, final = velocity_panel_origins((14.0, 10.0), limits)
+    (lo_r, hi_r), (lo_f, hi_f) = panel_bounds(ref, limits), panel_bounds(final, limits)
+    overlap = np.minimum(hi_r, hi_f) - np.maximum(lo_r, lo_f)
+    assert (overlap < 0).any()  # disjoint boxes: separated along at least one axis
+    assert lo_r[0] > 14.0 and lo_f[0] > 14.0  # right of the world
+    assert lo_r[2] >= 0.0 and lo_f[2] >= 0.0  # above the floor
+
+
+def test_the_framing_camera_sees_every_corner_of_the_box() -> None:
+    import itertools
+    import math
+
+    import numpy as np
+
+    from cenav.viz.decision_point import frame_camera
+
+    lo, hi, fov = np.array([0.0, -3.0, 0.0]), np.array([22.0, 13.0, 8.0]), math.radians(75.0)
+    position, look_at = frame_camera(lo, hi, fov)
+    axis = (look_at - position) / np.linalg.norm(look_at - position)
+    for corner in itertools.product(*zip(lo, hi, strict=True)):
+        ray = np.asarray(corner) - position
+        angle = math.acos(float(ray @ axis) / float(np.linalg.norm(ray)))
+        assert angle < fov / 2
+    assert position[2] > hi[2]  # looks down at the scene

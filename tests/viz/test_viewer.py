@@ -92,6 +92,34 @@ def test_decision_point_view_shows_both_clouds_and_the_weights(viewer) -> None:
     assert "weights" in viewer._dp_text.content and f"{dp.weights[0]:.2f}" in viewer._dp_text.content
 
 
+def test_decision_point_camera_frames_both_clouds_drawn_apart(viewer) -> None:
+    import math
+
+    dp = viewer.show_decision_point("two-mode")
+    scene = viewer.server.scene._handle_from_node_name
+    clouds = {}
+    for name in ("/decision/v_ref/points", "/decision/v_final/points"):
+        handle = scene[name]
+        clouds[name] = np.asarray(handle.points, np.float64) + np.asarray(handle.position, np.float64)
+    ref, final = clouds.values()
+    assert ref.min(0)[1] > final.max(0)[1] or final.min(0)[1] > ref.max(0)[1]  # apart in y
+    position, look_at = viewer.decision_camera
+    np.testing.assert_allclose(viewer.server.initial_camera.look_at, look_at)
+    np.testing.assert_allclose(viewer.server.initial_camera.position, position)
+    axis = (look_at - position) / np.linalg.norm(look_at - position)
+    fov = viewer.server.initial_camera.fov
+    xy = dp.poses[:, :, :2].reshape(-1, 2).astype(np.float64)
+    paths = np.concatenate([xy, np.zeros((len(xy), 1))], axis=1)  # the robots' paths on the floor
+    for p in np.concatenate([ref, final, paths]):
+        ray = p - position
+        assert math.acos(float(ray @ axis) / float(np.linalg.norm(ray))) < fov / 2
+    import re
+
+    centres = viewer._dp_text.content.split("centres (vx, vy, vyaw): ")[1]
+    numbers = re.findall(r"[+-]?\d+\.\d+", centres)
+    assert len(numbers) == 6 and all(re.fullmatch(r"[+-]\d+\.\d\d", n) for n in numbers)  # not float32 noise
+
+
 def test_placing_a_robot_shows_its_v_ref_distribution(viewer) -> None:
     viewer.show_decision_point("two-mode")
     v = viewer.show_v_ref_at(np.array([5.0, 5.0]), 0.0, samples=200)

@@ -16,6 +16,7 @@ from server.db.session import upgrade_schema
 from server.db.store import JobDraft, Store
 from server.dispatcher import Dispatcher
 from server.settings import Settings
+from workers.actor import JobActor
 from workers.context import WorkerContext
 
 
@@ -40,7 +41,7 @@ def test_reconcile_fails_a_job_the_db_says_running_that_ray_does_not_run(
     store.mark_running(running.id, None)
     store.mark_dispatched(dispatched.id, "gone")
     ctx = WorkerContext(url, "http://127.0.0.1:9", "cenav", str(tmp_path / "jobs"))
-    lost = Dispatcher(store, ctx).reconcile()
+    lost = Dispatcher(store, JobActor, (ctx,), jobs_dir=ctx.jobs_dir, tracking_uri=ctx.tracking_uri).reconcile()
     assert lost == [running.id]
     failed = store.get_job(running.id)
     assert failed is not None and failed.state == "failed" and "worker lost" in (failed.error or "")
@@ -52,7 +53,7 @@ def test_reconcile_fails_a_job_the_db_says_running_that_ray_does_not_run(
 def live(ray_session: None, mlflow_uri: str, tmp_path: Path) -> Iterator[TestClient]:
     settings = Settings(data_dir=tmp_path / "data", mlflow_uri=mlflow_uri, dispatch=True, api_token=None,
                         max_running_jobs=2, cancel_grace_s=5.0, poll_interval_s=0.2)
-    with TestClient(create_app(settings)) as client:
+    with TestClient(create_app(settings), base_url="http://127.0.0.1") as client:  # a trusted Host
         yield client
         client.app.state.dispatcher.stop(kill_running=True)  # type: ignore[attr-defined]
 
@@ -89,7 +90,7 @@ def test_cancel_of_a_running_job_ends_it_cancelled_within_10_s_keeping_its_logs(
 def test_killing_the_worker_process_fails_the_job_with_the_reason(live: TestClient) -> None:
     import ray
 
-    from workers.actor import NAMESPACE, actor_name
+    from server.dispatcher import NAMESPACE, actor_name
 
     job = _long_adapt(live)
     assert _wait_state(live, job["id"], {"running"}, 120)["state"] == "running"

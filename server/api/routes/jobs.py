@@ -253,11 +253,27 @@ def job_artifacts(job_id: str, store: StoreDep, settings: SettingsDep) -> Artifa
 def download_artifact(job_id: str, path: str, store: StoreDep, settings: SettingsDep) -> FileResponse:
     """Download one file of the job."""
     _get(store, job_id)
+    shown = path if len(path) <= 80 else path[:80] + "..."
+    missing = HTTPException(status_code=404, detail=f"no file '{shown}' in job '{job_id}'")
+    if not _artifact_name_ok(path):
+        raise missing
     root = _job_files(settings, job_id).resolve()
     try:
         target = (root / path).resolve()
-    except (OSError, ValueError) as exc:
-        raise HTTPException(status_code=404, detail="no such file") from exc
-    if not target.is_relative_to(root) or not target.is_file():
-        raise HTTPException(status_code=404, detail=f"no file '{path}' in job '{job_id}'")
+        found = target.is_relative_to(root) and target.is_file()
+    except (OSError, ValueError) as exc:  # ENAMETOOLONG, ELOOP, EACCES, embedded NUL, ...
+        raise missing from exc
+    if not found:
+        raise missing
     return FileResponse(target)
+
+
+_MAX_ARTIFACT_PATH = 1024  # [characters] below the jobs folder; names of <= 255 bytes (NAME_MAX)
+
+
+def _artifact_name_ok(path: str) -> bool:
+    """Whether `path` can name a file the job wrote: relative, no NUL, each part <= 255
+    bytes, <= 1024 characters (longer names cannot exist on disk)."""
+    if not path or len(path) > _MAX_ARTIFACT_PATH or "\x00" in path or path.startswith("/"):
+        return False
+    return all(len(part.encode("utf-8", "surrogateescape")) <= 255 for part in path.split("/"))

@@ -2,19 +2,17 @@
 
 from __future__ import annotations
 
-from typing import Literal
-
 from fastapi import APIRouter
 
 from server.api.deps import StoreDep
 from server.experiments import ROWS, fill_table
-from server.schemas import ResultsTable
+from server.schemas import ResultsTable, TableName
 
 router = APIRouter(prefix="/api/results", tags=["results"])
 
 
 @router.get("", response_model=ResultsTable)
-def results(store: StoreDep, table: Literal["ablation", "main", "cross"] = "main") -> ResultsTable:
+def results(store: StoreDep, table: TableName = "main") -> ResultsTable:
     """The newest experiment of `table`, filled live from its children; paper values beside."""
     experiments, _ = store.list_jobs(kind="experiment", limit=500)
     latest = next((j for j in experiments if j.spec.get("table") == table), None)

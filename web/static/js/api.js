@@ -3,6 +3,16 @@
 
 const BASE = "/api";
 
+/** The names of GET /api/vocabulary (cenav/vocabulary.py) once app.js loaded them, else null. */
+export const vocabulary = { current: null };
+
+/** Whether a job is final (its state is one of the vocabulary's final_states; before the
+ * vocabulary is loaded: whether it has finished_at). */
+export function isFinal(job) {
+  const v = vocabulary.current;
+  return v ? v.final_states.includes(job.state) : Boolean(job && job.finished_at);
+}
+
 export class ApiError extends Error {
   /** @param {number} status @param {any} detail */
   constructor(status, detail) {
@@ -64,6 +74,7 @@ export async function request(path, opts = {}) {
   } catch {
     body = text;
   }
+  if (resp.status === 401) window.dispatchEvent(new CustomEvent("cenav-unauthorized")); // token.js asks for it
   if (!resp.ok) throw new ApiError(resp.status, body && body.detail !== undefined ? body.detail : body);
   return body;
 }
@@ -80,6 +91,7 @@ export function query(params) {
 
 export const api = {
   config: () => request("/config"),
+  vocabulary: () => request("/vocabulary"),
   jobs: (params) => request(`/jobs${query(params)}`),
   job: (id) => request(`/jobs/${encodeURIComponent(id)}`),
   submit: (kind, spec, key) =>
@@ -96,6 +108,9 @@ export const api = {
   artifactUrl: (id, path) =>
     `${BASE}/jobs/${encodeURIComponent(id)}/artifacts/${path.split("/").map(encodeURIComponent).join("/")}`,
   robots: () => request("/robots"),
+  /** Load a job's rollouts into the viewer (token-checked POST); resolves to {run, url}. */
+  openViewer: (run) => request("/viewer", { method: "POST", json: { run } }),
+  addRobot: (doc) => request("/robots", { method: "POST", json: doc }),
   experts: () => request("/experts"),
   results: (table) => request(`/results${query({ table })}`),
   eventsUrl: (id) => (id ? `${BASE}/jobs/${encodeURIComponent(id)}/events` : `${BASE}/events`),

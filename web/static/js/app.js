@@ -1,11 +1,13 @@
 // Dashboard entry point: hash router, shared context (robots, experts, config) and the one
 // EventSource on /api/events that keeps every view live without reloading.
 
-import { api } from "./api.js";
+import { api, vocabulary } from "./api.js";
 import { clear, h, hideBanner, showBanner } from "./dom.js";
 import { renderJob } from "./job.js";
 import { renderJobs } from "./jobs.js";
-import { renderResults, renderRobots } from "./results.js";
+import { renderResults } from "./results.js";
+import { renderRobots } from "./robots.js";
+import { mountTokenControl } from "./token.js";
 
 const listeners = new Set();
 let cleanups = [];
@@ -14,6 +16,7 @@ const ctx = {
   robots: [],
   experts: [],
   config: null,
+  vocab: null, // GET /api/vocabulary: the names of kinds, variants, suites, ... (cenav/vocabulary.py)
   /** Subscribe to job changes from the SSE stream; returns the unsubscribe function. */
   onJob(fn) {
     listeners.add(fn);
@@ -38,7 +41,9 @@ function connectEvents() {
 }
 
 async function loadContext() {
-  const [robots, experts, config] = await Promise.allSettled([api.robots(), api.experts(), api.config()]);
+  const [robots, experts, config, vocab] = await Promise.allSettled(
+    [api.robots(), api.experts(), api.config(), api.vocabulary()]);
+  if (vocab.status === "fulfilled") ctx.vocab = vocabulary.current = vocab.value;
   if (robots.status === "fulfilled") ctx.robots = (robots.value.items || []).map((r) => r.name);
   if (experts.status === "fulfilled") ctx.experts = experts.value.items || [];
   if (config.status === "fulfilled") {
@@ -46,7 +51,7 @@ async function loadContext() {
     const link = document.getElementById("viewer-link");
     if (ctx.config.viewer_url) { link.href = ctx.config.viewer_url; link.hidden = false; }
   }
-  const failed = [robots, experts, config].filter((r) => r.status === "rejected");
+  const failed = [robots, experts, config, vocab].filter((r) => r.status === "rejected");
   if (failed.length) showBanner(`server error: ${failed[0].reason.message}`);
 }
 
@@ -62,8 +67,8 @@ async function route() {
   }
   try {
     if (parts[0] === "jobs" && parts[1]) await renderJob(main, decodeURIComponent(parts[1]), ctx);
-    else if (parts[0] === "results") await renderResults(main);
-    else if (parts[0] === "robots") await renderRobots(main);
+    else if (parts[0] === "results") await renderResults(main, ctx);
+    else if (parts[0] === "robots") await renderRobots(main, ctx);
     else await renderJobs(main, ctx);
   } catch (err) {
     clear(main).appendChild(h("p", { class: "error-text" }, "This page failed to render."));
@@ -72,6 +77,7 @@ async function route() {
 }
 
 document.getElementById("banner-close").addEventListener("click", hideBanner);
+mountTokenControl(document.querySelector("header.topbar"));
 window.addEventListener("hashchange", route);
 window.addEventListener("unhandledrejection", (ev) => showBanner(`error: ${ev.reason?.message ?? ev.reason}`));
 const ready = Promise.race([loadContext(), new Promise((r) => setTimeout(r, 3000))]);

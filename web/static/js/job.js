@@ -1,11 +1,10 @@
 // Job page (#/jobs/ID): spec, state history, following log tail, metric curves, artifacts.
 
-import { api } from "./api.js";
+import { api, isFinal } from "./api.js";
 import { lineChart } from "./chart.js";
 import { clear, fmtNum, h, parseTime, showBanner } from "./dom.js";
 import { jobActions, progressBar, stateBadge } from "./jobs.js";
 
-const FINAL = new Set(["succeeded", "failed", "cancelled"]);
 
 // Metric families drawn together; x axis "wall" = minutes since the first point, "step".
 const GROUPS = [
@@ -73,9 +72,10 @@ export async function renderJob(root, id, ctx) {
     const links = [];
     if (j.mlflow_url) links.push(h("a", { href: j.mlflow_url, target: "_blank", rel: "noopener", id: "mlflow-link" }, "MLflow run"));
     if (ctx.config && ctx.config.viewer_url) {
-      // the API loads this job's rollouts into the viewer, then redirects to it (server/api/routes/viewer.py)
-      const u = `/viewer?run=${encodeURIComponent(j.id)}`;
-      links.push(h("a", { href: u, target: "_blank", rel: "noopener", id: "viewer-open" }, "Open in viewer"));
+      // POST /api/viewer (with the token) loads this job's rollouts, then the viewer opens
+      // in a new tab (server/api/routes/viewer.py)
+      links.push(h("button", { type: "button", class: "secondary", id: "viewer-open",
+                               onclick: () => openInViewer(j.id) }, "Open in viewer"));
     }
     const deps = (j.depends_on || []).map((d) => h("a", { href: `#/jobs/${encodeURIComponent(d)}` }, String(d)));
     clear(header).append(
@@ -93,7 +93,7 @@ export async function renderJob(root, id, ctx) {
     specBox.textContent = JSON.stringify(j.spec, null, 2);
     addHistory("queued", j.created_at);
     if (j.started_at) addHistory("running", j.started_at);
-    if (FINAL.has(j.state)) addHistory(j.state, j.finished_at);
+    if (isFinal(j)) addHistory(j.state, j.finished_at);
   };
 
   const appendLog = (lines) => {
@@ -152,7 +152,7 @@ export async function renderJob(root, id, ctx) {
   await Promise.all([loadMetrics(), loadArtifacts()]);
 
   // follow: SSE for this job (log lines + state changes); it ends when the job is final
-  if (!FINAL.has(job.state) && window.EventSource) {
+  if (!isFinal(job) && window.EventSource) {
     const es = new EventSource(api.eventsUrl(id));
     es.addEventListener("log", (ev) => {
       try { appendLog([JSON.parse(ev.data).line]); } catch { /* ignore malformed line */ }
@@ -161,13 +161,29 @@ export async function renderJob(root, id, ctx) {
       try {
         const j = JSON.parse(ev.data);
         renderHeader(j);
-        if (FINAL.has(j.state)) { es.close(); loadMetrics(); loadArtifacts(); }
+        if (isFinal(j)) { es.close(); loadMetrics(); loadArtifacts(); }
       } catch { /* ignore malformed event */ }
     });
-    es.onerror = () => { if (job && FINAL.has(job.state)) es.close(); };
+    es.onerror = () => { if (job && isFinal(job)) es.close(); };
     ctx.addCleanup(() => es.close());
-    const timer = setInterval(() => { if (!FINAL.has(job.state)) loadMetrics(); }, 10000);
+    const timer = setInterval(() => { if (!isFinal(job)) loadMetrics(); }, 10000);
     ctx.addCleanup(() => clearInterval(timer));
+  }
+}
+
+/** Load the job's rollouts into the viewer, then open the viewer in a new tab. The tab is
+ * opened at once (inside the click) so that no popup blocker stops it, and pointed at the
+ * viewer when the API answers. */
+async function openInViewer(id) {
+  const tab = window.open("about:blank", "_blank");
+  try {
+    const { url } = await api.openViewer(id);
+    if (tab) tab.location.href = url;
+    else window.location.href = url;
+  } catch (err) {
+    if (tab) tab.close();
+    showBanner(err.status === 404 ? `no rollouts for ${id} yet (an evaluate job writes them when it succeeds)`
+      : `viewer: ${err.message}`);
   }
 }
 

@@ -1,22 +1,11 @@
 // Jobs view (#/jobs): live table with filters and pagination, submit form, cancel / retry.
 
-import { api, ApiError } from "./api.js";
+import { api, ApiError, isFinal } from "./api.js";
 import { age, clear, fmtNum, h, hideBanner, showBanner } from "./dom.js";
-import {
-  BUILTIN_POLICIES,
-  EXPERT_KINDS,
-  FIELDS,
-  KINDS,
-  PRESETS,
-  SUITES,
-  TABLES,
-  VARIANTS,
-  validateSpec,
-} from "./validate.js";
+import { FIELDS, validateSpec } from "./validate.js";
 
 const PAGE = 50;
-const STATES = ["queued", "running", "succeeded", "failed", "cancelled"];
-const FINAL = new Set(["succeeded", "failed", "cancelled"]);
+const NO_VOCAB = { job_kinds: [], job_states: [], variants: [], expert_kinds: [], presets: [], suites: [], tables: [], policies: [] };
 
 export function stateBadge(state) {
   return h("span", { class: `state state-${state}` }, state);
@@ -45,7 +34,7 @@ export function jobActions(job, onChanged) {
     }
   };
   const out = [];
-  if (!FINAL.has(job.state)) {
+  if (!isFinal(job)) {
     out.push(h("button", { type: "button", class: "btn-small", "data-action": "cancel", onclick: () => act(api.cancel, "cancel") }, "Cancel"));
   }
   if (job.state === "failed" || job.state === "cancelled") {
@@ -81,19 +70,20 @@ function fieldWidget(name, ctx, kind) {
   const text = (value, mode, placeholder) =>
     h("input", { id: `f-${name}`, name, type: "text", inputmode: mode, value, placeholder, autocomplete: "off", "aria-describedby": `err-${name}` });
   const opts = (xs) => xs.map((x) => [x, x]);
+  const vocab = ctx.vocab || NO_VOCAB; // names from GET /api/vocabulary
   switch (name) {
     case "robot": {
       const robots = kind === "experiment" ? ["go2"] : ctx.robots.length ? ctx.robots : ["go2"];
       return ["robot", select(opts(robots), robots.includes("go2") ? "go2" : robots[0])];
     }
     case "variant":
-      return ["variant", select(opts(VARIANTS), "cenav")];
+      return ["variant", select(opts(vocab.variants), "cenav")];
     case "expert":
       return ["expert", select([["", "none (train one first)"], ...ctx.experts.map((e) => [String(e.id), `${e.id} (${e.kind})`])], "")];
     case "expert_kind":
-      return ["expert", select(opts(EXPERT_KINDS), "velflow")];
+      return ["expert", select(opts(vocab.expert_kinds), "velflow")];
     case "preset":
-      return ["preset", select(opts(PRESETS), "quick")];
+      return ["preset", select(opts(vocab.presets), "quick")];
     case "minutes":
       return ["minutes", text(kind === "adapt" || kind === "experiment" ? "10" : "", "decimal", "e.g. 10")];
     case "iterations":
@@ -103,28 +93,29 @@ function fieldWidget(name, ctx, kind) {
     case "num_envs":
       return ["num_envs", text("1024", "numeric")];
     case "policy": {
-      const list = h("datalist", { id: "policy-options" }, BUILTIN_POLICIES.map((p) => h("option", { value: p })));
-      const input = text("dwa", "text", "dwa, velflow, regression or a job id");
+      const list = h("datalist", { id: "policy-options" }, [...vocab.policies, ...vocab.variants].map((p) => h("option", { value: p })));
+      const input = text("dwa", "text", `${vocab.policies.join(", ")}, a variant or a job id`);
       input.setAttribute("list", "policy-options");
       return ["policy", h("span", {}, input, list)];
     }
     case "suite":
-      return ["suite", select(opts(SUITES), "quick")];
+      return ["suite", select(opts(vocab.suites), "quick")];
     case "table":
-      return ["table", select(opts(TABLES), "main")];
+      return ["table", select(opts(vocab.tables), "main")];
     default:
       return [name, text("", "text")];
   }
 }
 
 function submitForm(ctx, onSubmitted) {
-  const kindSel = h("select", { id: "f-kind", name: "kind" }, KINDS.map((k) => h("option", { value: k }, k)));
+  const kinds = (ctx.vocab || NO_VOCAB).job_kinds.filter((k) => k in FIELDS);
+  const kindSel = h("select", { id: "f-kind", name: "kind" }, kinds.map((k) => h("option", { value: k }, k)));
   const fieldsBox = h("div", { class: "fields" });
   const status = h("p", { class: "form-status", "aria-live": "polite" });
 
   const renderFields = () => {
     clear(fieldsBox);
-    for (const name of FIELDS[kindSel.value]) {
+    for (const name of FIELDS[kindSel.value] || []) {
       const [label, widget] = fieldWidget(name, ctx, kindSel.value);
       fieldsBox.appendChild(
         h("div", { class: "field", "data-field": name },
@@ -161,7 +152,7 @@ function submitForm(ctx, onSubmitted) {
     const kind = kindSel.value;
     const raw = {};
     for (const el of fieldsBox.querySelectorAll("input, select")) if (el.name) raw[el.name] = el.value;
-    const { spec, errors } = validateSpec(kind, raw, { robots: ctx.robots });
+    const { spec, errors } = validateSpec(kind, raw, { robots: ctx.robots, vocab: ctx.vocab });
     showErrors(errors);
     status.textContent = "";
     if (Object.keys(errors).length) {
@@ -198,6 +189,7 @@ function submitForm(ctx, onSubmitted) {
  * @param {{robots: string[], experts: any[], onJob: (fn) => () => void, addCleanup: (fn) => void}} ctx
  */
 export async function renderJobs(root, ctx) {
+  const vocab = ctx.vocab || NO_VOCAB;
   const state = { offset: 0, total: 0, filters: { kind: "", robot: "", state: "" } };
   const rows = new Map();
   const tbody = h("tbody");
@@ -273,7 +265,7 @@ export async function renderJobs(root, ctx) {
     h("div", { class: "jobs-layout" },
       h("section", { class: "jobs-list", "aria-label": "Job list" },
         h("form", { class: "filters", onsubmit: (e) => e.preventDefault() },
-          filterSel("kind", KINDS), filterSel("robot", ctx.robots), filterSel("state", STATES)),
+          filterSel("kind", vocab.job_kinds), filterSel("robot", ctx.robots), filterSel("state", vocab.job_states)),
         h("div", { class: "table-wrap" }, table),
         h("div", { class: "pager" }, prev, totalEl, next)),
       submitForm(ctx, (job) => upsert(job, { prepend: true }))),

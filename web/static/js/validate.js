@@ -1,13 +1,7 @@
 // Client-side job-spec validation: the same rules as the API's JobCreate (docs/API.md,
-// "Job kinds and specs"), so bad input never reaches the server unvalidated.
-
-export const KINDS = ["adapt", "evaluate", "pretrain", "experiment"];
-export const VARIANTS = ["cenav", "pure-rl", "regr-rl", "dp-rl", "lambda-0.5", "navrl"];
-export const EXPERT_KINDS = ["velflow", "regression", "diffusion"];
-export const PRESETS = ["quick", "paper", "tiny"];
-export const SUITES = ["paper", "quick", "smoke"];
-export const TABLES = ["ablation", "main", "cross"];
-export const BUILTIN_POLICIES = ["dwa", "velflow", "regression"];
+// "Job kinds and specs"), so bad input never reaches the server unvalidated. The name lists
+// (job kinds, variants, expert kinds, presets, suites, tables, policies) are not written here:
+// they come from GET /api/vocabulary (cenav/vocabulary.py) and are passed in as `ctx.vocab`.
 
 /** Fields shown in the submit form for each kind, in order. */
 export const FIELDS = {
@@ -16,6 +10,9 @@ export const FIELDS = {
   pretrain: ["preset", "expert_kind", "seed"],
   experiment: ["table", "robot", "minutes"],
 };
+
+/** A job id: letters, digits, "_" and "-". */
+const JOB_ID_RE = /^[A-Za-z0-9_-]+$/;
 
 const INT_RE = /^[+-]?\d+$/;
 const NUM_RE = /^[+-]?(\d+\.?\d*|\.\d+)([eE][+-]?\d+)?$/;
@@ -36,14 +33,18 @@ const blank = (v) => v === undefined || v === null || String(v).trim() === "";
  * Validate raw form values and build the spec the API expects.
  * @param {string} kind
  * @param {Record<string,string>} raw  form values by field name (strings)
- * @param {{robots?: string[]}} ctx  known robot names (GET /api/robots)
+ * @param {{robots?: string[], vocab?: Record<string, any>}} ctx  known robot names (GET /api/robots)
+ *   and the vocabulary (GET /api/vocabulary)
  * @returns {{spec: Record<string, any>, errors: Record<string,string>}}
  */
 export function validateSpec(kind, raw, ctx = {}) {
   const errors = {};
   const spec = {};
   const robots = ctx.robots || [];
-  if (!KINDS.includes(kind)) return { spec, errors: { kind: `kind must be one of ${KINDS.join(", ")}` } };
+  const vocab = ctx.vocab;
+  if (!vocab) return { spec, errors: { kind: "the vocabulary (GET /api/vocabulary) is not loaded; reload the page" } };
+  const kinds = vocab.job_kinds;
+  if (!kinds.includes(kind)) return { spec, errors: { kind: `kind must be one of ${kinds.join(", ")}` } };
 
   const oneOf = (field, allowed, key = field) => {
     const v = String(raw[field] ?? "").trim();
@@ -79,14 +80,14 @@ export function validateSpec(kind, raw, ctx = {}) {
   };
 
   if (kind === "pretrain") {
-    oneOf("preset", PRESETS);
+    oneOf("preset", vocab.presets);
     const e = String(raw.expert_kind ?? "").trim();
-    if (!EXPERT_KINDS.includes(e)) errors.expert_kind = `expert must be one of ${EXPERT_KINDS.join(", ")}`;
+    if (!vocab.expert_kinds.includes(e)) errors.expert_kind = `expert must be one of ${vocab.expert_kinds.join(", ")}`;
     else spec.expert = e;
     seed();
   } else if (kind === "adapt") {
     robot(robots);
-    oneOf("variant", VARIANTS);
+    oneOf("variant", vocab.variants);
     spec.expert = blank(raw.expert) ? null : String(raw.expert).trim();
     const minutes = positiveMinutes(false);
     let iterations = null;
@@ -112,14 +113,15 @@ export function validateSpec(kind, raw, ctx = {}) {
   } else if (kind === "evaluate") {
     robot(robots);
     const p = String(raw.policy ?? "").trim();
-    if (!p) errors.policy = `policy is required (${BUILTIN_POLICIES.join(", ")} or a job id)`;
-    else if (!BUILTIN_POLICIES.includes(p) && !/^[A-Za-z0-9_-]+$/.test(p)) {
-      errors.policy = `policy must be one of ${BUILTIN_POLICIES.join(", ")} or a job id`;
+    const named = [...vocab.policies, ...vocab.variants];
+    if (!p) errors.policy = `policy is required (${vocab.policies.join(", ")}, an adapt variant or a job id)`;
+    else if (!named.includes(p) && (!JOB_ID_RE.test(p) || p.length > 64)) {
+      errors.policy = `policy must be one of ${vocab.policies.join(", ")}, an adapt variant or a job id`;
     } else spec.policy = p;
-    oneOf("suite", SUITES);
+    oneOf("suite", vocab.suites);
     seed();
   } else if (kind === "experiment") {
-    oneOf("table", TABLES);
+    oneOf("table", vocab.tables);
     const r = String(raw.robot ?? "").trim();
     if (r !== "go2") errors.robot = 'experiment robot must be "go2"';
     else spec.robot = r;

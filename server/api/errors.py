@@ -1,0 +1,76 @@
+"""Error responses: 422 bodies that are always valid JSON; 405 with the true `Allow`.
+
+FastAPI's default handler echoes each refused input in the error body; a request carrying
+`NaN` or `Infinity` (which Python's JSON parser accepts) then fails to serialise and turns
+into a 500. This handler writes non-finite numbers as the strings "NaN", "Infinity" and
+"-Infinity" instead, so the client still sees which value was refused.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+from fastapi import Request
+from fastapi.encoders import jsonable_encoder
+from fastapi.exception_handlers import http_exception_handler
+from fastapi.exceptions import RequestValidationError
+from fastapi.responses import JSONResponse, Response
+from starlette.exceptions import HTTPException
+from starlette.routing import Match, Mount
+
+__all__ = ["finite_json", "http_error_handler", "validation_error_handler"]
+
+
+def finite_json(value: Any) -> Any:
+    """`value` (JSON-like) with every non-finite float replaced by its JSON-safe name."""
+    if isinstance(value, float) and not math.isfinite(value):
+        return "NaN" if math.isnan(value) else ("Infinity" if value > 0 else "-Infinity")
+    if isinstance(value, dict):
+        return {k: finite_json(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [finite_json(v) for v in value]
+    return value
+
+
+async def validation_error_handler(request: Request, exc: Exception) -> JSONResponse:
+    """422 with FastAPI's usual `{"detail": [{loc, msg, type, input}, ...]}`, JSON-safe."""
+    errors = exc.errors() if isinstance(exc, RequestValidationError) else []
+    return JSONResponse(status_code=422, content={"detail": finite_json(jsonable_encoder(errors))})
+
+
+_UNPARSABLE = "There was an error parsing the body"  # FastAPI's 400 for a body it cannot decode
+_METHODS = ("GET", "HEAD", "POST", "PUT", "PATCH", "DELETE", "OPTIONS", "TRACE")
+
+
+def _allowed_methods(request: Request) -> list[str]:
+    """Every method some route serves at the request's path (Starlette's 405 names only the
+    first route's, e.g. `GET, HEAD` for /api/jobs, which also takes POST). The dashboard's
+    catch-all static mount at "/" is left out: it would claim GET on every path."""
+    allowed = []
+    for method in _METHODS:
+        probe = {**request.scope, "method": method}
+        for route in request.app.router.routes:
+            if isinstance(route, Mount) and route.path in ("", "/"):
+                continue
+            if route.matches(probe)[0] == Match.FULL:
+                allowed.append(method)
+                break
+    return allowed
+
+
+async def http_error_handler(request: Request, exc: Exception) -> Response:
+    """FastAPI's handler, with a 422 (as for any other malformed body) where FastAPI answers
+    400 to bytes it cannot decode, and a 405 whose `Allow` lists all of the path's methods, also
+    where the static mount answered 404 for a method an API route does not take (GET of a
+    POST-only route)."""
+    assert isinstance(exc, HTTPException)
+    if exc.status_code == 400 and exc.detail == _UNPARSABLE:  # bytes that are not UTF-8 JSON
+        return JSONResponse(status_code=422, content={"detail": [
+            {"loc": ["body"], "msg": "the body is not valid JSON", "type": "json_invalid"}]})
+    if exc.status_code in (404, 405):
+        allowed = _allowed_methods(request)
+        if allowed and request.method not in allowed:
+            exc = HTTPException(405, detail="Method Not Allowed",
+                                headers={**(exc.headers or {}), "Allow": ", ".join(allowed)})
+    return await http_exception_handler(request, exc)

@@ -1,0 +1,177 @@
+"""The service evaluates learned policies, user robots and user worlds on real Ray + MLflow.
+
+Each evaluate job goes the whole way: POST /api/jobs → planner → dispatcher → a fresh Ray
+worker (which imports only `workers/` and what the job needs) → `cenav` → DB + MLflow.
+The learned policies are tiny models made in the test and recorded as the results of
+succeeded adapt / pretrain jobs, and one refiner trained by a real adapt job (one PPO
+iteration; its default training world pool takes most of its ~40 s here).
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+from fastapi.testclient import TestClient
+
+from server.app import create_app
+from server.db.session import upgrade_schema
+from server.db.store import JobDraft, Store
+from server.settings import Settings
+
+ROBOT = {  # a user robot: go2's geometry under another name, ideal controller
+    "name": "crate-bot", "radius": 0.25,
+    "limits": {"vx": 1.0, "vy": 0.5, "vyaw": 1.0}, "source": "test",
+}
+
+
+def _tiny_refiner_run(folder: Path) -> Path:
+    """A one-iteration cenav refiner (guided by a tiny untrained VelFlow) trained by the
+    library's own `adapt`; returns its checkpoint."""
+    from cenav.models.checkpoint import build_expert, save_expert
+    from cenav.models.encoder import EncoderParams
+    from cenav.models.velflow import VelFlowParams
+    from cenav.rl.adapt import AdaptConfig, adapt
+    from cenav.rl.env import EnvParams
+    from cenav.rl.ppo import PPOConfig
+    from cenav.rl.refiner import RefinerParams
+
+    enc = EncoderParams(channels=(4, 8, 8), hidden=32, embed_dim=32)
+    flow = save_expert(folder / "flow.pt", build_expert("velflow", VelFlowParams(num_layers=2, hidden=32, encoder=enc)))
+    cfg = AdaptConfig(
+        robot="go2", variant="cenav", expert=str(flow), iterations=1, num_envs=8, steps_per_iteration=4,
+        validation_suite="", checkpoint_every=1, world_refresh_every=1,
+        env=EnvParams(world_size=12.0, num_obstacles=15, num_worlds=2, goal_min_distance=4.0,
+                      max_episode_steps=50, pairs_per_world=8),
+        ppo=PPOConfig(num_epochs=1, num_minibatches=2),
+        refiner=RefinerParams(encoder=enc, actor_hidden=(32,), critic_hidden=(32,)),
+    )
+    return Path(adapt(cfg, folder / "run").checkpoint).resolve()
+
+
+def _succeeded(store: Store, kind: str, spec: dict, result: dict) -> str:
+    (job,) = store.create_jobs([JobDraft(kind=kind, spec=spec, robot=spec.get("robot"))])
+    assert store.mark_running(job.id, None)
+    assert store.finish(job.id, "succeeded", result=result)
+    return job.id
+
+
+@pytest.fixture(scope="module")
+def stack(ray_session: None, mlflow_uri: str, tmp_path_factory: pytest.TempPathFactory) -> Iterator[dict]:
+    """The service on real Ray + MLflow, its database already holding one succeeded adapt
+    job (a learned refiner), one succeeded velflow pretrain job and its registered expert."""
+    from cenav.models.checkpoint import build_expert, save_expert
+    from cenav.models.encoder import EncoderParams
+    from cenav.models.velflow import VelFlowParams
+
+    tmp = tmp_path_factory.mktemp("learned")
+    settings = Settings(data_dir=tmp / "data", mlflow_uri=mlflow_uri, dispatch=True, api_token=None,
+                        max_running_jobs=2, cancel_grace_s=5.0, poll_interval_s=0.2,
+                        experiment="learned-eval")
+    upgrade_schema(settings.db_url)
+    store = Store(settings.db_url)
+    refiner = _tiny_refiner_run(tmp)
+    adapt_id = _succeeded(store, "adapt", {"robot": "go2", "variant": "cenav", "iterations": 1},
+                          {"checkpoint_path": str(refiner)})
+    enc = EncoderParams(channels=(4, 8, 8), hidden=32, embed_dim=32)
+    expert = save_expert(tmp / "expert" / "expert.pt",
+                         build_expert("velflow", VelFlowParams(num_layers=2, hidden=32, encoder=enc))).resolve()
+    pretrain_id = _succeeded(store, "pretrain", {"preset": "tiny", "expert": "velflow", "seed": 0},
+                             {"expert_path": str(expert)})
+    store.add_expert("velflow", str(expert), pretrain_id, {})
+    with TestClient(create_app(settings), base_url="http://127.0.0.1") as client:  # a trusted Host
+        yield {"client": client, "adapt_id": adapt_id, "pretrain_id": pretrain_id, "mlflow_uri": mlflow_uri}
+
+
+def _submit(client: TestClient, body: dict) -> str:
+    resp = client.post("/api/jobs", json=body)
+    assert resp.status_code == 201, resp.text
+    return resp.json()["id"]
+
+
+def _finished(client: TestClient, job_id: str, timeout: float = 120.0) -> dict:
+    deadline = time.monotonic() + timeout
+    job = client.get(f"/api/jobs/{job_id}").json()
+    while job["state"] not in {"succeeded", "failed", "cancelled"} and time.monotonic() < deadline:
+        time.sleep(0.3)
+        job = client.get(f"/api/jobs/{job_id}").json()
+    return job
+
+
+def _mlflow_run(stack: dict, job: dict):  # type: ignore[no-untyped-def]
+    from mlflow import MlflowClient
+
+    assert job["mlflow_run_id"], job
+    return MlflowClient(tracking_uri=stack["mlflow_uri"]).get_run(job["mlflow_run_id"])
+
+
+def _evaluate(stack: dict, spec: dict) -> dict:
+    job = _finished(stack["client"], _submit(stack["client"], {"kind": "evaluate", "spec": spec}))
+    assert job["state"] == "succeeded", job.get("error")
+    run = _mlflow_run(stack, job)
+    assert run.info.status == "FINISHED"
+    assert {"msr", "mspl"} <= set(run.data.metrics), run.data.metrics
+    assert 0.0 <= run.data.metrics["msr"] <= 1.0
+    return {"job": job, "run": run}
+
+
+def test_a_learned_refiner_is_evaluated_by_its_adapt_job_id(stack: dict) -> None:
+    out = _evaluate(stack, {"robot": "go2", "policy": stack["adapt_id"], "suite": "smoke"})
+    assert out["run"].data.params["evaluate.policy"].endswith("last.pt")
+
+
+def test_an_expert_is_evaluated_by_name_and_by_its_pretrain_job_id(stack: dict) -> None:
+    by_name = _evaluate(stack, {"robot": "spot", "policy": "velflow", "suite": "smoke"})
+    by_job = _evaluate(stack, {"robot": "spot", "policy": stack["pretrain_id"], "suite": "smoke"})
+    for out in (by_name, by_job):
+        assert out["run"].data.params["evaluate.policy"].endswith("expert.pt")
+
+
+@pytest.mark.slow  # ~100 s on 2 loaded cores: the adapt job builds its training worlds
+def test_a_robot_added_by_post_runs_evaluate_and_adapt_jobs_with_its_name_logged_once(stack: dict) -> None:
+    client = stack["client"]
+    resp = client.post("/api/robots", json=ROBOT)
+    assert resp.status_code == 201, resp.text
+    out = _evaluate(stack, {"robot": "crate-bot", "policy": "dwa", "suite": "smoke"})
+    params = out["run"].data.params
+    assert params["robot"] == "crate-bot"  # the worker's param: the name
+    assert params["evaluate.robot"].endswith("robot_crate-bot.yaml")  # the library's: the file it read
+    adapt_id = _submit(client, {"kind": "adapt", "spec": {"robot": "crate-bot", "variant": "pure-rl",
+                                                          "iterations": 1, "num_envs": 8}})
+    job = _finished(client, adapt_id, timeout=400)
+    assert job["state"] == "succeeded", job.get("error")
+    params = _mlflow_run(stack, job).data.params
+    assert params["robot"] == "crate-bot" and params["adapt.robot"].endswith("robot_crate-bot.yaml")
+    # the refiner this service job trained, evaluated by its job id
+    _evaluate(stack, {"robot": "crate-bot", "policy": adapt_id, "suite": "smoke"})
+
+
+def test_an_evaluate_job_on_an_uploaded_user_world_reports_its_pairs(stack: dict) -> None:
+    world = {"extent": [8.0, 6.0], "boxes": [[4.0, 3.0, 0.5, 0.5, 0.0]]}
+    pairs = [{"start": [1.0, 3.0], "goal": [7.0, 3.0]}, {"start": [1.0, 1.0], "goal": [6.5, 5.0], "yaw": 0.0}]
+    out = _evaluate(stack, {"robot": "go2", "policy": "dwa", "world": world, "pairs": pairs})
+    assert out["run"].data.params["evaluate.suite_name"] == "user:world.json"
+    assert "sr_no1" in out["run"].data.metrics
+    client = stack["client"]
+    bad = client.post("/api/jobs", json={"kind": "evaluate", "spec": {
+        "robot": "go2", "world": world, "pairs": [{"start": [4.0, 3.0], "goal": [7.0, 3.0]}]}})
+    job = _finished(client, bad.json()["id"])
+    assert job["state"] == "failed"
+    assert "pair 0: start (4.00, 3.00) is inside an obstacle" in job["error"]
+
+
+def test_a_user_world_spec_is_refused_with_422_naming_the_field(stack: dict) -> None:
+    client = stack["client"]
+    world = {"extent": [8.0, 6.0], "boxes": [[4.0, 3.0, 0.5, 0.5, 0.0]]}
+    for spec, field in (
+        ({"robot": "go2", "world": world}, "pairs"),
+        ({"robot": "go2", "world": {"extent": [8.0, 6.0]}, "pairs": [{"start": [1, 1], "goal": [2, 2]}]}, "boxes"),
+        ({"robot": "go2", "world": {"grid": [[0, 1], [0]], "resolution": 0.1},
+          "pairs": [{"start": [0.05, 0.05], "goal": [0.05, 0.15]}]}, "same length"),
+        ({"robot": "go2", "world": world, "pairs": [{"start": [1, 1]}]}, "goal"),
+    ):
+        resp = client.post("/api/jobs", json={"kind": "evaluate", "spec": spec})
+        assert resp.status_code == 422, resp.text
+        assert field in resp.text
