@@ -24,6 +24,7 @@ __all__ = [
     "POLICIES",
     "PRESETS",
     "ROBOTS",
+    "SHIPPED_EXPERTS",
     "SUITES",
     "TABLES",
     "VARIANTS",
@@ -61,7 +62,9 @@ TABLES: Final[tuple[str, ...]] = ("ablation", "main", "cross")
 ROBOTS: Final[tuple[str, ...]] = ("go2", "spot", "magicdog", "h1", "hummingbird")
 
 # policies an evaluation names without a checkpoint: DWA and the newest expert of each kind
-POLICIES: Final[tuple[str, ...]] = ("dwa", *EXPERT_KINDS)
+# the General Experts shipped with the project (cenav/models/shipped/manifest.json)
+SHIPPED_EXPERTS: Final[tuple[str, ...]] = tuple(f"ge-{k}" for k in EXPERT_KINDS)
+POLICIES: Final[tuple[str, ...]] = ("dwa", *EXPERT_KINDS, *SHIPPED_EXPERTS)
 
 # job kinds of the service, and the states a job moves through
 JOB_KINDS: Final[tuple[str, ...]] = ("pretrain", "adapt", "evaluate", "experiment")

@@ -57,6 +57,7 @@ def create_app(settings: Settings | None = None, viewer: Any = None) -> FastAPI:
         settings.jobs_dir.mkdir(parents=True, exist_ok=True)
         upgrade_schema(settings.db_url)
         store = Store(settings.db_url)
+        store.register_shipped_experts()  # the General Experts of cenav/models/shipped/
         app.state.store = store
         app.state.settings = settings
         app.state.planner = Planner(store, lambda: robots.known_robots(store), settings.chain_pretrain_preset)

@@ -105,8 +105,9 @@ class Planner:
     def _expert_source(self, plan: Plan, expert_kind: str, seed: int, submitted_by: str | None) -> tuple[
         dict[str, Any], str | None
     ]:
-        """Inputs naming the newest `expert_kind` expert, else a pretrain job to wait for."""
-        existing = self.store.latest_expert(expert_kind)
+        """Inputs naming the shipped General Expert of `expert_kind` (trained once, reused on
+        every robot: paper §3.2), else the newest trained one, else a pretrain job to wait for."""
+        existing = self.store.shipped_expert(expert_kind) or self.store.latest_expert(expert_kind)
         if existing is not None:
             return {"expert_id": existing.id}, None
         for d in plan.drafts:  # one chained pretrain per expert kind within a submission

@@ -41,6 +41,7 @@ class TrackingErrors:
         self._lock = threading.Lock()
         self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="cenav-tracking")
         self._pending: list[Future[None]] = []
+        self._queued_user: dict[str, Future[None]] = {}  # name -> its measurement not started yet
 
     def start(self, builtins: dict[str, Any]) -> None:
         """Queue the built-ins and every stored user profile not measured yet."""
@@ -56,13 +57,23 @@ class TrackingErrors:
             return self._builtin.get(name)
 
     def measure_user(self, name: str, document: dict[str, Any]) -> Future[None]:
-        """Queue the measurement of a stored user profile; the result goes to the store."""
-        return self._submit(self._measure_user, name, document)
+        """Queue the measurement of a stored user profile; the result goes to the store. A
+        queued measurement of an older document of the same robot is dropped (repeated POSTs
+        of one name queue one measurement, not many)."""
+        with self._lock:
+            older = self._queued_user.get(name)
+        if older is not None:
+            older.cancel()  # False when it already runs: then its result is refused as stale
+        fut = self._submit(self._measure_user, name, document)
+        with self._lock:
+            self._queued_user[name] = fut
+        return fut
 
     def wait(self, timeout_s: float | None = None) -> None:
-        """Block until everything queued so far is measured (tests, shutdown)."""
+        """Block until everything queued so far is measured or dropped (tests, shutdown)."""
         for fut in list(self._pending):
-            fut.result(timeout=timeout_s)
+            if not fut.cancelled():
+                fut.result(timeout=timeout_s)
 
     def close(self) -> None:
         """Drop what is still queued; a running measurement finishes on its own."""
@@ -84,6 +95,8 @@ class TrackingErrors:
             self._builtin[name] = value
 
     def _measure_user(self, name: str, document: dict[str, Any]) -> None:
+        with self._lock:
+            self._queued_user.pop(name, None)
         try:
             value = _measure(document)
         except Exception as exc:

@@ -1,4 +1,4 @@
-"""`cenav-cli` commands: pretrain, expert modes, bench expert."""
+"""`cenav-cli` commands: pretrain, experts, expert modes|diagnose|ship, bench expert."""
 
 from __future__ import annotations
 
@@ -162,9 +162,52 @@ def bench_expert_cmd(
     )
 
 
+def experts_cmd(
+    json_out: Annotated[bool, typer.Option("--json", help="Print JSON instead of a table.")] = False,
+) -> None:
+    """The shipped General Experts (checksum checked) and the trained experts the GE-only
+    policy names find ($CENAV_EXPERTS/<kind>.pt)."""
+    from rich.console import Console
+    from rich.table import Table
+
+    from cenav.models.policy import default_expert_path
+    from cenav.models.shipped import file_sha256, shipped_experts
+
+    rows = []
+    for e in shipped_experts():  # a handful
+        ok = e.path.is_file() and file_sha256(e.path) == e.sha256
+        rows.append({
+            "name": e.name, "source": "shipped", "kind": e.kind, "path": str(e.path),
+            "checksum_ok": ok, "heldout_loss": e.info.get("heldout_loss"),
+            "loss": e.info.get("loss_name"), "dataset_pairs": e.info.get("dataset", {}).get("pairs"),
+            "train_steps": e.info.get("train_steps"),
+        })
+    for kind in EXPERT_KINDS:
+        path = default_expert_path(kind)
+        if path.is_file():
+            rows.append({"name": kind, "source": "trained", "kind": kind, "path": str(path),
+                         "checksum_ok": None, "heldout_loss": None, "loss": None,
+                         "dataset_pairs": None, "train_steps": None})
+    if json_out:
+        emit_json(rows)
+        return
+    table = Table(title="Experts")
+    for col in ("name", "source", "kind", "held-out loss", "pairs", "steps", "checksum", "path"):
+        table.add_column(col)
+    for r in rows:
+        loss = "" if r["heldout_loss"] is None else f"{r['loss']} {r['heldout_loss']:.3f}"
+        ok = "" if r["checksum_ok"] is None else ("ok" if r["checksum_ok"] else "MISMATCH")
+        table.add_row(r["name"], r["source"], r["kind"], loss, str(r["dataset_pairs"] or ""),
+                      str(r["train_steps"] or ""), ok, r["path"])
+    Console().print(table)
+    if not rows:
+        typer.echo("no experts: none shipped and none trained at $CENAV_EXPERTS", err=True)
+
+
 def register(app: typer.Typer) -> None:
-    """Add `pretrain`, `expert modes` and `bench expert` to `app`."""
+    """Add `pretrain`, `experts`, `expert modes` and `bench expert` to `app`."""
     app.command("pretrain")(pretrain_cmd)
+    app.command("experts")(experts_cmd)
     expert_app.command("modes")(modes_cmd)
     app.add_typer(expert_app, name="expert")
     bench_app.command("expert")(bench_expert_cmd)

@@ -54,6 +54,9 @@ NAMED_POLICIES: Final[Mapping[str, str]] = MappingProxyType({
     "velflow": "cenav.models.policy:named_expert_policy",
     "regression": "cenav.models.policy:named_expert_policy",
     "diffusion": "cenav.models.policy:named_expert_policy",
+    "ge-velflow": "cenav.models.policy:shipped_expert_policy",
+    "ge-regression": "cenav.models.policy:shipped_expert_policy",
+    "ge-diffusion": "cenav.models.policy:shipped_expert_policy",
     "bc": "cenav.models.policy:baseline_policy",
     "dp": "cenav.models.policy:baseline_policy",
 })

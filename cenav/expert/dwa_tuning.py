@@ -116,13 +116,15 @@ def dwa_params_for(profile: RobotProfile | None, tuning: DWATuning | None = None
 def tuning_grid(
     margins: tuple[float, ...] = (0.05, 0.1, 0.15),
     caps: tuple[float | None, ...] = (None, 1.2, 1.0, 0.8),
-    windows: tuple[bool, ...] = (True, False),
 ) -> list[DWATuning]:
-    """The searched tunings: the two untuned references (no motion model, robot and table
-    window, margin 0.1, no cap) then every margin x cap x window with the motion model
-    (default 2 + 3 x 4 x 2 = 26)."""
-    refs = [DWATuning(DWA_SAFETY_MARGIN, None, False, w) for w in windows]
-    return refs + [DWATuning(m, c, True, w) for m, c, w in itertools.product(margins, caps, windows)]
+    """The searched tunings (default 3 + 3 x 4 = 15):
+    - references at margin 0.1, no cap: no motion model with the controller's window and
+      with the table's window, and the motion model with the controller's window;
+    - the motion model with the table's window (a first search, docs/DESIGN.md §3, found
+      it better than the controller's window) at every margin x cap."""
+    m0 = DWA_SAFETY_MARGIN
+    refs = [DWATuning(m0, None, False, True), DWATuning(m0, None, False, False), DWATuning(m0, None, True, True)]
+    return refs + [DWATuning(m, c, True, False) for m, c in itertools.product(margins, caps)]
 
 
 def tuning_suite_spec(pairs_per_level: int = 25, seed: int = 9001) -> SuiteSpec:

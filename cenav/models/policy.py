@@ -28,6 +28,7 @@ __all__ = [
     "default_expert_path",
     "expert_checkpoint_policy",
     "named_expert_policy",
+    "shipped_expert_policy",
 ]
 
 
@@ -75,14 +76,27 @@ class ExpertPolicy:
 
 def named_expert_policy(name: str, profile: RobotProfile | None, device: str) -> ExpertPolicy:
     """Registry factory of the GE-only policies "velflow" | "regression" | "diffusion": the
-    trained expert at `default_expert_path(name)`; NotBuiltError when it is missing."""
+    trained expert at `default_expert_path(name)`, else the shipped General Expert
+    "ge-<name>" (`cenav.models.shipped`); NotBuiltError when neither exists."""
+    from cenav.models.shipped import find_shipped, load_shipped
+
     path = default_expert_path(name)
-    if not path.exists():
-        raise NotBuiltError(
-            f"no trained {name} expert at {path}; run `cenav-cli pretrain --expert {name}` "
-            f"and copy its expert.pt there (or pass the checkpoint path as the policy)"
-        )
-    return ExpertPolicy(load_expert(path, expect_kind=name, device=device), device)
+    if path.exists():
+        return ExpertPolicy(load_expert(path, expect_kind=name, device=device), device)
+    if find_shipped(f"ge-{name}") is not None:
+        return ExpertPolicy(load_shipped(f"ge-{name}", device=device), device)
+    raise NotBuiltError(
+        f"no trained {name} expert at {path} and no shipped ge-{name}; run `cenav-cli "
+        f"pretrain --expert {name}` and copy its expert.pt there (or pass the checkpoint path)"
+    )
+
+
+def shipped_expert_policy(name: str, profile: RobotProfile | None, device: str) -> ExpertPolicy:
+    """Registry factory of the shipped General Experts "ge-velflow" | "ge-regression" |
+    "ge-diffusion" (GE-only, Table tab:ablation_results), checksum-verified."""
+    from cenav.models.shipped import load_shipped
+
+    return ExpertPolicy(load_shipped(name, device=device), device)
 
 
 def baseline_policy(name: str, profile: RobotProfile | None, device: str) -> ExpertPolicy:

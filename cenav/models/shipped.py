@@ -27,7 +27,9 @@ from cenav.models.checkpoint import load_expert, load_expert_file, save_expert
 __all__ = [
     "SHIPPED_DIR",
     "ShippedExpert",
+    "expert_path",
     "file_sha256",
+    "find_shipped",
     "load_shipped",
     "probe_batch",
     "probe_value",
@@ -148,6 +150,12 @@ def ship_expert(
     manifest[name] = entry
     (directory / MANIFEST).write_text(json.dumps({"experts": manifest}, indent=1, sort_keys=False) + "\n")
     return ShippedExpert(name, entry["kind"], directory / file, entry["sha256"], entry)
+
+
+def expert_path(name_or_path: str | Path) -> Path:
+    """The checkpoint file of an expert given by shipped name ("ge-velflow") or by path."""
+    entry = find_shipped(str(name_or_path))
+    return entry.path if entry is not None else Path(name_or_path)
 
 
 def load_shipped_file(path: Path, kind: str) -> nn.Module:

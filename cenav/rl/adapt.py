@@ -52,7 +52,8 @@ class AdaptConfig:
     Attributes:
         robot: robot profile name or profile file path ("go2", "spot", ...).
         variant: training recipe (cenav, pure-rl, regr-rl, dp-rl, lambda-0.5, navrl).
-        expert: path of the stage-1 expert checkpoint (guided variants only).
+        expert: the stage-1 expert (guided variants only): a checkpoint path or a shipped
+            General Expert by name ("ge-velflow", `cenav.models.shipped`).
         minutes: training budget in minutes of training wall-clock (or 0).
         iterations: training budget in PPO iterations (or 0); exactly one of the two > 0.
         num_envs: parallel envs (paper §4.1: 1024).
@@ -144,8 +145,10 @@ def _load_expert(config: AdaptConfig, variant: Variant, device: str) -> torch.nn
     if not variant.uses_expert:
         return None
     from cenav.models.checkpoint import load_expert
+    from cenav.models.shipped import expert_path
 
-    expert = load_expert(config.expert, expect_kind=variant.expert_kind, device=device)
+    # a shipped General Expert by name ("ge-velflow") or a checkpoint path
+    expert = load_expert(expert_path(config.expert), expect_kind=variant.expert_kind, device=device)
     for p in expert.parameters():
         p.requires_grad_(False)
     return expert.eval()
@@ -186,7 +189,10 @@ class TrainingRun:
     def save(self) -> Path:
         """Write last.pt (model, optimiser, iteration, RNG, λ schedule, elapsed time)."""
         cfg = self.config
-        has_file = self.expert is not None and Path(cfg.expert or "").is_file()
+        from cenav.models.shipped import expert_path
+
+        source = expert_path(cfg.expert or "")
+        has_file = self.expert is not None and source.is_file()
         payload: dict[str, Any] = {
             "robot": cfg.robot, "variant": cfg.variant,
             "limits": self.plant.limits.axes(),  # per axis s or (lo, hi): VelocityLimits(*axes)
@@ -204,7 +210,7 @@ class TrainingRun:
         }
         if has_file and not (self.ckpt_dir / "expert.pt").exists():
             self.ckpt_dir.mkdir(parents=True, exist_ok=True)
-            shutil.copyfile(cfg.expert, self.ckpt_dir / "expert.pt")
+            shutil.copyfile(source, self.ckpt_dir / "expert.pt")
         return save_checkpoint(self.last, payload)
 
     def resume(self) -> bool:

@@ -316,6 +316,30 @@ class Store:
             s.add(row)
         return row
 
+    def register_shipped_experts(self) -> list[Expert]:
+        """Upsert one row per shipped General Expert (id = its name, e.g. "ge-velflow", no
+        job), so jobs name it like a trained one; rows of experts no longer shipped stay."""
+        from cenav.models.shipped import shipped_experts
+
+        rows = []
+        with self.session.begin() as s:
+            for e in shipped_experts():  # a handful
+                metrics = {k: e.info[k] for k in ("heldout_loss", "loss_name", "sha256") if k in e.info}
+                row = s.get(Expert, e.name)
+                if row is None:
+                    row = Expert(id=e.name, kind=e.kind, path=str(e.path), job_id=None, metrics=metrics,
+                                 created_at=utcnow())
+                    s.add(row)
+                else:
+                    row.kind, row.path, row.metrics = e.kind, str(e.path), metrics
+                rows.append(row)
+        return rows
+
+    def shipped_expert(self, kind: str) -> Expert | None:
+        """The shipped General Expert of `kind` ("ge-<kind>"), if registered."""
+        with self.session() as s:
+            return s.get(Expert, f"ge-{kind}")
+
     def list_experts(self) -> list[Expert]:
         """Trained experts, newest first."""
         with self.session() as s:

@@ -63,7 +63,7 @@ def test_tuned_params_take_radius_margin_cap_and_the_controllers_lag() -> None:
 
 def test_grid_holds_the_untuned_references_and_every_knob_combination() -> None:
     grid = tuning_grid()
-    assert len(grid) == len(set(grid)) == 2 + 3 * 4 * 2
+    assert len(grid) == len(set(grid)) == 3 + 3 * 4
     assert sum(not t.motion_model for t in grid) == 2
 
 

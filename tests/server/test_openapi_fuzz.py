@@ -5,7 +5,11 @@ types, headers, bodies), bad input is refused and good input accepted.
 Bounded: `_EXAMPLES` generated requests per operation and `_TIMEOUT_S` per operation. The
 viewer runs (viser); the dispatcher is off (jobs are recorded, not run: generated specs would
 start hours of training) and MLflow is not reachable (`/metrics` of a job without a run is
-empty). The SSE streams are left out (they never end by design). The token is set, so the auth checks (`ignored_auth`) have something to test.
+empty). The SSE streams are left out (they never end by design). The token is set and
+declared (bearer), so the auth check (`ignored_auth`: a POST without it must be a 401) runs.
+One check is off for one operation: `positive_data_acceptance` on `POST /api/jobs`, whose
+schema-valid specs may name robots, experts or policies that do not exist (a 422 naming the
+field, by design).
 """
 
 from __future__ import annotations

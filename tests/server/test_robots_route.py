@@ -107,3 +107,28 @@ def test_replacing_a_profile_measures_the_new_one(client: TestClient) -> None:
     client.app.state.tracking.wait(timeout_s=60)  # type: ignore[attr-defined]
     second = {r["name"]: r for r in client.get("/api/robots").json()["items"]}["wheelie"]["tracking_error_m"]
     assert second is not None and first is not None and second > first
+
+
+def test_a_burst_of_posts_of_one_robot_ends_with_its_last_profile_measured(client: TestClient) -> None:
+    from cenav.embodiments.profiles import load_profile
+    from cenav.embodiments.tracking import tracking_error
+
+    docs = [_doc("wheelie", latency=0.02 * i) for i in range(12)]
+    for doc in docs:
+        assert client.post("/api/robots", json=doc).status_code == 201
+    client.app.state.tracking.wait(timeout_s=60)  # type: ignore[attr-defined]
+    (row,) = client.app.state.store.list_robots()  # type: ignore[attr-defined]
+    assert row.document == docs[-1]
+    assert row.tracking_error_m == pytest.approx(tracking_error(load_profile(docs[-1])).error_m)
+
+
+@pytest.mark.parametrize("raw", ["NaN", "Infinity", "-Infinity"])
+def test_a_non_finite_profile_number_is_a_422_in_valid_json(client: TestClient, raw: str) -> None:
+    import json
+
+    body = '{"name": "w", "radius": ' + raw + ', "limits": {"vx": 1.0, "vy": 0.5, "vyaw": 1.0}}'
+    resp = client.post("/api/robots", content=body, headers={"content-type": "application/json"})
+    assert resp.status_code == 422
+    detail = json.loads(resp.text, parse_constant=lambda c: pytest.fail(f"not JSON: {c}"))["detail"]
+    assert ["body", "radius"] == detail[0]["loc"], detail
+    assert client.app.state.store.list_robots() == []  # type: ignore[attr-defined]
