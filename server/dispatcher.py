@@ -301,7 +301,7 @@ class Dispatcher:
 
     def _fill_experiment(self, job: Job) -> None:
         """All children of experiment `job` are final: write its table and finish it."""
-        from server.experiments import fill_table
+        from server.experiments import export_results, fill_table
 
         layout = (job.inputs or {}).get("layout", [])
         children = {j.id: j for j in self.store.get_jobs(job.depends_on)}
@@ -313,7 +313,11 @@ class Dispatcher:
         failed = sorted(d for d in job.depends_on if d not in children or children[d].state != "succeeded")
         error = f"child jobs did not succeed: {', '.join(failed)}; table partly filled" if failed else None
         state = "failed" if failed else "succeeded"
-        self.store.finish(job.id, state, error=error, result={"table": table}, message="table filled")
+        result: dict[str, Any] = {"table": table}
+        exported = export_results(self.store, self.jobs_dir, job, self.tracking_uri)  # spec.results_dir
+        if exported is not None:
+            result["results"] = exported
+        self.store.finish(job.id, state, error=error, result=result, message="table filled")
         _log.info("experiment %s %s (table filled)", job.id, state)
 
     def _dispatch(self, active: list[Job]) -> None:

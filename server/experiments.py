@@ -9,12 +9,18 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
+from cenav.results.paper import PAPER as _PAPER
+from cenav.results.paper import ROWS as _PAPER_ROWS
 from server.schemas import AdaptSpec, EvaluateSpec, ExperimentSpec
 
 if TYPE_CHECKING:
-    from server.db.models import Job
+    from pathlib import Path
 
-__all__ = ["COLUMNS", "PAPER", "ROWS", "ChildRow", "expand_experiment", "fill_table"]
+    from server.db.models import Job
+    from server.db.store import Store
+
+__all__ = ["COLUMNS", "METHOD_OF_ROW", "PAPER", "ROWS", "ChildRow", "expand_experiment", "export_results",
+           "fill_table"]
 
 _LEVELS = (100, 300, 500, 700)  # obstacle counts N_o of the evaluation levels, paper §4
 COLUMNS: dict[str, list[str]] = {
@@ -53,36 +59,13 @@ ROWS: dict[str, list[tuple[str, tuple[str, str]]]] = {
 }
 
 
-def _ablation_paper(*values: float | None) -> dict[str, float | None]:
-    return dict(zip(COLUMNS["ablation"], values, strict=True))
-
-
-# Paper numbers, Tables tab:ablation_results, tab:main_results, tab:cross_embodiment
+# Paper numbers, Tables tab:ablation_results, tab:main_results, tab:cross_embodiment: one
+# source, `cenav.results.paper` (the results files' tables use the same)
 PAPER: dict[str, dict[str, dict[str, float | None]]] = {
-    "ablation": {
-        "CE-Nav": _ablation_paper(1.00, 0.9796, 0.84, 0.8001, 0.83, 0.7796, 0.76, 0.7167, 6),
-        "CE-Nav pure-rl": _ablation_paper(0.99, 0.9452, 0.64, 0.6006, 0.56, 0.5106, 0.57, 0.5179, 52),
-        "CE-Nav regr-rl": _ablation_paper(0.46, 0.4215, 0.38, 0.3628, 0.28, 0.2666, 0.35, 0.3320, 7),
-        "CE-Nav dp-rl": _ablation_paper(1.00, 0.9622, 0.79, 0.7499, 0.77, 0.7231, 0.71, 0.6664, 52),
-        "GE-Only velflow": _ablation_paper(0.40, 0.3675, 0.01, 0.0093, 0.0, 0.0, 0.0, 0.0, None),
-        "GE-Only regr": _ablation_paper(0.10, 0.0909, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, None),
-        "CE-Nav lambda=0.5": _ablation_paper(1.00, 0.9772, 0.77, 0.7409, 0.73, 0.7019, 0.72, 0.6871, 6),
-    },
-    "main": {
-        "DWA": {"msr": 0.6400, "mspl": 0.6022, "ett_h": None},
-        "BC": {"msr": 0.0275, "mspl": 0.0253, "ett_h": None},
-        "DP": {"msr": 0.0725, "mspl": 0.0644, "ett_h": None},
-        "NavRL": {"msr": 0.6925, "mspl": 0.6460, "ett_h": 50},
-        "Ours": {"msr": 0.8575, "mspl": 0.8190, "ett_h": 6},
-    },
-    "cross": {
-        "Unitree Go2": {"msr": 0.8575, "mspl": 0.8190},
-        "Spot": {"msr": 0.8325, "mspl": 0.7123},
-        "MagicDog": {"msr": 0.8600, "mspl": 0.8231},
-        "Unitree H1": {"msr": 0.7450, "mspl": 0.7223},
-        "Hummingbird": {"msr": 0.8025, "mspl": 0.7491},
-    },
+    t: {label: dict(values) for label, values in rows.items()} for t, rows in _PAPER.items()
 }
+# row label -> method id of the records that fill it (`cenav.results.record.METHODS`), per table
+METHOD_OF_ROW: dict[str, dict[str, str]] = {t: {r.label: r.method for r in rows} for t, rows in _PAPER_ROWS.items()}
 
 
 @dataclass(frozen=True)
@@ -147,3 +130,16 @@ def fill_table(table: str, layout: list[dict[str, Any]], jobs: dict[str, Job]) -
                           "state": src.state if src is not None else None}
         rows.append({"method": method, "cells": cells})
     return {"table": table, "columns": columns, "rows": rows}
+
+
+def export_results(store: Store, jobs_dir: Path, experiment: Job, tracking_uri: str | None = None) -> dict[str, Any] | None:
+    """The export hook: once experiment `experiment` is filled, write a results file per
+    succeeded evaluation into `spec.results_dir` (`server.results_export.export_experiment`);
+    None when the spec names no folder."""
+    if not (experiment.spec or {}).get("results_dir"):
+        return None
+    from server.results_export import export_experiment
+
+    layout = (experiment.inputs or {}).get("layout", [])
+    return export_experiment(store, jobs_dir, experiment, layout, METHOD_OF_ROW[experiment.spec["table"]],
+                             tracking_uri)

@@ -157,6 +157,17 @@ class ExperimentSpec(_Spec):
     table: TableName
     robot: RobotName = "go2"
     minutes: float = Field(default=60.0, gt=0, le=1e6, description="adapt budget per run [min]")
+    results_dir: str | None = Field(
+        default=None, min_length=1, max_length=255,
+        description="write a results file per finished row into this folder (relative to the "
+                    "service's working directory, no '..'), under <table>/")
+
+    @field_validator("results_dir")
+    @classmethod
+    def _relative_folder(cls, value: str | None) -> str | None:
+        if value is not None and (value.startswith("/") or "\x00" in value or ".." in value.split("/")):
+            raise ValueError("must be a relative folder without '..'")
+        return value
 
 
 class _Create(BaseModel):

@@ -210,5 +210,30 @@ RUNNERS = {"pretrain": run_pretrain, "adapt": run_adapt, "evaluate": run_evaluat
 
 
 def run_kind(job: Job, store: Store, reporter: ServiceReporter, out_dir: Path) -> JobOutcome:
-    """Dispatch on `job.kind`; the entry point logs its params under "<kind>."."""
-    return RUNNERS[job.kind](job, store, _LibraryReporter(reporter, job.kind), out_dir)
+    """Dispatch on `job.kind`; the entry point logs its params under "<kind>."; the result
+    gains `provenance` (machine, git commit, expert, suite: `cenav.results.provenance`)."""
+    outcome = RUNNERS[job.kind](job, store, _LibraryReporter(reporter, job.kind), out_dir)
+    outcome.result = {**outcome.result, "provenance": _provenance(job, store)}
+    return outcome
+
+
+def _provenance(job: Job, store: Store) -> dict[str, Any]:
+    """What the results export records about where `job` ran; never fails the job."""
+    import logging
+
+    from cenav.results.provenance import job_provenance
+
+    try:
+        if job.kind == "adapt":
+            expert = _expert_path(store, job) or job.spec.get("expert")
+        elif job.kind == "evaluate":
+            src = store.get_job((job.inputs or {}).get("policy_from_job", ""))
+            expert = None if src is not None and src.kind == "adapt" else _policy_arg(store, job)
+        else:
+            expert = None
+        # the worker passes no device: the entry points' default ("cpu") ran unless the spec names one
+        suite = None if job.spec.get("world") else job.spec.get("suite")  # a user world is no built-in suite
+        return job_provenance(job.kind, str(job.spec.get("device") or "cpu"), expert, suite)
+    except Exception as exc:  # provenance is a record, not part of the job's work
+        logging.getLogger("workers.kinds").warning("job %s: provenance not recorded: %s", job.id, exc)
+        return {"error": f"{type(exc).__name__}: {exc}"}

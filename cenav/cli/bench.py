@@ -28,15 +28,36 @@ def bench_sim(
     seed: int = typer.Option(0, help="World and command seed."),
     robot: str = typer.Option("go2", help="Plant: a built-in robot name, or 'ideal'."),
     threads: int = typer.Option(0, help="torch intra-op threads (0: torch default)."),
+    engine: str = typer.Option("fast", help="'fast' (NavSim), or 'mujoco': each MuJoCo robot's "
+                               "env-steps/s per core next to its fast plant's."),
+    mujoco_envs: int = typer.Option(4, help="With --engine mujoco: MuJoCo envs (one MjData each)."),
+    mujoco_steps: int = typer.Option(20, help="With --engine mujoco: timed MuJoCo steps."),
     json: bool = typer.Option(False, "--json", help="Print JSON."),
 ) -> None:
     """Full NavSim step throughput (plant + kinematics + collision + scan + resets)."""
     import torch
 
     from cenav.cli.output import emit_json
-    from cenav.sim.benchmark import SimBenchConfig, run_sim_benchmark
+    from cenav.errors import ConfigError
+    from cenav.sim.benchmark import SimBenchConfig, run_engine_benchmark, run_sim_benchmark
 
+    if engine not in ("fast", "mujoco"):
+        raise ConfigError(f"--engine must be 'fast' or 'mujoco', got {engine!r}")
     cfg = SimBenchConfig(envs=envs, obstacles=obstacles, size=size, steps=steps, warmup=warmup, seed=seed, robot=robot)
+    if engine == "mujoco":
+        rows = run_engine_benchmark(cfg, mujoco_envs=mujoco_envs, mujoco_steps=mujoco_steps)
+        if json:
+            emit_json({"engine": "mujoco", "rows": [r.__dict__ for r in rows]})
+            return
+        for r in rows:
+            if not r.available:
+                typer.echo(f"{r.robot:12s} {r.engine:7s} unavailable: {r.reason}")
+                continue
+            typer.echo(f"{r.robot:12s} {r.engine:7s} {r.env_steps_per_s_per_core:12,.1f} env-steps/s "
+                       f"per core ({r.envs} envs, {r.step_ms:.1f} ms/step)")
+        typer.echo(f"{obstacles} boxes, {size:g} m worlds; one torch thread; MuJoCo envs stepped "
+                   "in a Python loop")
+        return
     if threads < 0:
         from cenav.errors import ConfigError
 

@@ -1,6 +1,9 @@
 """`cenav-cli` commands: robots (list the profiles; `robots add FILE` registers one),
 tracking-error (measure one).
 
+`robots --mujoco` adds the MuJoCo robots (cenav/embodiments/mujoco_plant.py), measured with
+the same tracking protocol, as rows marked "mujoco" next to the fast plants' ("fast").
+
 `robots add` validates the file, then registers it with the service (POST /api/robots,
 `--server` as for `submit`) or, when no service answers at the default address (or with
 `--local`), in the local profile store (cenav/embodiments/user_profiles.py).
@@ -46,6 +49,7 @@ def _axis(value: float | list[float]) -> str:
 def _row(profile: RobotProfile, result: TrackingResult) -> dict[str, Any]:
     return {
         "name": profile.name,
+        "engine": "fast",
         "limits": profile.limits.to_document(),  # s for (-s, s), or [min, max]
         "radius_m": profile.radius,
         "tracking_error_m": round(result.error_m, 4),
@@ -59,18 +63,56 @@ def _row(profile: RobotProfile, result: TrackingResult) -> dict[str, Any]:
     }
 
 
+def _mujoco_rows(trials: int, seed: int) -> list[dict[str, Any]]:
+    """One row per MuJoCo robot: its tracking error under the same protocol (trials batched
+    over MjData envs), or why it is unavailable (the install command)."""
+    from cenav.embodiments.mujoco_plant import make_mujoco_plant, mujoco_robots
+
+    if trials < 1:
+        raise ConfigError(f"--mujoco-trials must be >= 1, got {trials}")
+    rows: list[dict[str, Any]] = []
+    for name, robot in mujoco_robots().items():
+        if not robot.available:
+            rows.append({"name": name, "engine": "mujoco", "available": False,
+                         "reason": robot.reason})
+            continue
+        plant = make_mujoco_plant(name, trials, seed=seed)
+        result = tracking_error(plant, seed=seed)
+        rows.append({
+            "name": name,
+            "engine": "mujoco",
+            "available": True,
+            "limits": plant.limits.to_document(),
+            "radius_m": plant.radius,
+            "tracking_error_m": round(result.error_m, 4),
+            "final_error_m": round(result.final_error_m, 4),
+            "paper_tracking_error_m": result.paper_m,
+            "relative_to_paper": (
+                None if result.relative_error is None else round(result.relative_error, 4)
+            ),
+            "num_trials": result.num_trials,
+            "seed": result.seed,
+        })
+    return rows
+
+
 def _table(rows: list[dict[str, Any]], title: str) -> Table:
     table = Table(
         title=title,
         caption="vx, vy in m/s; vyaw in rad/s (s: -s..s); radius and errors in m",
     )
     table.add_column("robot", no_wrap=True)
+    table.add_column("engine", no_wrap=True)
     for col in ("vx", "vy", "vyaw", "radius", "error", "paper", "vs paper"):
         table.add_column(col, justify="right", no_wrap=True)
     for r in rows:
+        if not r.get("available", True):
+            table.add_row(r["name"], r["engine"], f"unavailable: {r['reason']}")
+            continue
         paper, rel = r["paper_tracking_error_m"], r["relative_to_paper"]
         table.add_row(
             r["name"],
+            r.get("engine", "fast"),
             *(_axis(r["limits"][a]) for a in AXIS_NAMES),
             f"{r['radius_m']:.2f}",
             f"{r['tracking_error_m']:.3f}",
@@ -85,9 +127,14 @@ def robots(
     json_out: JsonFlag = False,
     trials: Annotated[int, typer.Option(help="Trials of the tracking-error protocol.")] = 256,
     seed: Annotated[int, typer.Option(help="Seed of commands and plant noise.")] = 0,
+    mujoco: Annotated[bool, typer.Option(
+        "--mujoco", help="Also measure the MuJoCo robots (rows marked mujoco; ~10 s each).")] = False,
+    mujoco_trials: Annotated[int, typer.Option(
+        help="Trials of the protocol per MuJoCo robot (each one physics env).")] = 8,
 ) -> None:
     """List the robots: the built-in ones, then those of the local store (`robots add`):
-    limits, radius, measured tracking error vs the paper's."""
+    limits, radius, measured tracking error vs the paper's; with --mujoco also the MuJoCo
+    robots, measured with the same protocol."""
     if ctx.invoked_subcommand is not None:
         return
     profiles = [*builtin_profiles().values()]
@@ -96,11 +143,12 @@ def robots(
         _row(p, tracking_error(p, num_trials=trials, seed=seed))
         for p in profiles  # a few profiles, each batched over trials
     ]
+    physical = _mujoco_rows(mujoco_trials, seed) if mujoco else []
     if json_out:
-        emit_json({"robots": rows})
+        emit_json({"robots": rows} | ({"mujoco": physical} if mujoco else {}))
         return
     title = "Robots: tracking error vs Table tab:controller_details"
-    Console().print(_table(rows, title))
+    Console().print(_table(rows + physical, title))
 
 
 def _post_robot(document: dict[str, Any], server: str | None) -> dict[str, Any] | None:

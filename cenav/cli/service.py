@@ -1,4 +1,5 @@
-"""`cenav-cli` commands for the service: up, submit, jobs, show, logs, wait, cancel, retry, results.
+"""`cenav-cli` commands for the service: up, submit, jobs, show, logs, wait, cancel, retry
+(`results` lives in `cenav.cli.results`).
 
 A REST client (httpx) of docs/API.md; `--server` (default `$CENAV_SERVER`, else
 http://127.0.0.1:`$CENAV_PORT`, the port `up` serves on; 8765 when unset), bearer token from
@@ -217,10 +218,16 @@ def submit_eval(
 def submit_experiment(
     table: Annotated[str, typer.Argument(help=vocab.choices(vocab.TABLES))],
     robot: str = "go2", minutes: Annotated[float, typer.Option(help="adapt budget per run [min]")] = 60.0,
+    results_dir: Annotated[str | None, typer.Option(
+        "--results-dir", help="write a results file per finished row into this folder (relative to "
+                              "the service's working directory)")] = None,
     server: ServerOpt = None, json_: JsonOpt = False, key: KeyOpt = None, wait: WaitOpt = False,
 ) -> None:
     """A paper table as a DAG of jobs."""
-    _submit("experiment", {"table": table, "robot": robot, "minutes": minutes}, server, json_, key, wait)
+    spec: dict[str, Any] = {"table": table, "robot": robot, "minutes": minutes}
+    if results_dir is not None:
+        spec["results_dir"] = results_dir
+    _submit("experiment", spec, server, json_, key, wait)
 
 
 def up(
@@ -320,55 +327,9 @@ def retry(job_id: str, server: ServerOpt = None, json_: JsonOpt = False) -> None
     _print_job(_request("POST", server, f"/api/jobs/{job_id}/retry"), json_)
 
 
-def results(
-    table: Annotated[str, typer.Option("--table", help=vocab.choices(vocab.TABLES))] = "main",
-    server: ServerOpt = None, json_: JsonOpt = False,
-) -> None:
-    """A paper table filled with measured numbers (paper values in brackets)."""
-    out = _request("GET", server, "/api/results", params={"table": table})
-    if json_:
-        emit_json(out)
-        return
-    from rich.console import Console
-
-    Console().print(results_grid(out))
-
-
-# what a cell without a measured value shows, by the state of the job behind it
-_NO_VALUE = {"failed": "failed", "cancelled": "cancelled", "queued": "pending", "running": "running",
-             "succeeded": "n/a", None: "–"}
-
-
-def cell_text(cell: dict[str, Any]) -> str:
-    """One results cell as text: the measured value (or what its job is doing) and the paper's
-    value in brackets, e.g. "0.8100 [0.8575]", "failed [0.64]", "pending", "–" (no job)."""
-    if cell.get("value") is not None:
-        value = f"{cell['value']:.4f}"
-    else:
-        value = _NO_VALUE.get(cell.get("state"), str(cell.get("state")))
-    paper = "" if cell.get("paper") is None else f" [{cell['paper']:.4g}]"
-    return value + paper
-
-
-def results_grid(out: dict[str, Any]) -> Any:
-    """The rich Table of a `GET /api/results` body; text is escaped (rich would read
-    "[paper]" as markup and drop it)."""
-    from rich.markup import escape
-    from rich.table import Table
-
-    grid = Table(title=escape(f"{out['table']} (measured [paper])"))
-    grid.add_column("method")
-    for col in out["columns"]:
-        grid.add_column(escape(col), justify="right")
-    for row in out["rows"]:
-        cells = [escape(cell_text(row["cells"].get(col) or {})) for col in out["columns"]]
-        grid.add_row(escape(row["method"]), *cells)
-    return grid
-
-
 def register(app: typer.Typer) -> None:
     """Add the service commands to `app`."""
     app.command("up")(up)
     app.add_typer(submit_app, name="submit")
-    for fn in (jobs, show, logs, wait, cancel, retry, results):
+    for fn in (jobs, show, logs, wait, cancel, retry):
         app.command(fn.__name__)(fn)

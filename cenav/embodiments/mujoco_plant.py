@@ -143,6 +143,15 @@ class MujocoPlant(ABC):
             self._models[world_index] = spec.compile()
         return self._models[world_index]
 
+    def bind(self, world: World) -> None:
+        """Use `world` for later `place` calls (the models of another world are dropped and
+        every env goes back to the bare floor at its next placement)."""
+        if world is not self.world:
+            self.world = world
+            self._models = {-1: self.model(-1)}
+            self._world_of = [-1] * self.num_envs
+            self.data = [mujoco.MjData(self._models[-1]) for _ in range(self.num_envs)]
+
     # -- placement and reset ----------------------------------------------------------------
     def place(self, pose: Tensor, world_idx: Tensor, mask: Tensor | None = None) -> None:
         """Set where the envs in `mask` (E,) bool (all when None) start at their next reset:

@@ -333,7 +333,7 @@ def get_suite(name: str) -> Suite:
             return Suite.from_json(json.loads(p.read_text()))
         raise ConfigError(f"unknown suite '{name}' (built-in: {', '.join(SUITES)}; or a .json file)")
     spec = SUITES[name]
-    path = suite_path(name, spec.version)
+    path = suite_path(spec.name, spec.version)
     if path.is_file():
         return Suite.from_json(json.loads(path.read_text()))
     log.info("generating suite %s v%d", name, spec.version)

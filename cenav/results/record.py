@@ -19,6 +19,7 @@ Any bad file is refused with a `ConfigError` naming the file and the field
 
 from __future__ import annotations
 
+import itertools
 import json
 import math
 from collections.abc import Mapping, Sequence
@@ -304,7 +305,7 @@ class ResultRecord:
                        r.number(p, "sr", f"curve[{i}].", unit=True))
             for i, p in enumerate(r.mapping(x, f"curve[{j}]") for j, x in enumerate(r.sequence(obj, "curve")))
         )
-        if any(b.time_s < a.time_s for a, b in zip(curve, curve[1:], strict=False)):
+        if any(b.time_s < a.time_s for a, b in itertools.pairwise(curve)):
             r.fail("curve", "time_s must not decrease along the curve")
         t90 = r.number(obj, "time_to_90_s", optional=True, low=0.0)
         if (t90 is None) != (time_to_fraction(curve) is None) or (

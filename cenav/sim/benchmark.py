@@ -16,7 +16,7 @@ from cenav.world.forest import obstacle_forest
 from cenav.world.kernels import compile_enabled
 from cenav.world.world import World
 
-__all__ = ["SimBenchConfig", "SimBenchResult", "run_sim_benchmark"]
+__all__ = ["EngineBenchRow", "SimBenchConfig", "SimBenchResult", "run_engine_benchmark", "run_sim_benchmark"]
 
 
 @dataclass(frozen=True)
@@ -179,3 +179,97 @@ def run_sim_benchmark(cfg: SimBenchConfig) -> SimBenchResult:
         k_sector=world.index.k_sector,
         config=asdict(cfg),
     )
+
+
+@dataclass(frozen=True)
+class EngineBenchRow:
+    """Step cost of one robot on one engine (`cenav-cli bench sim --engine mujoco`).
+
+    Attributes:
+        robot: robot name.
+        engine: "fast" (ControllerPlant in NavSim) or "mujoco" (MujocoPlant in MujocoNavSim).
+        available: False when the robot's MuJoCo assets are not installed (`reason` says
+            what to install); the figures are then 0.
+        envs: environments stepped.
+        env_steps_per_s_per_core: full simulation steps x envs per second on one thread.
+        step_ms: mean time of one (batched) step [ms].
+        reason: why a robot is unavailable, "" otherwise.
+    """
+
+    robot: str
+    engine: str
+    available: bool
+    envs: int
+    env_steps_per_s_per_core: float
+    step_ms: float
+    reason: str = ""
+
+
+def _time_steps(sim: NavSim, world: World, cfg: SimBenchConfig, envs: int, steps: int,
+                warmup: int) -> float:
+    """Seconds of `steps` timed steps (after `warmup`) under random commands, done envs reset
+    to random free points (bookkeeping included), envs spread over the worlds."""
+    gen = torch.Generator().manual_seed(cfg.seed)
+    pool, free = _free_points(world, 256, sim.plant.radius + 0.3, gen)
+    order = torch.argsort((~free).to(torch.int8), dim=1, stable=True)
+    pool = torch.gather(pool, 1, order[..., None].expand(-1, -1, 2))
+    counts = free.sum(1).clamp(min=1)
+
+    def draw(wi: Tensor) -> Tensor:
+        j = (torch.rand(wi.shape[0], generator=gen) * counts[wi]).long()
+        return pool[wi, j]
+
+    wi = torch.randint(0, world.num_worlds, (envs,), generator=gen)
+    sim.reset(draw(wi), torch.rand(envs, generator=gen) * 6.283, draw(wi), wi)
+    lim = sim.plant.limits.as_tensor()
+    commands = (torch.rand(warmup + steps, envs, 3, generator=gen) * 2 - 1) * lim
+    total = 0.0
+    for i in range(warmup + steps):  # time steps, batched over envs
+        t0 = time.perf_counter()
+        res = sim.step(commands[i])
+        done = res.collided | res.reached
+        if bool(done.any()):
+            w = sim.world_idx[done]
+            sim.reset(draw(w), torch.rand(w.shape[0], generator=gen) * 6.283, draw(w), w, mask=done)
+        if i >= warmup:
+            total += time.perf_counter() - t0
+    return total
+
+
+def run_engine_benchmark(
+    cfg: SimBenchConfig, mujoco_envs: int = 4, mujoco_steps: int = 20
+) -> list[EngineBenchRow]:
+    """Per robot with a MuJoCo model (go2, hummingbird): the fast plant's step cost
+    (cfg.envs envs in NavSim) next to the MuJoCo plant's (`mujoco_envs` envs in MujocoNavSim,
+    the world's boxes in the physics), both on one torch thread, so the figures are per core
+    (the MuJoCo plants step their envs in a Python loop on one core). The worlds are
+    `obstacle_forest(cfg.worlds, cfg.size, cfg.obstacles)` for both."""
+    from cenav.embodiments.controller import make_plant
+    from cenav.embodiments.mujoco_plant import make_mujoco_plant, mujoco_robots
+    from cenav.sim.mujoco_sim import MujocoNavSim
+
+    if mujoco_envs < 1 or mujoco_steps < 1:
+        raise ConfigError(f"--mujoco-envs and --mujoco-steps must be >= 1, got "
+                          f"{mujoco_envs}, {mujoco_steps}")
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        world = obstacle_forest(cfg.worlds, cfg.size, cfg.obstacles, seed=cfg.seed)
+        rows: list[EngineBenchRow] = []
+        for name, robot in mujoco_robots().items():  # a few robots
+            fast = NavSim(world, make_plant(name, cfg.envs, seed=cfg.seed))
+            t = _time_steps(fast, world, cfg, cfg.envs, cfg.steps, cfg.warmup)
+            rows.append(EngineBenchRow(name, "fast", True, cfg.envs,
+                                       cfg.envs * cfg.steps / t, 1e3 * t / cfg.steps))
+            if not robot.available:
+                rows.append(EngineBenchRow(name, "mujoco", False, mujoco_envs, 0.0, 0.0,
+                                           robot.reason))
+                continue
+            plant = make_mujoco_plant(name, mujoco_envs, world=world, seed=cfg.seed)
+            sim = MujocoNavSim(world, plant)
+            t = _time_steps(sim, world, cfg, mujoco_envs, mujoco_steps, 1)
+            rows.append(EngineBenchRow(name, "mujoco", True, mujoco_envs,
+                                       mujoco_envs * mujoco_steps / t, 1e3 * t / mujoco_steps))
+        return rows
+    finally:
+        torch.set_num_threads(threads)

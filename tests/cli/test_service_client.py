@@ -18,7 +18,8 @@ import pytest
 from typer.testing import CliRunner
 
 from cenav.cli.main import _app
-from cenav.cli.service import cell_text, default_server
+from cenav.cli.results import cell_text
+from cenav.cli.service import default_server
 
 ROOT = Path(__file__).resolve().parents[2]
 

@@ -1,14 +1,20 @@
-"""/api/results: the paper's tables filled with this system's measured numbers."""
+"""/api/results: the paper's tables filled with this system's measured numbers, and the
+results record of one finished evaluation (what `cenav-cli results export` writes)."""
 
 from __future__ import annotations
 
-from fastapi import APIRouter
+from typing import Annotated, Any, Literal
 
-from server.api.deps import StoreDep
+from fastapi import APIRouter, HTTPException, Path, Query
+
+from cenav.results.record import METHODS
+from server.api.deps import SettingsDep, StoreDep
 from server.experiments import ROWS, fill_table
 from server.schemas import ResultsTable, TableName
 
 router = APIRouter(prefix="/api/results", tags=["results"])
+
+Method = Literal[METHODS]  # type: ignore[valid-type]
 
 
 @router.get("", response_model=ResultsTable)
@@ -22,3 +28,21 @@ def results(store: StoreDep, table: TableName = "main") -> ResultsTable:
     layout = (latest.inputs or {}).get("layout", [])
     children = {j.id: j for j in store.get_jobs(latest.depends_on or [])}
     return ResultsTable(**fill_table(table, layout, children), experiment_id=latest.id)
+
+
+@router.get("/records/{job_id}", response_model=dict[str, Any],
+            responses={404: {"description": "no such job"},
+                       409: {"description": "not succeeded, no evaluation of the adapt job, or no report"},
+                       422: {"description": "a job kind without results, or a method it cannot have"}})
+def job_record(
+    job_id: Annotated[str, Path(max_length=32)], store: StoreDep, settings: SettingsDep,
+    method: Annotated[Method | None, Query(description="the table row's method (default: from the job)")] = None,
+) -> dict[str, Any]:
+    """The results record (`cenav.results.record`, format "cenav-result" v1) of a succeeded
+    evaluate job, or of an adapt job through its newest succeeded evaluation."""
+    from server.results_export import ExportRefused, job_record
+
+    try:
+        return job_record(store, settings.jobs_dir, job_id, method, settings.tracking_uri).to_json()
+    except ExportRefused as exc:
+        raise HTTPException(status_code=exc.status, detail=exc.msg) from exc

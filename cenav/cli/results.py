@@ -1,0 +1,154 @@
+"""`cenav-cli results`: the paper's tables and claims, from the service or from results files.
+
+- `results --table main` (service mode): the newest experiment of the table, filled live
+  from the service (`GET /api/results`), paper values in brackets.
+- `results export JOB_ID --out results/...`: the results record of a finished evaluate (or
+  adapt) job, read over REST (`GET /api/results/records/{id}`), written as one JSON file.
+- `results --from results/ --table ablation|main|cross --format md|json`: a table built from
+  the files alone (no service): mean ± std over seeds, n, paper values beside.
+- `results --from results/ --claims`: one line per claim of the paper with a verdict.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Annotated, Any
+
+import typer
+
+from cenav import vocabulary as vocab
+from cenav.cli.output import emit_json
+from cenav.cli.service import JsonOpt, ServerOpt, _base, _request
+from cenav.errors import ConfigError
+
+__all__ = ["cell_text", "register", "results_grid"]
+
+_FORMATS = ("md", "json")
+
+results_app = typer.Typer(help="The paper's tables and claims: from the service, or --from results files; "
+                               "`results export JOB_ID` writes a results file.")
+
+
+@results_app.callback(invoke_without_command=True)
+def results(
+    ctx: typer.Context,
+    table: Annotated[str | None, typer.Option("--table", help=vocab.choices(vocab.TABLES))] = None,
+    from_: Annotated[Path | None, typer.Option("--from", help="a folder of results files (no service needed)")] = None,
+    format_: Annotated[str | None, typer.Option("--format", help="with --from: md (default) | json")] = None,
+    claims: Annotated[bool, typer.Option("--claims", help="with --from: check the paper's claims")] = False,
+    server: ServerOpt = None, json_: JsonOpt = False,
+) -> None:
+    """A paper table filled with measured numbers (paper values in brackets)."""
+    if ctx.invoked_subcommand is not None:
+        return
+    if table is not None and table not in vocab.TABLES:
+        raise ConfigError(f"--table must be one of {vocab.choices(vocab.TABLES)}, got {table!r}")
+    if format_ is not None and format_ not in _FORMATS:
+        raise ConfigError(f"--format must be md | json, got {format_!r}")
+    if from_ is None:
+        if claims or format_ == "md":
+            raise ConfigError("--claims and --format md read results files: give --from results/")
+        _service_table(table or "main", server, json_ or format_ == "json")
+        return
+    _from_files(from_, table, "json" if json_ else (format_ or "md"), claims)
+
+
+def _service_table(table: str, server: str | None, as_json: bool) -> None:
+    out = _request("GET", server, "/api/results", params={"table": table})
+    if as_json:
+        emit_json(out)
+        return
+    from rich.console import Console
+
+    Console().print(results_grid(out))
+
+
+def _from_files(folder: Path, table: str | None, fmt: str, claims: bool) -> None:
+    from cenav.results.claims import check_claims, claim_line
+    from cenav.results.record import load_records
+    from cenav.results.tables import build_table, table_json, table_markdown
+
+    if table is None and not claims:
+        raise ConfigError("give --table ablation|main|cross or --claims with --from")
+    records = load_records(folder)
+    payload: dict[str, Any] = {}
+    if table is not None:
+        built = build_table(table, records)
+        if fmt == "md":
+            typer.echo(table_markdown(built), nl=False)
+        payload["table"] = table_json(built)
+    if claims:
+        checked = check_claims(records)
+        if fmt == "md":
+            if table is not None:
+                typer.echo("")
+            for c in checked:
+                typer.echo(claim_line(c))
+        payload["claims"] = [{"claim": c.claim, "measured": c.measured, "paper": c.paper, "verdict": c.verdict}
+                             for c in checked]
+    if fmt == "json":
+        emit_json(payload if table is not None and claims else payload.get("table", payload.get("claims")))
+
+
+@results_app.command("export")
+def export(
+    job_id: Annotated[str, typer.Argument(help="a succeeded evaluate job, or an adapt job with a succeeded evaluation")],
+    out: Annotated[Path, typer.Option("--out", help="the file to write, or a folder (then "
+                                                    "<method>-<robot>-seed<seed>-<job>.json in it)")],
+    method: Annotated[str | None, typer.Option(help="the table row's method when the job does not tell it "
+                                                    "(e.g. bc, dp)")] = None,
+    server: ServerOpt = None, json_: JsonOpt = False,
+) -> None:
+    """Write the results record of a finished job (read from the service) to a file."""
+    from cenav.results.export import record_filename
+    from cenav.results.record import METHODS, ResultRecord
+
+    if method is not None and method not in METHODS:
+        raise ConfigError(f"--method must be one of {vocab.choices(METHODS)}, got {method!r}")
+    params = {"method": method} if method else {}
+    data = _request("GET", server, f"/api/results/records/{job_id}", params=params)
+    record = ResultRecord.from_json(data, f"{_base(server)} job {job_id}")
+    path = out / record_filename(record) if out.is_dir() or str(out).endswith("/") else out
+    record.save(path)
+    if json_:
+        emit_json({"path": str(path), "record": record.to_json()})
+    else:
+        typer.echo(f"{path}: {record.method} on {record.config.robot}, mSR {record.msr:.3f}, "
+                   f"mSPL {record.mspl:.3f}" + ("" if record.ett_h is None else f", ETT {record.ett_h:.2f} h"))
+
+
+# what a cell without a measured value shows, by the state of the job behind it
+_NO_VALUE = {"failed": "failed", "cancelled": "cancelled", "queued": "pending", "running": "running",
+             "succeeded": "n/a", None: "–"}
+
+
+def cell_text(cell: dict[str, Any]) -> str:
+    """One results cell as text: the measured value (or what its job is doing) and the paper's
+    value in brackets, e.g. "0.8100 [0.8575]", "failed [0.64]", "pending", "–" (no job)."""
+    if cell.get("value") is not None:
+        value = f"{cell['value']:.4f}"
+    else:
+        value = _NO_VALUE.get(cell.get("state"), str(cell.get("state")))
+    paper = "" if cell.get("paper") is None else f" [{cell['paper']:.4g}]"
+    return value + paper
+
+
+def results_grid(out: dict[str, Any]) -> Any:
+    """The rich Table of a `GET /api/results` body; text is escaped (rich would read
+    "[paper]" as markup and drop it)."""
+    from rich.markup import escape
+    from rich.table import Table
+
+    grid = Table(title=escape(f"{out['table']} (measured [paper])"))
+    grid.add_column("method")
+    for col in out["columns"]:
+        grid.add_column(escape(col), justify="right")
+    for row in out["rows"]:
+        cells = [escape(cell_text(row["cells"].get(col) or {})) for col in out["columns"]]
+        grid.add_row(escape(row["method"]), *cells)
+    return grid
+
+
+def register(app: typer.Typer) -> None:
+    """Add `results` (and `results export`) to `app`."""
+    app.add_typer(results_app, name="results")

@@ -1,0 +1,159 @@
+"""The paper's claims checked against a folder of results files (issue 12, part 4).
+
+Each claim gives one line: what was measured, the paper's value and a verdict, `holds`,
+`does not hold` or `not measured` (a record it needs is missing). Every comparison uses
+the mean mSR over the seeds (records) of a method on the `paper` suite; Tables 1 and 2 are
+on go2. A claim whose measured part already contradicts it says `does not hold` even when
+other parts are missing.
+"""
+
+from __future__ import annotations
+
+import itertools
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+from cenav.results.paper import ROWS, paper_value, row
+from cenav.results.record import ResultRecord, first_time_at
+from cenav.results.tables import Stat, check_comparable, select, stat
+
+__all__ = ["HOLDS", "NOT_HOLD", "NOT_MEASURED", "REPRODUCTION_TOLERANCE", "Claim", "check_claims",
+           "claim_line"]
+
+HOLDS, NOT_HOLD, NOT_MEASURED = "holds", "does not hold", "not measured"
+# [mSR] a robot's CE-Nav mSR "holds against its Table 3 row" when it is at most this far
+# below the paper's value (ours; the paper reports one number per robot, no spread)
+REPRODUCTION_TOLERANCE = 0.05
+_PAPER_ETT_RATIO = 52 / 6  # Table tab:ablation_results: ETT pure-rl 52 h / CE-Nav 6 h ≈ 8.7
+
+
+@dataclass(frozen=True)
+class Claim:
+    """One checked claim: its statement, what was measured, the paper's value, the verdict."""
+
+    claim: str
+    measured: str
+    paper: str
+    verdict: str
+
+
+def claim_line(c: Claim) -> str:
+    """"[holds] cenav > pure-rl ...: measured ...; paper ..." on one line."""
+    return f"[{c.verdict}] {c.claim}: measured {c.measured}; paper {c.paper}"
+
+
+def _msr(records: Sequence[tuple[Path, ResultRecord]], method: str, robot: str = "go2") -> Stat | None:
+    chosen = select(records, method, robot)
+    check_comparable(chosen, f"claims, {method} on {robot}")
+    return stat([r.msr for _, r in chosen])
+
+
+def _show(name: str, s: Stat | None) -> str:
+    if s is None:
+        return f"{name} –"
+    return f"{name} {s.mean:.3f}" + ("" if s.std is None else f" ± {s.std:.3f}") + f" (n={s.n})"
+
+
+def _paper_msr(method: str, table: str = "ablation") -> float:
+    value = paper_value(row(table, method), "msr")
+    assert value is not None  # every row of Tables 1-3 has an mSR
+    return value
+
+
+def _ordered(records: Sequence[tuple[Path, ResultRecord]], methods: Sequence[str], table: str) -> Claim:
+    """Claim "m0 > m1 > ...": holds when every measured neighbour pair is ordered so and
+    all are measured; does not hold when a measured pair (missing ones skipped) is not."""
+    stats = {m: _msr(records, m) for m in methods}
+    present = [m for m in methods if stats[m] is not None]
+    broken = any(stats[a].mean <= stats[b].mean for a, b in itertools.pairwise(present))  # type: ignore[union-attr]
+    verdict = NOT_HOLD if broken else NOT_MEASURED if len(present) < len(methods) else HOLDS
+    measured = ", ".join(_show(m, stats[m]) for m in methods)
+    paper = " > ".join(f"{m} {_paper_msr(m, table):.4g}" for m in methods)
+    return Claim(" > ".join(methods) + " (mSR, go2)", measured, paper, verdict)
+
+
+def _beats_all(records: Sequence[tuple[Path, ResultRecord]], others: Sequence[str], table: str,
+               claim: str) -> Claim:
+    """Claim "cenav > each of `others`" (mSR, go2)."""
+    ours = _msr(records, "cenav")
+    stats = {m: _msr(records, m) for m in others}
+    measured = ", ".join([_show("cenav", ours), *(_show(m, stats[m]) for m in others)])
+    paper = ", ".join(f"{m} {_paper_msr(m, table):.4g}" for m in ("cenav", *others))
+    if ours is None:
+        return Claim(claim, measured, paper, NOT_MEASURED)
+    present = [m for m in others if stats[m] is not None]
+    if any(stats[m].mean >= ours.mean for m in present):  # type: ignore[union-attr]
+        return Claim(claim, measured, paper, NOT_HOLD)
+    return Claim(claim, measured, paper, HOLDS if len(present) == len(others) else NOT_MEASURED)
+
+
+def _beyond_noise(records: Sequence[tuple[Path, ResultRecord]]) -> Claim:
+    """cenav mSR > pure-rl mSR by more than the larger of the two seed standard deviations."""
+    claim = "cenav mSR > pure-rl mSR by more than the larger seed std (go2, equal budget)"
+    a, b = _msr(records, "cenav"), _msr(records, "pure-rl")
+    paper = f"cenav {_paper_msr('cenav'):.4g} vs pure-rl {_paper_msr('pure-rl'):.4g}"
+    measured = f"{_show('cenav', a)} vs {_show('pure-rl', b)}"
+    if a is None or b is None or a.std is None or b.std is None:
+        return Claim(claim, measured + " (needs >= 2 seeds of each)", paper, NOT_MEASURED)
+    check_comparable(select(records, "cenav", "go2") + select(records, "pure-rl", "go2"), "claims, cenav vs pure-rl")
+    margin = max(a.std, b.std)
+    diff = a.mean - b.mean
+    measured += f": difference {diff:+.3f}, larger std {margin:.3f}"
+    return Claim(claim, measured, paper, HOLDS if diff > margin else NOT_HOLD)
+
+
+def _ett_ratio(records: Sequence[tuple[Path, ResultRecord]]) -> Claim:
+    """The ETT ratio: the training wall-clock at which pure-rl's validation SR first reaches
+    cenav's final validation SR, divided by cenav's ETT (means over seeds). A pure-rl run
+    that never reaches it counts with its whole budget, and the ratio is printed as
+    "> budget / ETT" (a lower bound). Holds when the ratio is > 1 (pure-rl needs longer;
+    with a run that never got there: when the lower bound is >= 1)."""
+    claim = "ETT ratio: time for pure-rl's val SR to reach cenav's final val SR / cenav ETT (go2)"
+    paper = f"{_PAPER_ETT_RATIO:.1f}x (ETT 52 h / 6 h)"
+    ours = [r for _, r in select(records, "cenav", "go2") if r.curve and r.ett_s]
+    theirs = [r for _, r in select(records, "pure-rl", "go2") if r.curve and r.ett_s]
+    if not ours or not theirs:
+        return Claim(claim, f"needs cenav and pure-rl runs with validation curves "
+                            f"(have {len(ours)} and {len(theirs)})", paper, NOT_MEASURED)
+    target = sum(r.final_val_sr or 0.0 for r in ours) / len(ours)
+    ett = sum(r.ett_s or 0.0 for r in ours) / len(ours)
+    times = [first_time_at(r.curve, target) for r in theirs]
+    reached = [t for t in times if t is not None]
+    bound = sum(t if t is not None else (r.ett_s or 0.0) for t, r in zip(times, theirs, strict=True)) / len(theirs)
+    ratio = bound / ett
+    if len(reached) == len(times):
+        shown = f"{ratio:.2f}x (target val SR {target:.3f}, reached after {bound:.0f} s; cenav ETT {ett:.0f} s)"
+        return Claim(claim, shown, paper, HOLDS if ratio > 1.0 else NOT_HOLD)
+    # some run never reached the target: the true ratio is > the bound, known to be > 1 only if bound >= 1
+    shown = (f"> {ratio:.2f}x (pure-rl did not reach val SR {target:.3f} in {len(times) - len(reached)} of "
+             f"{len(times)} runs; cenav ETT {ett:.0f} s)")
+    return Claim(claim, shown, paper, HOLDS if ratio >= 1.0 else NOT_MEASURED)
+
+
+def _robot_rows(records: Sequence[tuple[Path, ResultRecord]]) -> list[Claim]:
+    out = []
+    for prow in ROWS["cross"]:
+        s = _msr(records, "cenav", prow.robot)
+        ref = prow.values["msr"]
+        assert ref is not None
+        claim = f"cenav mSR on {prow.robot} vs Table 3 row {prow.label!r} (holds: >= paper - {REPRODUCTION_TOLERANCE})"
+        if s is None:
+            out.append(Claim(claim, _show("cenav", s), f"{ref:.4g}", NOT_MEASURED))
+            continue
+        verdict = HOLDS if s.mean >= ref - REPRODUCTION_TOLERANCE else NOT_HOLD
+        out.append(Claim(claim, f"{_show('cenav', s)}, {s.mean - ref:+.3f} vs paper", f"{ref:.4g}", verdict))
+    return out
+
+
+def check_claims(records: Sequence[tuple[Path, ResultRecord]]) -> list[Claim]:
+    """Every claim of issue 12 part 4, in its order (one per robot for Table 3)."""
+    return [
+        _beyond_noise(records),
+        _ett_ratio(records),
+        _ordered(records, ("cenav", "dp-rl", "pure-rl", "regr-rl"), "ablation"),
+        _ordered(records, ("cenav", "lambda-0.5"), "ablation"),
+        _beats_all(records, ("dwa", "bc", "dp", "navrl"), "main", "cenav > DWA, BC, DP and NavRL (mSR, go2)"),
+        _ordered(records, ("ge-velflow", "ge-regression"), "ablation"),
+        *_robot_rows(records),
+    ]

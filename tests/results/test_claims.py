@@ -1,0 +1,81 @@
+"""The claim checks on crafted records: each verdict (holds, does not hold, not measured)."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
+
+from cenav.results.claims import HOLDS, NOT_HOLD, NOT_MEASURED, Claim, check_claims, claim_line
+from cenav.results.record import ResultRecord
+
+Make = Callable[..., ResultRecord]
+
+
+def _flat(make: Make, method: str, msr: float, **kw: object) -> ResultRecord:
+    return make(method, (msr,) * 4, **kw)
+
+
+def _claims(records: list[ResultRecord]) -> list[Claim]:
+    return check_claims([(Path(r.job_id), r) for r in records])
+
+
+def _verdict(claims: list[Claim], start: str) -> str:
+    (c,) = [c for c in claims if c.claim.startswith(start)]
+    return c.verdict
+
+
+def test_cenav_beyond_pure_rl_noise_holds_fails_or_needs_two_seeds(make: Make) -> None:
+    cenav = [_flat(make, "cenav", m, seed=s) for s, m in enumerate((0.6, 0.7, 0.5))]  # 0.6 ± 0.1
+    apart = [_flat(make, "pure-rl", m, seed=s) for s, m in enumerate((0.2, 0.3, 0.1))]  # 0.2 ± 0.1
+    close = [_flat(make, "pure-rl", m, seed=s) for s, m in enumerate((0.5, 0.6, 0.55))]  # 0.55 ± 0.05
+    claims = _claims(cenav + apart)
+    assert _verdict(claims, "cenav mSR > pure-rl") == HOLDS
+    assert "difference +0.400, larger std 0.100" in claims[0].measured
+    assert _verdict(_claims(cenav + close), "cenav mSR > pure-rl") == NOT_HOLD  # +0.05 < std 0.1
+    assert _verdict(_claims(cenav[:1] + apart), "cenav mSR > pure-rl") == NOT_MEASURED  # one cenav seed
+
+
+def test_the_ett_ratio_counts_a_never_reached_target_as_more_than_budget_over_ett(make: Make) -> None:
+    cenav = _flat(make, "cenav", 0.6, curve=((600.0, 10, 0.3), (1800.0, 30, 0.4)), ett_s=1800.0)
+    never = _flat(make, "pure-rl", 0.3, curve=((600.0, 10, 0.1), (1800.0, 30, 0.3)), ett_s=1800.0)
+    early = _flat(make, "pure-rl", 0.3, curve=((600.0, 10, 0.45), (1800.0, 30, 0.3)), ett_s=1800.0)
+    late = _flat(make, "pure-rl", 0.3, curve=((1800.0, 30, 0.2), (3600.0, 60, 0.4)), ett_s=3600.0, minutes=60.0)
+    c = _claims([cenav, never])[1]
+    assert c.verdict == HOLDS and c.measured.startswith("> 1.00x") and "8.7x" in c.paper
+    c = _claims([cenav, early])[1]
+    assert c.verdict == NOT_HOLD and c.measured.startswith("0.33x")  # 600 s / 1800 s
+    assert _claims([cenav, late])[1].measured.startswith("2.00x")  # 3600 s / 1800 s
+    assert _claims([cenav])[1].verdict == NOT_MEASURED
+
+
+def test_the_ablation_order_holds_breaks_or_waits_for_missing_rows(make: Make) -> None:
+    rows = {"cenav": 0.6, "dp-rl": 0.5, "pure-rl": 0.2, "regr-rl": 0.1}
+    ordered = [_flat(make, m, v) for m, v in rows.items()]
+    assert _verdict(_claims(ordered), "cenav > dp-rl > pure-rl > regr-rl") == HOLDS
+    swapped = [_flat(make, m, {**rows, "pure-rl": 0.55}[m]) for m in rows]  # pure-rl above dp-rl
+    assert _verdict(_claims(swapped), "cenav > dp-rl > pure-rl > regr-rl") == NOT_HOLD
+    no_dp = [r for r in ordered if r.method != "dp-rl"]
+    assert _verdict(_claims(no_dp), "cenav > dp-rl > pure-rl > regr-rl") == NOT_MEASURED
+    broken_no_dp = [_flat(make, "cenav", 0.1), _flat(make, "pure-rl", 0.2)]  # already contradicted
+    assert _verdict(_claims(broken_no_dp), "cenav > dp-rl > pure-rl > regr-rl") == NOT_HOLD
+
+
+def test_cenav_against_baselines_lambda_and_the_ge_only_pair(make: Make) -> None:
+    base = [_flat(make, "cenav", 0.6), _flat(make, "dwa", 0.3), _flat(make, "bc", 0.0),
+            _flat(make, "dp", 0.05), _flat(make, "navrl", 0.4), _flat(make, "lambda-0.5", 0.65),
+            _flat(make, "ge-velflow", 0.1), _flat(make, "ge-regression", 0.0)]
+    claims = _claims(base)
+    assert _verdict(claims, "cenav > DWA, BC, DP and NavRL") == HOLDS
+    assert _verdict(claims, "cenav > lambda-0.5") == NOT_HOLD
+    assert _verdict(claims, "ge-velflow > ge-regression") == HOLDS
+    assert _verdict(_claims(base[:3]), "cenav > DWA, BC, DP and NavRL") == NOT_MEASURED  # no DP, NavRL
+    assert _verdict(_claims([]), "ge-velflow > ge-regression") == NOT_MEASURED
+
+
+def test_each_robot_is_checked_against_its_table_3_row(make: Make) -> None:
+    claims = _claims([_flat(make, "cenav", 0.85), _flat(make, "cenav", 0.5, robot="spot")])
+    robots = [c for c in claims if c.claim.startswith("cenav mSR on ")]
+    assert [c.verdict for c in robots] == [HOLDS, NOT_HOLD, NOT_MEASURED, NOT_MEASURED, NOT_MEASURED]
+    assert robots[0].paper == "0.8575" and "-0.008 vs paper" in robots[0].measured
+    assert claim_line(robots[1]).startswith("[does not hold] cenav mSR on spot vs Table 3 row 'Spot'")
+    assert len(claims) == 6 + 5  # one line per claim, one per robot for Table 3
