@@ -196,8 +196,8 @@ class Dispatcher:
         if job is None or job.state in FINAL_STATES:
             return None
         if job.cancel_requested_at is not None:
-            self.store.finish(job_id, "cancelled", message=f"cancelled ({reason})")
             _set_run_status(self.tracking_uri, job.mlflow_run_id, "KILLED")
+            self.store.finish(job_id, "cancelled", message=f"cancelled ({reason})")
             return "cancelled"
         deaths = self._deaths[job_id] = self._deaths.get(job_id, 0) + int(died)
         if deaths >= MAX_WORKER_DEATHS:
@@ -296,8 +296,9 @@ class Dispatcher:
             if not started or (now - asked).total_seconds() >= self.cancel_grace_s:
                 self._kill(self._tracked.pop(job.id))
                 msg = "cancelled (worker stopped after the grace period)" if started else "cancelled before start"
-                self.store.finish(job.id, "cancelled", message=msg)
+                # the run is ended before the job turns final: "cancelled" implies a closed run
                 _set_run_status(self.tracking_uri, job.mlflow_run_id, "KILLED")
+                self.store.finish(job.id, "cancelled", message=msg)
 
     def _fill_experiment(self, job: Job) -> None:
         """All children of experiment `job` are final: write its table and finish it."""

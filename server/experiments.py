@@ -44,8 +44,8 @@ ROWS: dict[str, list[tuple[str, tuple[str, str]]]] = {
     ],
     "main": [
         ("DWA", ("eval", "dwa")),
-        ("BC", ("eval", "regression")),
-        ("DP", ("eval", "diffusion")),
+        ("BC", ("eval", "bc")),
+        ("DP", ("eval", "dp")),
         ("NavRL", ("adapt", "navrl")),
         ("Ours", ("adapt", "cenav")),
     ],

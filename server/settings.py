@@ -45,6 +45,7 @@ class Settings(BaseSettings):
     read_threads: int = 8  # worker threads for database reads of the API (GET routes, SSE)
     write_threads: int = 2  # worker threads for submissions (writes serialise in SQLite)
     dispatch: bool = True  # run the dispatcher (off: the API only records jobs)
+    results_dir: Path = Path("results")  # results files the dashboard's file tables read (GET /api/results/files)
 
     @property
     def db_url(self) -> str:

@@ -44,6 +44,7 @@ def pretrain_cmd(
     threads: Annotated[int | None, typer.Option(help="torch threads (default: all cores).")] = None,
     time_budget: Annotated[float | None, typer.Option(help="Stop training after this many seconds.")] = None,
     dataset: Annotated[Path | None, typer.Option(help="Dataset folder (default OUT/dataset); share one between experts.")] = None,
+    dataset_pairs: Annotated[int | None, typer.Option(help="Generate until this many pairs (default: the preset's); a dataset holding more is used whole.")] = None,
     json_out: Annotated[bool, typer.Option("--json", help="Print the result as JSON.")] = False,
 ) -> None:
     """Generate (or reuse) the DWA expert dataset and train a stage-1 expert on it.
@@ -62,6 +63,7 @@ def pretrain_cmd(
         preset=preset, expert=kind, seed=seed, device=device, steps=steps,
         batch_size=batch_size, num_threads=threads, time_budget_s=time_budget,
         dataset_dir=str(dataset) if dataset else None, robot=robot, baseline=baseline,
+        dataset_pairs=dataset_pairs,
     )
     config.validate()
     label = f"{baseline}-{robot}" if baseline else kind

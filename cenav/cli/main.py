@@ -2,7 +2,7 @@
 
 Each command group lives in its own module and registers itself on the app:
 `bench`, `evaluate` (eval), `robots` (robots, tracking-error), `expert` (pretrain, expert
-...), `adapt` (adapt), `service` (up, submit, jobs, ...), `results` (results, results export). Errors caused by user input
+...), `adapt` (adapt), `service` (up, submit, jobs, ...), `results` (results, results export), `sysid` (sysid). Errors caused by user input
 (`cenav.errors.CENavError`) print one line and exit with status 2, never a traceback.
 """
 
@@ -13,7 +13,7 @@ import sys
 
 import typer
 
-from cenav.cli import adapt, bench, evaluate, expert, results, robots, service, suites
+from cenav.cli import adapt, bench, evaluate, expert, results, robots, service, suites, sysid
 from cenav.errors import CENavError
 
 __all__ = ["app", "main"]
@@ -26,7 +26,7 @@ _app = typer.Typer(
     add_completion=False,
 )
 
-for _module in (bench, evaluate, robots, expert, adapt, service, results, suites):
+for _module in (bench, evaluate, robots, expert, adapt, service, results, suites, sysid):
     _module.register(_app)
 
 

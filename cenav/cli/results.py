@@ -93,7 +93,7 @@ def _from_files(folder: Path, table: str | None, fmt: str, claims: bool) -> None
 @results_app.command("export")
 def export(
     job_id: Annotated[str, typer.Argument(help="a succeeded evaluate job, or an adapt job with a succeeded evaluation")],
-    out: Annotated[Path, typer.Option("--out", help="the file to write, or a folder (then "
+    out: Annotated[Path, typer.Option("--out", help="the .json file to write, or a folder (then "
                                                     "<method>-<robot>-seed<seed>-<job>.json in it)")],
     method: Annotated[str | None, typer.Option(help="the table row's method when the job does not tell it "
                                                     "(e.g. bc, dp)")] = None,
@@ -108,7 +108,7 @@ def export(
     params = {"method": method} if method else {}
     data = _request("GET", server, f"/api/results/records/{job_id}", params=params)
     record = ResultRecord.from_json(data, f"{_base(server)} job {job_id}")
-    path = out / record_filename(record) if out.is_dir() or str(out).endswith("/") else out
+    path = out if out.suffix == ".json" and not out.is_dir() else out / record_filename(record)
     record.save(path)
     if json_:
         emit_json({"path": str(path), "record": record.to_json()})

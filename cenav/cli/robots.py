@@ -101,18 +101,20 @@ def _table(rows: list[dict[str, Any]], title: str) -> Table:
         title=title,
         caption="vx, vy in m/s; vyaw in rad/s (s: -s..s); radius and errors in m",
     )
+    engines = len({r.get("engine", "fast") for r in rows}) > 1  # the column only when mixed
     table.add_column("robot", no_wrap=True)
-    table.add_column("engine", no_wrap=True)
+    if engines:
+        table.add_column("engine", no_wrap=True)
     for col in ("vx", "vy", "vyaw", "radius", "error", "paper", "vs paper"):
         table.add_column(col, justify="right", no_wrap=True)
     for r in rows:
+        first = [r["name"], r["engine"]] if engines else [r["name"]]
         if not r.get("available", True):
-            table.add_row(r["name"], r["engine"], f"unavailable: {r['reason']}")
+            table.add_row(*first, f"unavailable: {r['reason']}")
             continue
         paper, rel = r["paper_tracking_error_m"], r["relative_to_paper"]
         table.add_row(
-            r["name"],
-            r.get("engine", "fast"),
+            *first,
             *(_axis(r["limits"][a]) for a in AXIS_NAMES),
             f"{r['radius_m']:.2f}",
             f"{r['tracking_error_m']:.3f}",

@@ -17,6 +17,7 @@ import subprocess
 import sys
 import time
 from collections.abc import Iterator
+from pathlib import Path
 from typing import Annotated, Any
 
 import httpx
@@ -24,7 +25,7 @@ import typer
 
 from cenav import vocabulary as vocab
 from cenav.cli.output import emit_json
-from cenav.errors import CENavError
+from cenav.errors import CENavError, ConfigError
 
 __all__ = ["ServiceError", "register"]
 
@@ -206,12 +207,25 @@ def submit_eval(
     robot: Annotated[str, typer.Option(help="robot profile name")],
     policy: Annotated[str, typer.Option(help=vocab.choices([*vocab.POLICIES, "variant", "job id"]))] = "dwa",
     suite: Annotated[str, typer.Option(help=vocab.choices(vocab.SUITES))] = "paper",
+    world: Annotated[Path | None, typer.Option(help="your own world (.json boxes, .png / .npy grid), sent as content")] = None,
+    resolution: Annotated[float | None, typer.Option(help="metres per cell of an occupancy-grid --world")] = None,
+    pairs: Annotated[Path | None, typer.Option(help='start-goal pairs of --world: JSON [{"start": [x, y], "goal": [x, y]}, ...]')] = None,
     seed: int = 0, server: ServerOpt = None, json_: JsonOpt = False, key: KeyOpt = None,
     wait: WaitOpt = False,
 ) -> None:
-    """Evaluate a policy on a suite."""
-    _submit("evaluate", {"robot": robot, "policy": policy, "suite": suite, "seed": seed}, server, json_,
-            key, wait)
+    """Evaluate a policy on a suite, or on your own --world with --pairs (both uploaded)."""
+    spec: dict[str, Any] = {"robot": robot, "policy": policy, "suite": suite, "seed": seed}
+    if (world is None) != (pairs is None):
+        raise ConfigError("--world and --pairs go together")
+    if world is not None and pairs is not None:
+        from cenav.world.io import world_document
+
+        try:
+            spec["pairs"] = json.loads(pairs.read_text())
+        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+            raise ConfigError(f"cannot read pairs file {pairs}: {exc}") from exc
+        spec["world"] = world_document(world, resolution)
+    _submit("evaluate", spec, server, json_, key, wait)
 
 
 @submit_app.command("experiment")

@@ -115,9 +115,9 @@ def dwa_params_for(profile: RobotProfile | None, tuning: DWATuning | None = None
 
 def tuning_grid(
     margins: tuple[float, ...] = (0.05, 0.1, 0.15),
-    caps: tuple[float | None, ...] = (None, 1.2, 1.0, 0.8),
+    caps: tuple[float | None, ...] = (None, 1.0),
 ) -> list[DWATuning]:
-    """The searched tunings (default 3 + 3 x 4 = 15):
+    """The searched tunings (default 3 + 3 x 2 = 9):
     - references at margin 0.1, no cap: no motion model with the controller's window and
       with the table's window, and the motion model with the controller's window;
     - the motion model with the table's window (a first search, docs/DESIGN.md §3, found

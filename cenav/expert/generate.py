@@ -316,6 +316,29 @@ def generation_params(
     return params
 
 
+def _keep_stored_target(out_dir: Path, params: dict[str, object]) -> dict[str, object]:
+    """`params` with the stored dataset's `preset.num_pairs` when that is the only
+    difference: the target size is a stopping rule, not a property of the shards (each is an
+    independent rollout with its own seed), so a dataset can be grown or trained on early
+    (`PretrainConfig.dataset_pairs`) without regenerating it."""
+    import json
+
+    manifest = out_dir / "manifest.json"
+    if not manifest.is_file():
+        return params
+    try:
+        stored = json.loads(manifest.read_text()).get("params", {})
+    except (OSError, json.JSONDecodeError):
+        return params  # the writer reports the unreadable manifest
+    mine = json.loads(json.dumps(params))
+    if not isinstance(stored.get("preset"), dict) or not isinstance(mine.get("preset"), dict):
+        return params
+    same_but_target = {**stored, "preset": {**stored["preset"], "num_pairs": 0}} == {
+        **mine, "preset": {**mine["preset"], "num_pairs": 0}
+    }
+    return stored if same_but_target else params
+
+
 def generate_dataset(
     preset: DatasetPreset,
     out_dir: Path | str,
@@ -346,6 +369,7 @@ def generate_dataset(
     robot_dwa = robot_dwa_params(robot)  # ConfigError for an unknown robot, before any write
     dwa = dwa if dwa is not None else robot_dwa
     params = generation_params(preset, dwa, seed, robot, labels)
+    params = _keep_stored_target(Path(out_dir), params)
     writer = DatasetWriter(out_dir, params, overwrite=overwrite)
     stats = GenerationStats(shards_reused=len(writer.shards))
     t0 = time.perf_counter()

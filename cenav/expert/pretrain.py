@@ -14,7 +14,7 @@ import math
 import os
 import time
 from collections.abc import Iterator
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from pathlib import Path
 
 import torch
@@ -64,6 +64,8 @@ class PretrainConfig:
         baseline: None, or "bc" | "dp" (Table 2): `expert` must then be "regression" |
             "diffusion" (see `for_baseline`), and each state is labelled with the executed
             DWA command only ("best"), not the kept set.
+        dataset_pairs: generate until this many pairs instead of the preset's `num_pairs`
+            (None: the preset's); a dataset that already holds more is used whole.
     """
 
     preset: str = "quick"
@@ -84,6 +86,7 @@ class PretrainConfig:
     dataset_dir: str | None = None
     robot: str = "ideal"
     baseline: str | None = None
+    dataset_pairs: int | None = None
 
     @classmethod
     def for_baseline(cls, baseline: str, robot: str, **kwargs: object) -> PretrainConfig:
@@ -118,6 +121,8 @@ class PretrainConfig:
         get_preset(self.preset)
         if self.expert not in EXPERT_KINDS:
             raise ConfigError(f"expert must be one of {list(EXPERT_KINDS)}, got {self.expert!r}")
+        if self.dataset_pairs is not None and self.dataset_pairs < 1:
+            raise ConfigError(f"dataset_pairs must be >= 1, got {self.dataset_pairs}")
         if self.lr <= 0 or self.batch_size < 1 or self.train_steps < 1:
             raise ConfigError("lr, batch_size and steps must be positive")
         if self.baseline is not None:
@@ -236,6 +241,8 @@ def pretrain(config: PretrainConfig, out_dir: Path | str, reporter: Reporter | N
     torch.set_num_threads(config.num_threads or os.cpu_count() or 1)
     reporter.params({f"pretrain.{k}": v for k, v in asdict(config).items()})
     preset = get_preset(config.preset)
+    if config.dataset_pairs is not None:
+        preset = replace(preset, num_pairs=config.dataset_pairs)
 
     data_dir = Path(config.dataset_dir) if config.dataset_dir else out_dir / "dataset"
     ds, gen_stats = generate_dataset(

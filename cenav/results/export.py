@@ -7,6 +7,7 @@ service assembles it (`GET /api/results/records/{job_id}` and the experiment exp
      "evaluate_report": {"suite", "suite_checksum", "levels": [LevelSummary...], "metrics"},
      "adapt": <JobPublic of the adapt job whose policy it evaluated> | null,
      "adapt_report": {"history": [{"iteration", "time_s", "sr", ...}], "iterations", "ett_s"} | null,
+     "policy_expert_kind": "velflow" (the policy is a pretrain job's expert; optional),
      "git_commit": "<fallback when a job recorded no provenance>",
      "expert": {"name", "sha256", "path"} | null   (fallback likewise)}
 
@@ -111,7 +112,8 @@ def build_record(source: Mapping[str, Any], method: str | None = None,
     ad = source.get("adapt")
     ev_spec, ad_spec = dict(ev.get("spec") or {}), dict((ad or {}).get("spec") or {})
     variant = ad_spec.get("variant") if ad is not None else None
-    method = method or method_of(str(ev_spec.get("policy")), variant)
+    kind = source.get("policy_expert_kind")  # the policy is a pretrain job's expert: GE-only
+    method = method or method_of(str(ev_spec.get("policy")), variant) or (f"ge-{kind}" if kind else None)
     if method is None:
         raise ConfigError(f"job {ev['id']}: cannot tell the method of policy {ev_spec.get('policy')!r}; "
                           f"pass --method ({' | '.join(METHODS)})")

@@ -29,14 +29,21 @@ def file_sha256(path: Path) -> str:
 
 
 def git_commit(where: Path | None = None) -> str:
-    """HEAD of the git checkout holding this package (or `where`); "unknown" outside one."""
+    """HEAD of the git checkout holding this package (or `where`), with "+dirty" when
+    tracked files differ from it (the code that ran is not exactly that commit); "unknown"
+    outside a checkout."""
     here = where or Path(__file__).resolve().parent
     try:
         out = subprocess.run(["git", "rev-parse", "HEAD"], cwd=here, capture_output=True, text=True,
                              timeout=5, check=True)
+        status = subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"], cwd=here,
+                                capture_output=True, text=True, timeout=10, check=True)
     except (OSError, subprocess.SubprocessError):
         return "unknown"
-    return out.stdout.strip() or "unknown"
+    head = out.stdout.strip()
+    if not head:
+        return "unknown"
+    return head + ("+dirty" if status.stdout.strip() else "")
 
 
 def machine_info(device: str) -> dict[str, Any]:

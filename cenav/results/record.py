@@ -23,7 +23,7 @@ import itertools
 import json
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any, NoReturn
 
@@ -218,8 +218,8 @@ class ResultRecord:
     expert: ExpertInfo | None
     git_commit: str
     machine: MachineInfo | None
-    spec: Mapping[str, Any] = field(default_factory=dict)
-    exported_at: str = ""
+    spec: Mapping[str, Any]
+    exported_at: str
 
     @property
     def ett_h(self) -> float | None:
@@ -334,7 +334,7 @@ class ResultRecord:
             experiment_id=r.string(obj, "experiment_id", optional=True),
             config=config, suite=suite, levels=levels, msr=msr, mspl=mspl, ett_s=ett_s,
             time_to_90_s=t90, curve=curve, expert=expert, git_commit=r.string(obj, "git_commit"),
-            machine=machine, spec=dict(spec), exported_at=r.string(obj, "exported_at", optional=True) or "",
+            machine=machine, spec=dict(spec), exported_at=r.string(obj, "exported_at"),
         )
 
     @classmethod

@@ -80,6 +80,7 @@ class Table:
     rows: tuple[TableRow, ...]
     suites: tuple[str, ...]
     budgets: tuple[str, ...]
+    machines: tuple[str, ...] = ()
 
 
 def select(records: Sequence[tuple[Path, ResultRecord]], method: str, robot: str,
@@ -138,7 +139,9 @@ def build_table(name: str, records: Sequence[tuple[Path, ResultRecord]], suite: 
         rows.append(TableRow(prow, cells, tuple(str(p) for p, _ in chosen)))
     suites = tuple(sorted({f"{r.suite.name} v{r.suite.version} ({r.suite.checksum[:12]})" for r in used}))
     budgets = tuple(sorted({_budget(r) for r in used if r.config.variant is not None}))
-    return Table(name, columns, tuple(rows), suites, budgets)
+    machines = tuple(sorted({f"{m.cores} cores, torch {m.torch}, {m.device}, {m.threads} thread(s) per run"
+                             for r in used if (m := r.machine) is not None}))
+    return Table(name, columns, tuple(rows), suites, budgets, machines)
 
 
 def _header(col: str) -> str:
@@ -186,7 +189,8 @@ def table_markdown(table: Table) -> str:
         lines.append(f"| {r.paper.label} | {r.paper.robot} | {r.n} | "
                      + " | ".join(cell_markdown(r.cells[c]) for c in cols) + " |")
     lines += ["", f"Suite: {', '.join(table.suites) or 'none'}. "
-                  f"Training budget per run: {', '.join(table.budgets) or 'none'}."]
+                  f"Training budget per run: {', '.join(table.budgets) or 'none'}. "
+                  f"Machine: {'; '.join(table.machines) or 'not recorded'}."]
     return "\n".join(lines) + "\n"
 
 
@@ -194,7 +198,7 @@ def table_json(table: Table) -> dict[str, Any]:
     """The table as a JSON object: rows with their cells (mean, std, n, paper, jobs)."""
     return {
         "table": table.name, "label": TABLE_LABELS[table.name], "columns": list(table.columns),
-        "suites": list(table.suites), "budgets": list(table.budgets),
+        "suites": list(table.suites), "budgets": list(table.budgets), "machines": list(table.machines),
         "rows": [{
             "method": r.paper.label, "method_id": r.paper.method, "robot": r.paper.robot, "n": r.n,
             "files": list(r.files),

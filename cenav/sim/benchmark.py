@@ -12,7 +12,7 @@ from cenav.embodiments.ideal import IdealPlant
 from cenav.embodiments.plant import Plant
 from cenav.errors import ConfigError
 from cenav.sim.nav_sim import NavSim, SimParams
-from cenav.world.forest import obstacle_forest
+from cenav.world.forest import V1_FOREST, obstacle_forest
 from cenav.world.kernels import compile_enabled
 from cenav.world.world import World
 
@@ -117,7 +117,9 @@ def run_sim_benchmark(cfg: SimBenchConfig) -> SimBenchResult:
     warm-up steps additionally reset 1, 65, 129, 257, ... envs in turn, so that kernel
     compilation for every padded batch size happens before the clock starts; the timed
     steps see a steady state."""
-    world = obstacle_forest(cfg.worlds, cfg.size, cfg.obstacles, seed=cfg.seed)
+    # the speed targets' reference worlds keep suite v1's boxes (U[0.2, 0.6] m, docs/DESIGN.md §3):
+    # the dense 20 m / 700 case is the scan's worst case, and the README's figures stay comparable
+    world = obstacle_forest(cfg.worlds, cfg.size, cfg.obstacles, seed=cfg.seed, params=V1_FOREST)
     plant, note = _make_plant(cfg.robot, cfg.envs, cfg.seed)
     sim = NavSim(world, plant, SimParams())
     gen = torch.Generator().manual_seed(cfg.seed)
@@ -254,7 +256,7 @@ def run_engine_benchmark(
     threads = torch.get_num_threads()
     torch.set_num_threads(1)
     try:
-        world = obstacle_forest(cfg.worlds, cfg.size, cfg.obstacles, seed=cfg.seed)
+        world = obstacle_forest(cfg.worlds, cfg.size, cfg.obstacles, seed=cfg.seed, params=V1_FOREST)
         rows: list[EngineBenchRow] = []
         for name, robot in mujoco_robots().items():  # a few robots
             fast = NavSim(world, make_plant(name, cfg.envs, seed=cfg.seed))

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import torch
@@ -19,7 +20,7 @@ from cenav.errors import ConfigError
 from cenav.world.walls import boundary_walls
 from cenav.world.world import World
 
-__all__ = ["grid_to_boxes", "grid_world", "load_world", "save_world"]
+__all__ = ["grid_to_boxes", "grid_world", "load_world", "save_world", "world_document"]
 
 
 def grid_to_boxes(occupied: np.ndarray, resolution: float) -> np.ndarray:
@@ -112,6 +113,28 @@ def _load_npy(path: Path) -> np.ndarray:
     if arr.dtype != bool and not (np.issubdtype(arr.dtype, np.number) and np.isin(arr, (0, 1)).all()):
         raise ConfigError(f"{path}: occupancy array must be bool or 0/1 values")
     return arr.astype(bool)
+
+
+def world_document(path: str | Path, resolution: float | None = None) -> dict[str, Any]:
+    """A world file as the service's JSON form (docs/API.md "User worlds"): a `.json` box
+    file as {"extent", "boxes"}; a `.png` / `.npy` grid as {"grid": rows top to bottom,
+    1 = occupied, "resolution"}. ConfigError for an unreadable file or a missing resolution."""
+    path = Path(path)
+    suffix = path.suffix.lower()
+    if suffix == ".json":
+        try:
+            data = json.loads(path.read_text())
+        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+            raise ConfigError(f"cannot read world file {path}: {exc}") from exc
+        if not isinstance(data, dict) or "boxes" not in data or "extent" not in data:
+            raise ConfigError(f"world file {path}: needs 'extent' and 'boxes'")
+        return {"extent": data["extent"], "boxes": data["boxes"]}
+    if suffix not in (".png", ".npy"):
+        raise ConfigError(f"world file {path}: expected .json, .png or .npy")
+    if resolution is None:
+        raise ConfigError(f"world file {path}: an occupancy grid needs --resolution [m/cell]")
+    occupied = _load_png(path) if suffix == ".png" else _load_npy(path)
+    return {"grid": occupied.astype(int).tolist(), "resolution": float(resolution)}
 
 
 def load_world(path: str | Path, resolution: float | None = None) -> World:

@@ -11,9 +11,16 @@ import pytest
 from typer.testing import CliRunner
 
 from cenav.cli.main import _app
-from cenav.results.record import CurvePoint, LevelResult, MachineInfo, ResultRecord, RunConfig, SuiteInfo
+from cenav.results.record import (
+    CurvePoint,
+    LevelResult,
+    MachineInfo,
+    ResultRecord,
+    RunConfig,
+    SuiteInfo,
+    load_records,
+)
 from cenav.results.tables import build_table, table_markdown
-from cenav.results.record import load_records
 
 
 def _record(method: str, sr: float, seed: int = 0) -> ResultRecord:
@@ -27,6 +34,7 @@ def _record(method: str, sr: float, seed: int = 0) -> ResultRecord:
         suite=SuiteInfo("paper", 2, "e" * 64), levels=levels, msr=sr, mspl=sr / 2,
         ett_s=1800.0 if trained else None, time_to_90_s=1800.0 if trained else None, curve=curve, expert=None,
         git_commit="abc", machine=MachineInfo(2, "2.13.0", "cpu", 1), spec={"evaluate": {}},
+        exported_at="2026-12-15T17:00:00Z",
     )
 
 
@@ -59,7 +67,7 @@ def test_claims_print_one_line_per_claim_with_a_verdict(folder: Path) -> None:
     lines = out.output.splitlines()
     assert len(lines) == 11
     assert all(line.startswith(("[holds] ", "[does not hold] ", "[not measured] ")) for line in lines)
-    assert lines[0].startswith("[holds] cenav mSR > pure-rl") is False  # one pure-rl seed: no std
+    assert lines[0].startswith("[not measured] cenav mSR > pure-rl")  # one pure-rl seed: no std
     assert "> 1.00x" in lines[1]  # pure-rl's curve ends at 0.2 < cenav's final 0.4 (mean)
 
 

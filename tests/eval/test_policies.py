@@ -56,7 +56,8 @@ def test_every_registry_entry_names_an_importable_function() -> None:
 
 
 def test_the_registry_knows_every_expert_kind_and_baseline_by_name_and_checkpoint() -> None:
-    assert set(EXPERT_KINDS) | set(BASELINES) | {"dwa"} == set(NAMED_POLICIES)
+    shipped = {f"ge-{k}" for k in EXPERT_KINDS}  # the shipped General Experts by name
+    assert set(EXPERT_KINDS) | set(BASELINES) | {"dwa"} | shipped == set(NAMED_POLICIES)
     assert set(EXPERT_KINDS) | {"refiner"} == set(CHECKPOINT_LOADERS)
     assert set(BASELINES.values()) <= set(CHECKPOINT_LOADERS)
     assert set(vocabulary.POLICIES) <= set(NAMED_POLICIES)  # every name the service offers

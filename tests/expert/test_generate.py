@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import shutil
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -52,3 +53,16 @@ def test_generation_resumes_after_a_kill_with_identical_shards(tiny_dataset: Pat
 def test_a_request_with_other_parameters_is_refused(tiny_dataset: Path) -> None:
     with pytest.raises(ConfigError, match=r"other parameters.*seed"):
         generate_dataset(TINY, tiny_dataset, seed=1)
+
+
+def test_the_target_size_alone_may_change_a_dataset_is_reused_or_grown(tiny_dataset: Path, tmp_path: Path) -> None:
+    folder = tmp_path / "ds"
+    shutil.copytree(tiny_dataset, folder)
+    before = ShardedDataset(folder)
+    smaller, stats = generate_dataset(replace(TINY, num_pairs=1), folder, seed=0)
+    assert stats.shards_written == 0 and smaller.num_pairs == before.num_pairs  # used whole
+    bigger, stats = generate_dataset(replace(TINY, num_pairs=before.num_pairs + 1), folder, seed=0)
+    assert stats.shards_written >= 1 and bigger.num_pairs > before.num_pairs
+    assert [s.sha256 for s in bigger.shards[: len(before.shards)]] == [s.sha256 for s in before.shards]
+    with pytest.raises(ConfigError, match="other parameters"):  # any other field still refuses
+        generate_dataset(replace(TINY, num_envs=TINY.num_envs + 1), folder, seed=0)

@@ -52,7 +52,8 @@ def test_the_main_table_averages_seeds_and_says_what_is_not_measured(make: Make,
                              "| 1.00 ± 0.50 [6] |")
     assert lines["DWA"] == "| DWA | go2 | 1 | 0.200 [0.6400] | 0.180 [0.6022] | N/A |"
     assert lines["BC"] == "| BC | go2 | 0 | not measured [0.0275] | not measured [0.0253] | N/A |"
-    assert "Training budget per run: 30 min." in md and "paper v2" in md
+    assert "Training budget per run: 30 min. Machine: 2 cores, torch 2.13.0, cpu, 1 thread(s) per run." in md
+    assert "paper v2" in md
 
     js = table_json(table)
     ours_js = next(r for r in js["rows"] if r["method"] == "Ours")

@@ -5,7 +5,7 @@ from __future__ import annotations
 import torch
 
 from cenav.world.corridor import CorridorParams, corridor_world
-from cenav.world.forest import obstacle_forest
+from cenav.world.forest import ForestParams, obstacle_forest
 
 
 def test_forest_is_identical_for_the_same_seed_and_differs_for_another() -> None:
@@ -27,7 +27,8 @@ def test_forest_boxes_follow_the_design_distribution() -> None:
     w = obstacle_forest(1, size=40.0, num_obstacles=500, seed=0)
     obstacles = w.boxes[0, :500]
     sides = 2 * obstacles[:, 2:4]
-    assert sides.min() >= 0.2 and sides.max() <= 0.6
+    default = ForestParams()
+    assert sides.min() >= default.min_side and sides.max() <= default.max_side
     assert obstacles[:, :2].min() >= 0 and obstacles[:, :2].max() <= 40
     assert w.boxes.shape == (1, 504, 5)  # 500 obstacles + 4 walls
 

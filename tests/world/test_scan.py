@@ -11,7 +11,7 @@ from world_reference import reference_ray_cast
 
 from cenav.world import kernels
 from cenav.world.corridor import corridor_world
-from cenav.world.forest import obstacle_forest
+from cenav.world.forest import V1_FOREST, obstacle_forest
 from cenav.world.world import World
 
 
@@ -49,14 +49,14 @@ def _max_error(
     ids=["train-forest", "dense-forest", "dense-tiny-lists", "open-forest"],
 )
 def test_scan_matches_reference_on_random_forests(size: float, obstacles: int, k: int | None) -> None:
-    world = obstacle_forest(2, size=size, num_obstacles=obstacles, seed=7, k=k)
+    world = obstacle_forest(2, size=size, num_obstacles=obstacles, seed=7, k=k, params=V1_FOREST)
     assert _max_error(world, 48, seed=1) < 1e-4
 
 
 def test_scan_matches_reference_from_outside_the_index_grid() -> None:
     # origins up to 2 m outside the world (and its grid): the sector certificate does not
     # cover them, so their rays must take the fallback and still be exact
-    world = obstacle_forest(2, size=20.0, num_obstacles=700, seed=9)
+    world = obstacle_forest(2, size=20.0, num_obstacles=700, seed=9, params=V1_FOREST)
     assert _max_error(world, 64, seed=5, margin=2.0) < 1e-4
 
 
@@ -79,7 +79,7 @@ def test_scan_ray_zero_points_along_heading_and_turns_ccw() -> None:
 
 
 def test_scan_from_inside_a_box_is_zero() -> None:
-    world = obstacle_forest(1, size=10.0, num_obstacles=5, seed=0)
+    world = obstacle_forest(1, size=10.0, num_obstacles=5, seed=0, params=V1_FOREST)
     centre = world.boxes[0, :1, :2]
     scan = world.scan(centre, torch.zeros(1), torch.zeros(1, dtype=torch.long))
     assert torch.all(scan == 0)
@@ -87,7 +87,7 @@ def test_scan_from_inside_a_box_is_zero() -> None:
 
 @pytest.mark.slow
 def test_compiled_scan_equals_eager_scan(monkeypatch: pytest.MonkeyPatch) -> None:
-    world = obstacle_forest(2, size=20.0, num_obstacles=700, seed=5)
+    world = obstacle_forest(2, size=20.0, num_obstacles=700, seed=5, params=V1_FOREST)
     pos, yaw, wi = _random_poses(world, 1024, seed=4)  # enough flagged rays to compile tier 2
     monkeypatch.setenv("CENAV_COMPILE", "0")
     eager = world.scan(pos, yaw, wi)

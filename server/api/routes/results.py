@@ -46,3 +46,21 @@ def job_record(
         return job_record(store, settings.jobs_dir, job_id, method, settings.tracking_uri).to_json()
     except ExportRefused as exc:
         raise HTTPException(status_code=exc.status, detail=exc.msg) from exc
+
+
+@router.get("/files", response_model=dict[str, Any],
+            responses={409: {"description": "the results folder holds a malformed file"}})
+def results_files(settings: SettingsDep, table: TableName = "main") -> dict[str, Any]:
+    """Table `table` built from the results files in the service's `results_dir` (what
+    `cenav-cli results --from results/ --table TABLE --format json` prints), with the folder."""
+    from cenav.errors import ConfigError
+    from cenav.results.record import load_records
+    from cenav.results.tables import build_table, table_json
+
+    folder = settings.results_dir
+    try:
+        records = load_records(folder) if folder.is_dir() else []
+        built = table_json(build_table(table, records))
+    except ConfigError as exc:
+        raise HTTPException(status_code=409, detail=str(exc)) from exc
+    return {"results_dir": str(folder), **built}

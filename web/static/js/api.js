@@ -113,5 +113,6 @@ export const api = {
   addRobot: (doc) => request("/robots", { method: "POST", json: doc }),
   experts: () => request("/experts"),
   results: (table) => request(`/results${query({ table })}`),
+  resultsFiles: (table) => request(`/results/files${query({ table })}`),
   eventsUrl: (id) => (id ? `${BASE}/jobs/${encodeURIComponent(id)}/events` : `${BASE}/events`),
 };

@@ -49,6 +49,49 @@ export function resultsTable(data, labelId) {
         h("tr", {}, h("th", { scope: "row" }, r.method), cols.map((c) => cell((r.cells || {})[c])))))));
 }
 
+/**
+ * One cell of a table built from results files (GET /api/results/files): "mean ± std"
+ * (n seeds) or "not measured", the paper's value beside; "N/A" for the ETT of a method
+ * without training.
+ * @returns {{text: string, status: string}} status: measured | missing | na
+ */
+export function fileCellStatus(c) {
+  if (c && c.applicable === false) return { text: "N/A", status: "na" };
+  if (!c || c.mean === null || c.mean === undefined) return { text: "not measured", status: "missing" };
+  const std = c.std === null || c.std === undefined ? "" : ` ± ${fmtNum(c.std, 3)}`;
+  return { text: `${fmtNum(c.mean, 3)}${std} (n=${c.n})`, status: "measured" };
+}
+
+function fileCell(c) {
+  const { text, status } = fileCellStatus(c);
+  return h("td", { "data-status": status, class: `cell-${status}` },
+    h("span", { class: "measured", title: c && c.jobs ? `jobs: ${c.jobs.join(", ")}` : "" }, text),
+    !c || c.paper === null || c.paper === undefined ? null : h("span", { class: "paper", title: "paper value" }, `paper ${fmtNum(c.paper, 4)}`));
+}
+
+/** The table of a GET /api/results/files body (the same rows and columns as the live one). */
+export function filesTable(data, labelId) {
+  const cols = data.columns || [];
+  return h("div", { class: "table-wrap results" },  // .results: the live table's cell styles
+    h("table", { class: "results-files", "data-table": data.table, "aria-labelledby": labelId },
+      h("thead", {}, h("tr", {}, h("th", { scope: "col" }, "method"), h("th", { scope: "col" }, "n"),
+        cols.map((c) => h("th", { scope: "col" }, c)))),
+      h("tbody", {}, (data.rows || []).map((r) =>
+        h("tr", {}, h("th", { scope: "row" }, r.method), h("td", {}, String(r.n)),
+          cols.map((c) => fileCell((r.cells || {})[c])))))));
+}
+
+async function renderFiles(table, box) {
+  const id = `results-${table}-files`;
+  try {
+    const data = await api.resultsFiles(table);
+    box.append(h("h3", { id }, `From the results files in ${data.results_dir}/ (mean ± std over seeds)`),
+      filesTable(data, id));
+  } catch (err) {
+    box.append(h("p", { class: "error-text", role: "alert" }, `results files: ${err.message}`));
+  }
+}
+
 export async function renderResults(root, ctx = {}) {
   const tables = ctx.vocab ? ctx.vocab.tables : Object.keys(TITLES);
   const sections = tables.map((table) => {
@@ -64,6 +107,7 @@ export async function renderResults(root, ctx = {}) {
     try {
       const data = await api.results(table);
       clear(box).append(h("h2", { id: `results-${table}-title` }, title), resultsTable(data, `results-${table}-title`));
+      await renderFiles(table, box);
     } catch (err) {
       clear(box).append(h("h2", {}, title), h("p", { class: "error-text", role: "alert" }, `could not load: ${err.message}`));
     }

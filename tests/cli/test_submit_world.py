@@ -1,0 +1,44 @@
+"""`cenav-cli submit eval --world FILE --pairs PAIRS.json`: the files become the job's content."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from cenav.errors import ConfigError
+from cenav.world.io import world_document
+
+
+def test_box_and_grid_files_become_the_services_world_document(tmp_path: Path) -> None:
+    boxes = tmp_path / "w.json"
+    boxes.write_text(json.dumps({"extent": [10, 8], "boxes": [[5, 4, 0.5, 0.5, 0.0]]}))
+    assert world_document(boxes) == {"extent": [10, 8], "boxes": [[5, 4, 0.5, 0.5, 0.0]]}
+    grid = np.zeros((4, 6), dtype=bool)
+    grid[1, 2] = True
+    np.save(tmp_path / "g.npy", grid)
+    doc = world_document(tmp_path / "g.npy", 0.5)
+    assert doc["resolution"] == 0.5 and doc["grid"][1][2] == 1 and sum(map(sum, doc["grid"])) == 1
+    with pytest.raises(ConfigError, match="resolution"):
+        world_document(tmp_path / "g.npy")
+
+
+def _cli(*args: str) -> subprocess.CompletedProcess[str]:
+    return subprocess.run([sys.executable, "-c", "from cenav.cli.main import app; app()", *args],
+                          capture_output=True, text=True, timeout=60)
+
+
+def test_world_without_pairs_and_an_unreadable_pairs_file_are_refused_before_any_request(tmp_path: Path) -> None:
+    boxes = tmp_path / "w.json"
+    boxes.write_text(json.dumps({"extent": [10, 8], "boxes": [[5, 4, 0.5, 0.5, 0.0]]}))
+    dead = ["--server", "http://127.0.0.1:9"]  # nothing listens: the refusal comes first
+    proc = _cli("submit", "eval", "--robot", "go2", "--world", str(boxes), *dead)
+    assert proc.returncode == 2 and proc.stderr.strip() == "error: --world and --pairs go together"
+    bad = tmp_path / "pairs.json"
+    bad.write_text("{not json")
+    proc = _cli("submit", "eval", "--robot", "go2", "--world", str(boxes), "--pairs", str(bad), *dead)
+    assert proc.returncode == 2 and proc.stderr.startswith("error: cannot read pairs file")
