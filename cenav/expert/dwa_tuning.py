@@ -74,7 +74,9 @@ class DWATuning:
 
 # Chosen by `tune_dwa` on the tuning forests (results/dwa_tuning/<robot>.json; the test
 # tests/expert/test_dwa_tuning.py checks each entry is that file's best row).
-TUNED_DWA: dict[str, DWATuning] = {}
+TUNED_DWA: dict[str, DWATuning] = {
+    "go2": DWATuning(safety_margin=0.15, speed_cap=None, motion_model=True, controller_accel=False),
+}
 
 
 def dwa_params_for(profile: RobotProfile | None, tuning: DWATuning | None = None) -> DWAParams:

@@ -11,12 +11,14 @@ from cenav.errors import ConfigError
 from cenav.world.walls import WALL_THICKNESS, boundary_walls
 from cenav.world.world import World
 
-__all__ = ["FOREST_SIDE_PER_L", "V1_FOREST", "ForestParams", "forest_side", "obstacle_forest"]
+__all__ = ["FOREST_SIDE_PER_L", "NAVRL_WIDTH_SCALE", "V1_FOREST", "ForestParams", "forest_side", "obstacle_forest"]
 
 # Reading of the paper's forest size l (docs/DESIGN.md §3 "World", calibrated): l is the
 # half-extent of the square, as in NavRL's code (map_range = [20, 20] -> a 40 m x 40 m
 # terrain), so "l = 20 m" is a 40 m x 40 m forest and "l = 40 m" an 80 m x 80 m one.
 FOREST_SIDE_PER_L = 2.0
+# Scale on NavRL's obstacle widths U[0.4, 1.1] m, calibrated (docs/DESIGN.md §3 "World").
+NAVRL_WIDTH_SCALE = 0.75
 
 
 def forest_side(l_paper: float) -> float:
@@ -30,8 +32,9 @@ class ForestParams:
 
     Side lengths ~ U[min_side, max_side], drawn independently per side. Defaults: NavRL's
     obstacle widths (Isaac Lab HfDiscreteObstaclesTerrainCfg, obstacle_width_range
-    U[0.4, 1.1] m), kept because the tuned DWA on Go2 lands on the paper's DWA row with them
-    (docs/DESIGN.md §3 calibration table).
+    U[0.4, 1.1] m) scaled by `NAVRL_WIDTH_SCALE` = 0.75, the one calibrated parameter: with
+    NavRL's own widths the tuned DWA on Go2 scores below the paper's DWA row, with 0.7 above
+    it (docs/DESIGN.md §3 calibration table).
 
     Attributes:
         min_side: smallest box side length [m].
@@ -39,8 +42,8 @@ class ForestParams:
         wall_thickness: thickness of the walls closing the square [m].
     """
 
-    min_side: float = 0.4  # [m] NavRL obstacle_width_range, docs/DESIGN.md §3
-    max_side: float = 1.1  # [m] NavRL obstacle_width_range, docs/DESIGN.md §3
+    min_side: float = round(0.4 * NAVRL_WIDTH_SCALE, 6)  # [m] 0.30: NavRL's 0.4 x scale, docs/DESIGN.md §3
+    max_side: float = round(1.1 * NAVRL_WIDTH_SCALE, 6)  # [m] 0.825: NavRL's 1.1 x scale, docs/DESIGN.md §3
     wall_thickness: float = WALL_THICKNESS  # [m]
 
 
