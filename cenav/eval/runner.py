@@ -90,6 +90,7 @@ class EvalReport:
 
     Attributes:
         suite, suite_checksum, robot, policy, seed: what was evaluated.
+        suite_version: the suite's version (v2: the calibrated benchmark).
         level: (N,) level index of each episode; level_obstacles: N_o per level.
         outcome: (N,) int8 `Outcome` values.
         path_length: (N,) p_i travelled by the centre [m].
@@ -121,6 +122,7 @@ class EvalReport:
     metrics: dict[str, float]
     wall_time_s: float
     trajectories: np.ndarray | None = field(default=None, repr=False)
+    suite_version: int | None = None
     achieved_velocity: dict[str, list[float]] | None = None
 
     def to_json(self) -> dict[str, object]:
@@ -139,6 +141,7 @@ class EvalReport:
         ]
         return {
             "suite": self.suite,
+            "suite_version": self.suite_version,
             "suite_checksum": self.suite_checksum,
             "robot": self.robot,
             "policy": self.policy,
@@ -324,6 +327,7 @@ def evaluate(
     return EvalReport(
         suite=suite.name,
         suite_checksum=suite.checksum,
+        suite_version=suite.version,
         robot=_robot_name(robot),
         policy=policy_name or type(policy).__name__,
         seed=seed,
@@ -350,7 +354,8 @@ def run_evaluation(request: EvalRequest, out_dir: Path, reporter: Reporter | Non
     reporter = reporter or NullReporter()
     suite = request.load_suite()
     policy = build_policy(request.policy, request.robot, request.device)
-    reporter.params({**asdict(request), "suite_name": suite.name, "suite_checksum": suite.checksum})
+    reporter.params({**asdict(request), "suite_name": suite.name, "suite_version": suite.version,
+                     "suite_checksum": suite.checksum})
     report = evaluate(
         policy, request.robot, suite, device=request.device, seed=request.seed,
         reporter=reporter, num_envs=request.num_envs, policy_name=request.policy,

@@ -18,7 +18,7 @@ __all__ = ["FOREST_SIDE_PER_L", "NAVRL_WIDTH_SCALE", "V1_FOREST", "ForestParams"
 # terrain), so "l = 20 m" is a 40 m x 40 m forest and "l = 40 m" an 80 m x 80 m one.
 FOREST_SIDE_PER_L = 2.0
 # Scale on NavRL's obstacle widths U[0.4, 1.1] m, calibrated (docs/DESIGN.md §3 "World").
-NAVRL_WIDTH_SCALE = 0.75
+NAVRL_WIDTH_SCALE = 0.6
 
 
 def forest_side(l_paper: float) -> float:
@@ -32,9 +32,9 @@ class ForestParams:
 
     Side lengths ~ U[min_side, max_side], drawn independently per side. Defaults: NavRL's
     obstacle widths (Isaac Lab HfDiscreteObstaclesTerrainCfg, obstacle_width_range
-    U[0.4, 1.1] m) scaled by `NAVRL_WIDTH_SCALE` = 0.75, the one calibrated parameter: with
-    NavRL's own widths the tuned DWA on Go2 scores below the paper's DWA row, with 0.7 above
-    it (docs/DESIGN.md §3 calibration table).
+    U[0.4, 1.1] m) scaled by `NAVRL_WIDTH_SCALE`, the one calibrated parameter of the world
+    (docs/DESIGN.md §3 calibration table: with NavRL's own widths the tuned DWA on Go2
+    scores far below the paper's DWA row).
 
     Attributes:
         min_side: smallest box side length [m].
@@ -42,8 +42,8 @@ class ForestParams:
         wall_thickness: thickness of the walls closing the square [m].
     """
 
-    min_side: float = round(0.4 * NAVRL_WIDTH_SCALE, 6)  # [m] 0.30: NavRL's 0.4 x scale, docs/DESIGN.md §3
-    max_side: float = round(1.1 * NAVRL_WIDTH_SCALE, 6)  # [m] 0.825: NavRL's 1.1 x scale, docs/DESIGN.md §3
+    min_side: float = round(0.4 * NAVRL_WIDTH_SCALE, 6)  # [m] 0.24: NavRL's 0.4 x scale, docs/DESIGN.md §3
+    max_side: float = round(1.1 * NAVRL_WIDTH_SCALE, 6)  # [m] 0.66: NavRL's 1.1 x scale, docs/DESIGN.md §3
     wall_thickness: float = WALL_THICKNESS  # [m]
 
 

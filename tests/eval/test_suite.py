@@ -9,7 +9,7 @@ import torch
 from cenav.errors import ConfigError
 from cenav.eval.suite import SUITES, generate_suite, get_suite, passable
 
-PAPER_CHECKSUM = "f02447337bc21bc9b36a121b86dc19db903c293fabd5835aa25c1cace75a1638"
+PAPER_CHECKSUM = "6509ee6069fb7e282ab8329dd17a0666dd5a757b41813793c332f7b2c441af92"
 PAPER_V1_CHECKSUM = "3b6fc596a6b4fb43a73362b1760b23d58b1f506d52054a476fb4cc632c54ea4f"
 
 
