@@ -53,11 +53,14 @@ class WorldCandidate:
         return 20.0 if self.reading == "side" else forest_side(20.0)
 
 
-CANDIDATES: tuple[WorldCandidate, ...] = (
+CANDIDATES: tuple[WorldCandidate, ...] = (  # in the order tried (docs/DESIGN.md §3 table)
     WorldCandidate("v1: side, U[0.2, 0.6]", "side", V1_FOREST),
     WorldCandidate("a: side, U[0.08, 0.16]", "side", ForestParams(0.08, 0.16)),
-    WorldCandidate("b: half-extent, U[0.4, 1.1] (NavRL)", "half-extent", ForestParams(0.4, 1.1)),
-    WorldCandidate("b: half-extent, U[0.3, 0.9]", "half-extent", ForestParams(0.3, 0.9)),
+    WorldCandidate("b: half-extent, NavRL U[0.4, 1.1]", "half-extent", ForestParams(0.4, 1.1)),
+    WorldCandidate("b: NavRL x 0.5, U[0.2, 0.55]", "half-extent", ForestParams(0.2, 0.55)),
+    WorldCandidate("b: NavRL x 0.7, U[0.28, 0.77]", "half-extent", ForestParams(0.28, 0.77)),
+    WorldCandidate("b: NavRL x 0.75, U[0.3, 0.825]", "half-extent", ForestParams(0.3, 0.825)),
+    WorldCandidate("b: NavRL x 0.6, U[0.24, 0.66] (suite v2)", "half-extent", ForestParams(0.24, 0.66)),
 )
 
 
