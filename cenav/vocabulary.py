@@ -17,6 +17,7 @@ from types import MappingProxyType
 from typing import Final
 
 __all__ = [
+    "BASELINE_POLICIES",
     "EXPERT_KINDS",
     "FINAL_STATES",
     "JOB_KINDS",
@@ -64,7 +65,9 @@ ROBOTS: Final[tuple[str, ...]] = ("go2", "spot", "magicdog", "h1", "hummingbird"
 # policies an evaluation names without a checkpoint: DWA and the newest expert of each kind
 # the General Experts shipped with the project (cenav/models/shipped/manifest.json)
 SHIPPED_EXPERTS: Final[tuple[str, ...]] = tuple(f"ge-{k}" for k in EXPERT_KINDS)
-POLICIES: Final[tuple[str, ...]] = ("dwa", *EXPERT_KINDS, *SHIPPED_EXPERTS)
+# the Table 2 imitation baselines, trained per robot (cenav.models.baselines)
+BASELINE_POLICIES: Final[tuple[str, ...]] = ("bc", "dp")
+POLICIES: Final[tuple[str, ...]] = ("dwa", *EXPERT_KINDS, *SHIPPED_EXPERTS, *BASELINE_POLICIES)
 
 # job kinds of the service, and the states a job moves through
 JOB_KINDS: Final[tuple[str, ...]] = ("pretrain", "adapt", "evaluate", "experiment")

@@ -143,8 +143,8 @@ class Planner:
         inputs: dict[str, Any] = {}
         deps: list[str] = []
         policy = spec.policy
-        if policy == "dwa":
-            pass
+        if policy == "dwa" or policy in vocabulary.SHIPPED_EXPERTS or policy in vocabulary.BASELINE_POLICIES:
+            pass  # built by name in the worker (cenav.eval.policies.NAMED_POLICIES)
         elif policy in EXPERT_POLICIES:
             inputs, dep = self._expert_source(plan, policy, spec.seed, submitted_by)
             deps += [dep] if dep else []
