@@ -210,12 +210,15 @@ def passable_labels(world: World, w: int, radius: float) -> np.ndarray:
     return labels
 
 
-def passable(world: World, w: int, start: np.ndarray, goal: np.ndarray, radius: float) -> np.ndarray:
+def passable(
+    world: World, w: int, start: np.ndarray, goal: np.ndarray, radius: float, labels: np.ndarray | None = None
+) -> np.ndarray:
     """(N,) bool: a collision-free path joins start (N, 2) and goal (N, 2) [m] in world `w`
-    for a disc of `radius` [m] (both endpoints free and in the same region)."""
+    for a disc of `radius` [m] (both endpoints free and in the same region). `labels`:
+    `passable_labels(world, w, radius)` when already computed (one raster per world)."""
     from cenav.world.paths import PATH_RESOLUTION, snap_to_free
 
-    labels = passable_labels(world, w, radius)
+    labels = passable_labels(world, w, radius) if labels is None else labels
     free, flat = labels > 0, labels.reshape(-1)
     sc = snap_to_free(np.asarray(start, np.float64), free, PATH_RESOLUTION)
     gc = snap_to_free(np.asarray(goal, np.float64), free, PATH_RESOLUTION)
@@ -261,6 +264,7 @@ def _level_pairs(
     from cenav.world.paths import shortest_path_lengths
 
     n, batch = spec.pairs_per_level, 1024
+    labels = passable_labels(world, w, spec.pair_radius)  # one raster per level
     pool: list[np.ndarray] = []
     have = 0
     starts, goals, lengths = [], [], []
@@ -268,7 +272,7 @@ def _level_pairs(
         pts = candidate_pairs(world, w, spec, rng, batch)
         if pts.shape[0] == 0:
             continue
-        same = passable(world, w, pts[:, 0], pts[:, 1], spec.pair_radius)
+        same = passable(world, w, pts[:, 0], pts[:, 1], spec.pair_radius, labels)
         pool.append(pts[same])
         have += int(same.sum())
         if have < n - sum(x.shape[0] for x in starts):
