@@ -7,8 +7,13 @@ fixtures build the FastAPI app on SQLite in a temp folder.
 from __future__ import annotations
 
 import socket
-from collections.abc import Iterator
+import threading
+import time
+from collections.abc import Callable, Iterator
+from contextlib import AbstractContextManager, contextmanager
+from dataclasses import dataclass
 from pathlib import Path
+from typing import Any
 
 import pytest
 
@@ -44,3 +49,43 @@ def mlflow_uri(tmp_path_factory: pytest.TempPathFactory) -> Iterator[str]:
         yield uri
     finally:
         stop_process(proc)
+
+
+@dataclass(frozen=True)
+class IdleApi:
+    """A running API + dashboard (no dispatcher: jobs stay queued) on a loopback port."""
+
+    url: str
+    port: int
+    db_url: str
+
+
+@contextmanager
+def _serve_idle_api(data_dir: Path, **settings: Any) -> Iterator[IdleApi]:
+    import uvicorn
+
+    from server.app import create_app
+    from server.settings import Settings
+
+    port = free_port()
+    cfg = Settings(data_dir=data_dir, dispatch=False, api_token=None, mlflow_uri="http://127.0.0.1:9",
+                   port=port, **settings)
+    server = uvicorn.Server(uvicorn.Config(create_app(cfg), host="127.0.0.1", port=port, log_level="warning"))
+    thread = threading.Thread(target=server.run, daemon=True)
+    thread.start()
+    deadline = time.monotonic() + 60
+    while not server.started:
+        assert time.monotonic() < deadline and thread.is_alive(), "the API did not start"
+        time.sleep(0.05)
+    try:
+        yield IdleApi(f"http://127.0.0.1:{port}", port, cfg.db_url)
+    finally:
+        server.should_exit = True
+        thread.join(timeout=20)
+
+
+@pytest.fixture(scope="session")
+def idle_api() -> Callable[..., AbstractContextManager[IdleApi]]:
+    """`with idle_api(data_dir, **settings) as api:` the API under uvicorn without a
+    dispatcher, for the client and browser tests (`api.url`, `api.port`, `api.db_url`)."""
+    return _serve_idle_api

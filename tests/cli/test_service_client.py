@@ -7,8 +7,6 @@ import os
 import socket
 import subprocess
 import sys
-import threading
-import time
 from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -38,26 +36,10 @@ def _free_port() -> int:
 
 
 @pytest.fixture(scope="module")
-def idle(tmp_path_factory: pytest.TempPathFactory) -> Iterator[Idle]:
+def idle(idle_api, tmp_path_factory: pytest.TempPathFactory) -> Iterator[Idle]:
     """The API (no dispatcher: jobs stay queued) under uvicorn on a free loopback port."""
-    import uvicorn
-
-    from server.app import create_app
-    from server.settings import Settings
-
-    port = _free_port()
-    settings = Settings(data_dir=tmp_path_factory.mktemp("client"), dispatch=False, api_token=None,
-                        mlflow_uri="http://127.0.0.1:9", port=port)
-    server = uvicorn.Server(uvicorn.Config(create_app(settings), host="127.0.0.1", port=port, log_level="warning"))
-    thread = threading.Thread(target=server.run, daemon=True)
-    thread.start()
-    deadline = time.monotonic() + 60
-    while not server.started:
-        assert time.monotonic() < deadline and thread.is_alive(), "the API did not start"
-        time.sleep(0.05)
-    yield Idle(f"http://127.0.0.1:{port}", port, settings.db_url)
-    server.should_exit = True
-    thread.join(timeout=20)
+    with idle_api(tmp_path_factory.mktemp("client")) as api:
+        yield Idle(api.url, api.port, api.db_url)
 
 
 def test_the_default_server_is_loopback_at_cenav_port(monkeypatch: pytest.MonkeyPatch) -> None:

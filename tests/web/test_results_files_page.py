@@ -3,9 +3,6 @@ files of the service's `results_dir` (GET /api/results/files)."""
 
 from __future__ import annotations
 
-import socket
-import threading
-import time
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -25,31 +22,13 @@ def _record(job_id: str, seed: int, sr: float) -> ResultRecord:
 
 
 @pytest.fixture
-def files_server(chromium_path: Path, tmp_path: Path) -> Iterator[str]:
+def files_server(chromium_path: Path, idle_api, tmp_path: Path) -> Iterator[str]:
     """The API without a dispatcher whose results_dir holds two cenav seeds."""
-    import uvicorn
-
-    from server.app import create_app
-    from server.settings import Settings
-
     folder = tmp_path / "results"
     _record("e0", 0, 0.5).save(folder / "e0.json")
     _record("e1", 1, 0.3).save(folder / "e1.json")
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        port = int(s.getsockname()[1])
-    settings = Settings(data_dir=tmp_path / "data", dispatch=False, api_token=None, mlflow_uri="http://127.0.0.1:9",
-                        port=port, results_dir=folder)
-    server = uvicorn.Server(uvicorn.Config(create_app(settings), host="127.0.0.1", port=port, log_level="warning"))
-    thread = threading.Thread(target=server.run, daemon=True)
-    thread.start()
-    deadline = time.monotonic() + 60
-    while not server.started:
-        assert time.monotonic() < deadline and thread.is_alive(), "the API did not start"
-        time.sleep(0.05)
-    yield f"http://127.0.0.1:{port}"
-    server.should_exit = True
-    thread.join(timeout=20)
+    with idle_api(tmp_path / "data", results_dir=folder) as api:
+        yield api.url
 
 
 def test_the_results_page_shows_the_tables_of_the_results_files(files_server: str, page) -> None:

@@ -4,9 +4,6 @@ JSON profile file (real browser, real API)."""
 from __future__ import annotations
 
 import json
-import socket
-import threading
-import time
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -17,28 +14,10 @@ pytestmark = pytest.mark.browser
 
 
 @pytest.fixture(scope="module")
-def api_url(chromium_path, tmp_path_factory: pytest.TempPathFactory) -> Iterator[str]:
+def api_url(chromium_path, idle_api, tmp_path_factory: pytest.TempPathFactory) -> Iterator[str]:
     """The API and dashboard without a dispatcher on a free loopback port."""
-    import uvicorn
-
-    from server.app import create_app
-    from server.settings import Settings
-
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        port = int(s.getsockname()[1])
-    settings = Settings(data_dir=tmp_path_factory.mktemp("robots-page"), dispatch=False, api_token=None,
-                        mlflow_uri="http://127.0.0.1:9", port=port)
-    server = uvicorn.Server(uvicorn.Config(create_app(settings), host="127.0.0.1", port=port, log_level="warning"))
-    thread = threading.Thread(target=server.run, daemon=True)
-    thread.start()
-    deadline = time.monotonic() + 60
-    while not server.started:
-        assert time.monotonic() < deadline and thread.is_alive(), "the API did not start"
-        time.sleep(0.05)
-    yield f"http://127.0.0.1:{port}"
-    server.should_exit = True
-    thread.join(timeout=20)
+    with idle_api(tmp_path_factory.mktemp("robots-page")) as api:
+        yield api.url
 
 
 def _fill_limits(page, limits: dict[str, tuple[str, str]]) -> None:

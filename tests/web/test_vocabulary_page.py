@@ -3,9 +3,6 @@ title once and a failed cell differently from a pending one (real browser, real 
 
 from __future__ import annotations
 
-import socket
-import threading
-import time
 from collections.abc import Iterator
 from dataclasses import dataclass
 
@@ -24,28 +21,10 @@ class Idle:
 
 
 @pytest.fixture(scope="module")
-def idle(chromium_path, tmp_path_factory: pytest.TempPathFactory) -> Iterator[Idle]:
+def idle(chromium_path, idle_api, tmp_path_factory: pytest.TempPathFactory) -> Iterator[Idle]:
     """The API and dashboard without a dispatcher (jobs stay queued) on a free loopback port."""
-    import uvicorn
-
-    from server.app import create_app
-    from server.settings import Settings
-
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        port = int(s.getsockname()[1])
-    settings = Settings(data_dir=tmp_path_factory.mktemp("vocab"), dispatch=False, api_token=None,
-                        mlflow_uri="http://127.0.0.1:9", port=port)
-    server = uvicorn.Server(uvicorn.Config(create_app(settings), host="127.0.0.1", port=port, log_level="warning"))
-    thread = threading.Thread(target=server.run, daemon=True)
-    thread.start()
-    deadline = time.monotonic() + 60
-    while not server.started:
-        assert time.monotonic() < deadline and thread.is_alive(), "the API did not start"
-        time.sleep(0.05)
-    yield Idle(f"http://127.0.0.1:{port}", settings.db_url)
-    server.should_exit = True
-    thread.join(timeout=20)
+    with idle_api(tmp_path_factory.mktemp("vocab")) as api:
+        yield Idle(api.url, api.db_url)
 
 
 def _options(page, selector: str) -> list[str]:
