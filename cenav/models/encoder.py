@@ -9,6 +9,7 @@ import torch
 from torch import Tensor, nn
 
 from cenav.embodiments.ideal import DWA_LIMITS
+from cenav.models.circular_conv import CircularConv1d
 from cenav.sim.observation import NUM_RAYS, SCAN_RANGE, STATE_DIM
 
 __all__ = ["EncoderParams", "StateEncoder", "normalise_state"]
@@ -61,7 +62,7 @@ class StateEncoder(nn.Module):
 
     forward(scan (E, 144) [m], state (E, 7)) -> embedding (E, embed_dim).
     The scan is divided by the 4 m range; circular padding makes ray 143 a neighbour of
-    ray 0 (the scan covers 360 deg).
+    ray 0 (the scan covers 360 deg); `CircularConv1d` holds that convolution.
 
     References: paper §3.3.2, "State Encoder".
     """
@@ -70,16 +71,11 @@ class StateEncoder(nn.Module):
         super().__init__()
         self.params = params
         layers: list[nn.Module] = []
-        c_in = 1
+        c_in, rays = 1, NUM_RAYS
         for c_out, stride in zip(params.channels, params.strides, strict=True):
-            layers += [
-                nn.Conv1d(
-                    c_in, c_out, params.kernel, stride=stride,
-                    padding=params.kernel // 2, padding_mode="circular",
-                ),
-                nn.SiLU(),
-            ]
-            c_in = c_out
+            conv = CircularConv1d(c_in, c_out, params.kernel, stride, rays)
+            layers += [conv, nn.SiLU()]
+            c_in, rays = c_out, conv.out_length
         self.cnn = nn.Sequential(*layers)
         self.mlp = nn.Sequential(
             nn.Linear(params.scan_features + STATE_DIM, params.hidden),

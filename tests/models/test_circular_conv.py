@@ -1,0 +1,57 @@
+"""CircularConv1d: both evaluations equal torch's padding_mode="circular" (values, gradients)."""
+
+from __future__ import annotations
+
+import pytest
+import torch
+from torch import nn
+
+from cenav.models.circular_conv import CircularConv1d, circular_pad
+from cenav.models.encoder import StateEncoder
+
+
+def test_circular_pad_wraps_the_last_axis() -> None:
+    x = torch.arange(6.0).view(1, 1, 6)
+    assert circular_pad(x, 2).flatten().tolist() == [4, 5, 0, 1, 2, 3, 4, 5, 0, 1]
+    assert circular_pad(x, 0) is x
+
+
+def _pair(c_in: int, c_out: int, length: int) -> tuple[CircularConv1d, nn.Conv1d]:
+    torch.manual_seed(c_in + c_out)
+    ours = CircularConv1d(c_in, c_out, 5, 2, length)
+    ref = nn.Conv1d(c_in, c_out, 5, stride=2, padding=2, padding_mode="circular")
+    ours.load_state_dict(ref.state_dict())  # a checkpoint of torch's circular conv loads as is
+    return ours, ref
+
+
+@pytest.mark.parametrize(("c_in", "c_out", "length"), [(1, 16, 144), (16, 32, 72), (32, 32, 36), (3, 4, 11)])
+@pytest.mark.parametrize("path", ["direct", "circulant"])
+def test_both_paths_equal_torch_circular_conv(c_in: int, c_out: int, length: int, path: str) -> None:
+    ours, ref = _pair(c_in, c_out, length)
+    x = torch.randn(8, c_in, length, requires_grad=True)
+    y = getattr(ours, path)(x)
+    y_ref = ref(x)
+    assert y.shape == y_ref.shape == (8, c_out, ours.out_length)
+    torch.testing.assert_close(y, y_ref, atol=1e-5, rtol=1e-5)
+    g = torch.randn_like(y)
+    grads = torch.autograd.grad(y, (x, ours.weight, ours.bias), g)
+    grads_ref = torch.autograd.grad(y_ref, (x, ref.weight, ref.bias), g)
+    for a, b in zip(grads, grads_ref, strict=True):
+        torch.testing.assert_close(a, b, atol=1e-4, rtol=1e-4)
+
+
+def test_forward_under_bf16_autocast_at_training_batch_size() -> None:
+    """The batch size and dtype at which forward may take the circulant path."""
+    ours, ref = _pair(16, 32, 72)
+    x = torch.randn(512, 16, 72)
+    with torch.autocast("cpu", dtype=torch.bfloat16):
+        y = ours(x)
+    torch.testing.assert_close(y.float(), ref(x), atol=0.1, rtol=0.05)
+
+
+def test_encoder_cnn_is_equivariant_to_a_rotation_by_its_total_stride() -> None:
+    """Wrap-around padding: rotating the scan by 8 rays (strides 2·2·2) rotates the features."""
+    torch.manual_seed(1)
+    enc = StateEncoder()
+    x = torch.rand(4, 1, 144)
+    torch.testing.assert_close(enc.cnn(torch.roll(x, 8, dims=-1)), torch.roll(enc.cnn(x), 1, dims=-1))
