@@ -1,11 +1,14 @@
-"""Validation SR vs training wall-clock of stage-2 runs, from their checkpoints.
+"""Validation SR vs training wall-clock of stage-2 runs, from results files or checkpoints.
 
 Usage:
-    .venv/bin/python benchmarks/plot_curves.py runs/adapt/go2-cenav runs/adapt/go2-pure-rl \
-        --out docs/sr_vs_wallclock.png [--dwa runs/eval/dwa-go2/report.json]
+    .venv/bin/python benchmarks/plot_curves.py results/ablation/cenav-go2-*.json \
+        results/ablation/pure-rl-go2-*.json --out docs/sr_vs_wallclock.png \
+        [--dwa results/main/dwa-go2-seed0-*.json]
 
-Each run folder holds checkpoints/last.pt, whose `history` lists the periodic validations
-({"iteration", "time_s", "sr", "spl"}; time_s is training wall-clock, validation excluded).
+A results file (`cenav-cli results export`) holds the run's `curve`; a run folder holds
+checkpoints/last.pt, whose `history` lists the same periodic validations ({"iteration",
+"time_s", "sr", "spl"}; time_s is training wall-clock, validation excluded). Runs of one
+method share a colour; each seed is one line.
 """
 
 from __future__ import annotations
@@ -19,30 +22,41 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 
-from cenav.rl.checkpoint import load_checkpoint, resolve_checkpoint
+
+def _curve(path: Path) -> tuple[str, str, list[dict]]:
+    """(method, label, validation points) of a results file or an adapt run folder."""
+    if path.suffix == ".json":
+        record = json.loads(path.read_text())
+        spec = record.get("spec", {})
+        seed = (spec.get("adapt") or spec.get("evaluate") or {}).get("seed", "?")
+        return record["method"], f"{record['method']} seed {seed}", record.get("curve") or []
+    from cenav.rl.checkpoint import load_checkpoint, resolve_checkpoint
+
+    payload = load_checkpoint(resolve_checkpoint(path))
+    return payload["variant"], f"{payload['variant']} ({payload['robot']})", payload.get("history") or []
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("runs", nargs="+", type=Path, help="adapt run folders")
+    parser.add_argument("runs", nargs="+", type=Path, help="results files (*.json) or adapt run folders")
     parser.add_argument("--out", type=Path, default=Path("docs/sr_vs_wallclock.png"))
-    parser.add_argument("--dwa", type=Path, default=None, help="a DWA report.json to draw as a line")
+    parser.add_argument("--dwa", type=Path, default=None, help="a DWA results file to draw as a line")
     args = parser.parse_args()
     fig, ax = plt.subplots(figsize=(6.4, 4.0), dpi=120)
+    colours: dict[str, str] = {}
     for run in args.runs:
-        payload = load_checkpoint(resolve_checkpoint(run))
-        history = payload.get("history") or []
+        method, label, history = _curve(run)
+        colour = colours.setdefault(method, f"C{len(colours)}")
         minutes = [h["time_s"] / 60 for h in history]  # measured validations only
-        sr = [h["sr"] for h in history]
-        ax.plot(minutes, sr, marker="o", label=f"{payload['variant']} ({payload['robot']})")
+        ax.plot(minutes, [h["sr"] for h in history], marker="o", ms=3, color=colour, alpha=0.8, label=label)
     if args.dwa is not None:
-        report = json.loads(args.dwa.read_text())
-        ax.axhline(report["metrics"]["msr"], color="grey", ls="--", label="DWA mSR (paper suite)")
+        record = json.loads(args.dwa.read_text())
+        ax.axhline(record["msr"], color="grey", ls="--", label="DWA mSR (paper suite)")
     ax.set_xlabel("stage-2 training wall-clock [min] (2-core CPU)")
     ax.set_ylabel("validation SR (quick suite)")
     ax.set_ylim(0, 1)
     ax.grid(alpha=0.3)
-    ax.legend()
+    ax.legend(fontsize=7)
     fig.tight_layout()
     args.out.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(args.out)
