@@ -286,7 +286,8 @@ def _provenance(job: Job, store: Store) -> dict[str, Any]:
             expert = None
         # the worker passes no device: the entry points' default ("cpu") ran unless the spec names one
         suite = None if job.spec.get("world") else job.spec.get("suite")  # a user world is no built-in suite
-        return job_provenance(job.kind, str(job.spec.get("device") or "cpu"), expert, suite)
+        return job_provenance(job.kind, str(job.spec.get("device") or "cpu"), expert, suite,
+                              robot=job.spec.get("robot"))
     except Exception as exc:  # provenance is a record, not part of the job's work
         logging.getLogger("workers.kinds").warning("job %s: provenance not recorded: %s", job.id, exc)
         return {"error": f"{type(exc).__name__}: {exc}"}

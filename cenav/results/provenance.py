@@ -14,9 +14,10 @@ import subprocess
 from pathlib import Path
 from typing import Any
 
-__all__ = ["describe_expert", "file_sha256", "git_commit", "job_provenance", "machine_info", "suite_info"]
+__all__ = ["baseline_checkpoint", "describe_expert", "file_sha256", "git_commit", "job_provenance", "machine_info", "suite_info"]
 
-_NO_EXPERT = frozenset({"dwa", "bc", "dp"})  # evaluated policies that are not a stage-1 expert
+_NO_EXPERT = frozenset({"dwa"})  # evaluated policies that are no trained model
+_BASELINES = frozenset({"bc", "dp"})  # Table 2 baselines: a checkpoint per robot (cenav.models.policy)
 
 
 def file_sha256(path: Path) -> str:
@@ -87,9 +88,21 @@ def suite_info(suite: str) -> dict[str, Any] | None:
     return {"name": s.name, "version": int(s.version), "checksum": s.checksum}
 
 
-def job_provenance(kind: str, device: str, expert: str | None = None, suite: str | None = None) -> dict[str, Any]:
-    """The provenance of one finished job of `kind` (see the module docstring)."""
+def baseline_checkpoint(baseline: str, robot: str) -> str | None:
+    """The checkpoint file the named Table 2 baseline ("bc" | "dp") of `robot` loads (the
+    first of `cenav.models.policy.baseline_expert_paths` that exists), or None."""
+    from cenav.models.policy import baseline_expert_paths
+
+    return next((str(p) for p in baseline_expert_paths(baseline, robot) if p.is_file()), None)
+
+
+def job_provenance(kind: str, device: str, expert: str | None = None, suite: str | None = None,
+                   robot: str | None = None) -> dict[str, Any]:
+    """The provenance of one finished job of `kind` (see the module docstring). `expert`
+    "bc" | "dp" with `robot` records that robot's baseline checkpoint (name and sha256)."""
     out: dict[str, Any] = {"git_commit": git_commit(), "machine": machine_info(device)}
+    if expert in _BASELINES:
+        expert = baseline_checkpoint(expert, robot) if robot else None
     out["expert"] = describe_expert(expert if expert not in _NO_EXPERT else None)
     if kind == "evaluate" and suite:
         out["suite"] = suite_info(suite)

@@ -1,8 +1,8 @@
 """The README's results tables are the output of `cenav-cli results --from results/`.
 
-A README section between `<!-- results:ablation -->` and `<!-- /results:ablation -->` (each
-marker on its own line) must equal, byte for byte, the output of
-`cenav-cli results --from results/ --table ablation --format md`. While results/ holds no
+A README section between `<!-- results:TABLE -->` and `<!-- /results:TABLE -->` (each
+marker on its own line; TABLE = ablation, main, cross) must equal, byte for byte, the output
+of `cenav-cli results --from results/ --table TABLE --format md`. While results/ holds no
 record of an ablation row, the check is skipped and says so.
 """
 
@@ -68,6 +68,12 @@ def test_the_readme_ablation_table_is_the_results_command_output() -> None:
                     reason="results/ holds no results file of a main-table row yet (issue 12 part 2)")
 def test_the_readme_main_table_is_the_results_command_output() -> None:
     check_readme_table(ROOT / "README.md", ROOT / "results", "main")
+
+
+@pytest.mark.skipif(not has_rows(ROOT / "results", "cross"),
+                    reason="results/ holds no results file of a cross-embodiment row yet (issue 12 part 2)")
+def test_the_readme_cross_table_is_the_results_command_output() -> None:
+    check_readme_table(ROOT / "README.md", ROOT / "results", "cross")
 
 
 def test_the_readme_check_finds_a_pasted_table_and_a_stale_one(tmp_path: Path) -> None:

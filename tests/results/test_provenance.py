@@ -6,6 +6,7 @@ import hashlib
 import os
 from pathlib import Path
 
+import pytest
 import torch
 
 from cenav.results.provenance import (
@@ -41,6 +42,21 @@ def test_a_job_records_commit_machine_and_for_an_evaluation_the_suite_version() 
     assert prov["suite"] == suite_info("smoke") and prov["suite"]["version"] == 1
     assert suite_info("my-world") is None
     assert "suite" not in job_provenance("adapt", "cpu")
+
+
+def test_an_evaluation_of_a_table2_baseline_records_that_robots_checkpoint(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.setenv("CENAV_EXPERTS", str(tmp_path))
+    assert job_provenance("evaluate", "cpu", expert="bc", suite="smoke", robot="go2")["expert"] is None
+    ckpt = tmp_path / "bc-go2" / "expert.pt"  # what `cenav-cli pretrain --baseline bc --robot go2` writes
+    ckpt.parent.mkdir()
+    ckpt.write_bytes(b"bc weights")
+    prov = job_provenance("evaluate", "cpu", expert="bc", suite="smoke", robot="go2")
+    assert prov["expert"] == {"name": "bc-go2/expert.pt", "sha256": hashlib.sha256(b"bc weights").hexdigest(),
+                              "path": str(ckpt.resolve())}
+    assert job_provenance("evaluate", "cpu", expert="dp", suite="smoke", robot="go2")["expert"] is None
+    assert job_provenance("evaluate", "cpu", expert="bc", suite="smoke", robot="spot")["expert"] is None
 
 
 def test_a_checkout_with_changed_tracked_files_is_marked_dirty(tmp_path: Path) -> None:
