@@ -14,7 +14,6 @@ method share a colour; each seed is one line.
 from __future__ import annotations
 
 import argparse
-import json
 from pathlib import Path
 
 import matplotlib
@@ -22,18 +21,21 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 
+from cenav.results.record import ResultRecord
 
-def _curve(path: Path) -> tuple[str, str, list[dict]]:
-    """(method, label, validation points) of a results file or an adapt run folder."""
+
+def _curve(path: Path) -> tuple[str, str, list[tuple[float, float]]]:
+    """(method, label, [(training wall-clock [s], validation SR)]) of a results file or an
+    adapt run folder."""
     if path.suffix == ".json":
-        record = json.loads(path.read_text())
-        spec = record.get("spec", {})
-        seed = (spec.get("adapt") or spec.get("evaluate") or {}).get("seed", "?")
-        return record["method"], f"{record['method']} seed {seed}", record.get("curve") or []
+        record = ResultRecord.load(path)
+        points = [(p.time_s, p.sr) for p in record.curve]
+        return record.method, f"{record.method} seed {record.config.seed}", points
     from cenav.rl.checkpoint import load_checkpoint, resolve_checkpoint
 
     payload = load_checkpoint(resolve_checkpoint(path))
-    return payload["variant"], f"{payload['variant']} ({payload['robot']})", payload.get("history") or []
+    points = [(h["time_s"], h["sr"]) for h in payload.get("history") or []]
+    return payload["variant"], f"{payload['variant']} ({payload['robot']})", points
 
 
 def main() -> None:
@@ -45,13 +47,12 @@ def main() -> None:
     fig, ax = plt.subplots(figsize=(6.4, 4.0), dpi=120)
     colours: dict[str, str] = {}
     for run in args.runs:
-        method, label, history = _curve(run)
+        method, label, points = _curve(run)
         colour = colours.setdefault(method, f"C{len(colours)}")
-        minutes = [h["time_s"] / 60 for h in history]  # measured validations only
-        ax.plot(minutes, [h["sr"] for h in history], marker="o", ms=3, color=colour, alpha=0.8, label=label)
+        minutes = [t / 60 for t, _ in points]  # measured validations only
+        ax.plot(minutes, [sr for _, sr in points], marker="o", ms=3, color=colour, alpha=0.8, label=label)
     if args.dwa is not None:
-        record = json.loads(args.dwa.read_text())
-        ax.axhline(record["msr"], color="grey", ls="--", label="DWA mSR (paper suite)")
+        ax.axhline(ResultRecord.load(args.dwa).msr, color="grey", ls="--", label="DWA mSR (paper suite)")
     ax.set_xlabel("stage-2 training wall-clock [min] (2-core CPU)")
     ax.set_ylabel("validation SR (quick suite)")
     ax.set_ylim(0, 1)

@@ -14,10 +14,11 @@ import subprocess
 from pathlib import Path
 from typing import Any
 
+from cenav.models.baselines import BASELINE_NAMES
+
 __all__ = ["baseline_checkpoint", "describe_expert", "file_sha256", "git_commit", "job_provenance", "machine_info", "suite_info"]
 
 _NO_EXPERT = frozenset({"dwa"})  # evaluated policies that are no trained model
-_BASELINES = frozenset({"bc", "dp"})  # Table 2 baselines: a checkpoint per robot (cenav.models.policy)
 
 
 def file_sha256(path: Path) -> str:
@@ -101,7 +102,7 @@ def job_provenance(kind: str, device: str, expert: str | None = None, suite: str
     """The provenance of one finished job of `kind` (see the module docstring). `expert`
     "bc" | "dp" with `robot` records that robot's baseline checkpoint (name and sha256)."""
     out: dict[str, Any] = {"git_commit": git_commit(), "machine": machine_info(device)}
-    if expert in _BASELINES:
+    if expert in BASELINE_NAMES:  # Table 2 baselines: a checkpoint per robot (cenav.models.policy)
         expert = baseline_checkpoint(expert, robot) if robot else None
     out["expert"] = describe_expert(expert if expert not in _NO_EXPERT else None)
     if kind == "evaluate" and suite:
