@@ -102,4 +102,5 @@ def as_dict() -> dict[str, object]:
         "mujoco_robots": list(MUJOCO_ROBOTS),
         "engines": list(ENGINES),
         "policies": list(POLICIES),
+        "baselines": list(BASELINE_POLICIES),
     }

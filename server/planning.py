@@ -14,6 +14,7 @@ from typing import Any
 
 from cenav import vocabulary
 from cenav.errors import ConfigError
+from cenav.models.baselines import baseline_checkpoint
 from server.db.models import FINAL_STATES
 from server.db.store import JobDraft, Store, new_id
 from server.experiments import covered_cells, expand_experiment
@@ -104,7 +105,10 @@ class Planner:
             raise RefusedError(("robot",), f"unknown robot '{robot}'; known: {', '.join(sorted(known)) or 'none'}")
 
     def _pretrain(self, spec: PretrainSpec, submitted_by: str | None) -> JobDraft:
-        return JobDraft(kind="pretrain", spec=spec.model_dump(), id=new_id(), submitted_by=submitted_by)
+        if spec.robot != "ideal":
+            self._check_robot(spec.robot)
+        return JobDraft(kind="pretrain", spec=spec.model_dump(), id=new_id(), submitted_by=submitted_by,
+                        robot=None if spec.robot == "ideal" else spec.robot)
 
     def _expert_source(self, plan: Plan, expert_kind: str, seed: int, submitted_by: str | None) -> tuple[
         dict[str, Any], str | None
@@ -115,16 +119,36 @@ class Planner:
         if existing is not None:
             return {"expert_id": existing.id}, None
         for d in plan.drafts:  # one chained pretrain per expert kind within a submission
-            if d.kind == "pretrain" and d.spec["expert"] == expert_kind:
+            if d.kind == "pretrain" and d.spec["expert"] == expert_kind and not d.spec.get("baseline"):
                 return {"expert_from_job": d.id}, d.id
         for job in self.store.jobs_in_states(["queued", "running"]):
-            if job.kind == "pretrain" and job.spec.get("expert") == expert_kind:
+            if job.kind == "pretrain" and job.spec.get("expert") == expert_kind and not job.spec.get("baseline"):
                 return {"expert_from_job": job.id}, job.id
         self._require("pretrain", ("expert",))
         spec = PretrainSpec(preset=self.chain_preset, expert=expert_kind, seed=seed)  # type: ignore[arg-type]
         draft = JobDraft(kind="pretrain", spec=spec.model_dump(), id=new_id(), submitted_by=submitted_by)
         plan.drafts.append(draft)
         return {"expert_from_job": draft.id}, draft.id
+
+    def _baseline_source(self, plan: Plan, baseline: str, robot: str, seed: int, submitted_by: str | None) -> tuple[
+        dict[str, Any], str | None
+    ]:
+        """Inputs of an evaluation of Table 2 baseline `baseline` (bc | dp) on `robot`: none
+        when its checkpoint is installed (the worker loads it by name,
+        `cenav.models.baselines.baseline_expert_paths`), else the queued or running baseline
+        pretrain job of that robot to wait for, else a chained one (`chain_preset`)."""
+        if baseline_checkpoint(baseline, robot) is not None:
+            return {}, None
+        pending = [d for d in plan.drafts if d.kind == "pretrain"]
+        pending += [j for j in self.store.jobs_in_states(["queued", "running"]) if j.kind == "pretrain"]
+        for job in pending:
+            if job.spec.get("baseline") == baseline and job.spec.get("robot") == robot:
+                return {"policy_from_job": job.id}, job.id
+        self._require("pretrain", ("policy",))
+        spec = PretrainSpec(preset=self.chain_preset, baseline=baseline, robot=robot, seed=seed)  # type: ignore[arg-type]
+        draft = JobDraft(kind="pretrain", spec=spec.model_dump(), id=new_id(), robot=robot, submitted_by=submitted_by)
+        plan.drafts.append(draft)
+        return {"policy_from_job": draft.id}, draft.id
 
     def _adapt(self, plan: Plan, spec: AdaptSpec, submitted_by: str | None) -> JobDraft:
         self._check_robot(spec.robot)
@@ -147,8 +171,11 @@ class Planner:
         inputs: dict[str, Any] = {}
         deps: list[str] = []
         policy = spec.policy
-        if policy == "dwa" or policy in vocabulary.SHIPPED_EXPERTS or policy in vocabulary.BASELINE_POLICIES:
+        if policy == "dwa" or policy in vocabulary.SHIPPED_EXPERTS:
             pass  # built by name in the worker (cenav.eval.policies.NAMED_POLICIES)
+        elif policy in vocabulary.BASELINE_POLICIES:
+            inputs, dep = self._baseline_source(plan, policy, spec.robot, spec.seed, submitted_by)
+            deps += [dep] if dep else []
         elif policy in EXPERT_POLICIES:
             inputs, dep = self._expert_source(plan, policy, spec.seed, submitted_by)
             deps += [dep] if dep else []

@@ -118,7 +118,9 @@ def export_source(store: Store, jobs_dir: Path, job_id: str, tracking_uri: str |
         "adapt": None if adapt is None else _job_dict(adapt),
         "adapt_report": None if adapt is None else _report(jobs_dir, adapt.id, _ADAPT_KEYS),
     }
-    if src is not None and src.kind == "pretrain":  # a GE-only evaluation of a pretrain job's expert
+    if src is not None and src.kind == "pretrain" and src.spec.get("baseline"):  # a Table 2 baseline
+        source["policy_baseline"] = src.spec["baseline"]
+    elif src is not None and src.kind == "pretrain":  # a GE-only evaluation of a pretrain job's expert
         source["policy_expert_kind"] = src.spec.get("expert")
     if not ((train.result or {}).get("provenance") or {}).get("git_commit"):
         source["git_commit"] = _mlflow_commit(tracking_uri, train.mlflow_run_id) or "unknown"

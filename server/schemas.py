@@ -9,6 +9,7 @@ from typing import Annotated, Any, Literal
 from pydantic import BaseModel, ConfigDict, Field, ValidationInfo, field_validator, model_validator
 
 from cenav import vocabulary
+from cenav.models.baselines import BASELINES
 from cenav.results.paper import ROWS as PAPER_ROWS
 
 __all__ = [
@@ -41,6 +42,7 @@ ExpertKind = Literal[vocabulary.EXPERT_KINDS]  # type: ignore[valid-type]
 Preset = Literal[vocabulary.PRESETS]  # type: ignore[valid-type]
 SuiteName = Literal[vocabulary.SUITES]  # type: ignore[valid-type]
 TableName = Literal[vocabulary.TABLES]  # type: ignore[valid-type]
+BaselineName = Literal[vocabulary.BASELINE_POLICIES]  # type: ignore[valid-type]
 JobState = Literal[vocabulary.JOB_STATES]  # type: ignore[valid-type]
 Engine = Literal[vocabulary.ENGINES]  # type: ignore[valid-type]
 MujocoRobot = Literal[vocabulary.MUJOCO_ROBOTS]  # type: ignore[valid-type]
@@ -73,11 +75,34 @@ class _Spec(BaseModel):
 
 
 class PretrainSpec(_Spec):
-    """Stage 1: generate the DWA dataset and train a general expert."""
+    """Stage 1: generate the DWA dataset and train a general expert; with `baseline`, one
+    of Table 2's imitation baselines (bc | dp) for `robot`, trained on the executed DWA
+    command of that robot's own episodes (docs/DESIGN.md "Table 2's imitation baselines")."""
 
     preset: Preset = "quick"
-    expert: ExpertKind = "velflow"
+    expert: ExpertKind = Field(default="velflow", description="architecture (with `baseline`: the baseline's, "
+                                                              "regression for bc, diffusion for dp)")
     seed: Seed = 0
+    baseline: BaselineName | None = Field(default=None, description="train this Table 2 baseline instead "
+                                                                     "of a General Expert")
+    robot: str = Field(default="ideal", min_length=1, max_length=64,
+                       description="'ideal' (the 0.2 m agent of stage 1) or a known robot whose tuned DWA "
+                                   "drives its own plant to make the dataset; a baseline needs a robot")
+    dataset_pairs: int | None = Field(default=None, ge=100, le=100_000_000,
+                                      description="generate until this many pairs (default: the preset's)")
+
+    @model_validator(mode="after")
+    def _baseline_architecture(self) -> PretrainSpec:
+        """A baseline fixes the architecture (BASELINES) and learns one robot's episodes."""
+        if self.baseline is None:
+            return self
+        arch = BASELINES[self.baseline]
+        if "expert" in self.model_fields_set and self.expert != arch:
+            raise ValueError(f"baseline '{self.baseline}' is a {arch} model; leave 'expert' out or give '{arch}'")
+        if self.robot == "ideal":
+            raise ValueError(f"baseline '{self.baseline}' learns one robot's DWA episodes; give 'robot'")
+        self.expert = arch  # type: ignore[assignment]
+        return self
 
 
 class AdaptSpec(_Spec):
@@ -427,3 +452,4 @@ class Vocabulary(BaseModel):
     mujoco_robots: list[str] = Field(description="robots simulated in MuJoCo (evaluate engine 'mujoco', sysid)")
     engines: list[str] = Field(description="evaluation engines")
     policies: list[str] = Field(description="evaluate policies named without a job id (besides variants)")
+    baselines: list[str] = Field(description="Table 2 imitation baselines (pretrain `baseline`, evaluate `policy`)")

@@ -163,17 +163,47 @@ def _user_world_args(spec: dict[str, Any], out_dir: Path) -> dict[str, Any]:
 
 
 def run_pretrain(job: Job, store: Store, reporter: Reporter, out_dir: Path) -> JobOutcome:
-    """`cenav.expert.pretrain.pretrain(PretrainConfig(preset, expert, seed), out_dir, reporter)`."""
+    """`cenav.expert.pretrain.pretrain(PretrainConfig(preset, expert, seed, robot, baseline,
+    dataset_pairs), out_dir, reporter)`. A General Expert is registered (GET /api/experts);
+    a Table 2 baseline (bc | dp) is not an expert: it is installed where an evaluation of
+    policy "bc" | "dp" on that robot loads it (`cenav.models.baselines.baseline_expert_paths`)."""
     from cenav.expert.pretrain import PretrainConfig, pretrain
 
     spec = job.spec
-    res = pretrain(PretrainConfig(preset=spec["preset"], expert=spec["expert"], seed=spec["seed"]),
-                   out_dir, reporter)
+    robot = spec.get("robot") or "ideal"
+    config = PretrainConfig(
+        preset=spec["preset"], expert=spec["expert"], seed=spec["seed"], baseline=spec.get("baseline"),
+        robot=robot if robot == "ideal" else _robot_arg(store, robot, out_dir),
+        dataset_pairs=spec.get("dataset_pairs"),
+    )
+    res = pretrain(config, out_dir, reporter)
     expert_path = str(Path(res.checkpoint).resolve())
     metrics = _float_metrics(res.metrics)
+    files = [Path(expert_path), _write_report(out_dir, res)]
+    if config.baseline is not None:
+        installed = _install_baseline(Path(expert_path), config.baseline, robot)
+        reporter.progress(1.0, f"installed {config.baseline} for {robot} at {installed}")
+        return JobOutcome(metrics=metrics, files=files, result={
+            "expert_path": expert_path, "baseline": config.baseline, "robot": robot, "installed_path": str(installed)})
     expert = store.add_expert(spec["expert"], expert_path, job.id, metrics)
-    return JobOutcome(metrics=metrics, result={"expert_path": expert_path, "expert_id": expert.id},
-                      files=[Path(expert_path), _write_report(out_dir, res)])
+    return JobOutcome(metrics=metrics, result={"expert_path": expert_path, "expert_id": expert.id}, files=files)
+
+
+def _install_baseline(checkpoint: Path, baseline: str, robot: str) -> Path:
+    """Copy a trained baseline to the first place `cenav.models.baselines.baseline_expert_paths`
+    looks (atomically: a concurrent evaluation reads the old file or the new one, never half
+    of one). The copy it replaces stays in its own job's folder."""
+    import os
+    import shutil
+
+    from cenav.models.baselines import baseline_expert_paths
+
+    target = baseline_expert_paths(baseline, robot)[0].resolve()
+    target.parent.mkdir(parents=True, exist_ok=True)
+    tmp = target.with_name(f".{target.name}.{os.getpid()}.tmp")
+    shutil.copyfile(checkpoint, tmp)
+    os.replace(tmp, target)
+    return target
 
 
 def run_adapt(job: Job, store: Store, reporter: Reporter, out_dir: Path) -> JobOutcome:

@@ -182,12 +182,22 @@ WaitOpt = Annotated[bool, typer.Option("--wait", help="wait for the job, with a 
 @submit_app.command("pretrain")
 def submit_pretrain(
     preset: Annotated[str, typer.Option(help=vocab.choices(vocab.PRESETS))] = "quick",
-    expert: Annotated[str, typer.Option(help=vocab.choices(vocab.EXPERT_KINDS))] = "velflow",
+    expert: Annotated[str | None, typer.Option(help=f"{vocab.choices(vocab.EXPERT_KINDS)} (default velflow, "
+                                                    "or the baseline's)")] = None,
+    baseline: Annotated[str | None, typer.Option(help=f"Table 2 baseline {vocab.choices(vocab.BASELINE_POLICIES)} "
+                                                      "instead of a General Expert (needs --robot)")] = None,
+    robot: Annotated[str, typer.Option(help="ideal (the 0.2 m agent) or a robot whose tuned DWA makes the data")] = "ideal",
+    dataset_pairs: Annotated[int | None, typer.Option("--dataset-pairs", help="pairs to generate "
+                                                                               "(default: the preset's)")] = None,
     seed: int = 0, server: ServerOpt = None, json_: JsonOpt = False, key: KeyOpt = None,
     wait: WaitOpt = False,
 ) -> None:
-    """Stage 1: DWA dataset + general expert."""
-    _submit("pretrain", {"preset": preset, "expert": expert, "seed": seed}, server, json_, key, wait)
+    """Stage 1: DWA dataset + general expert; or, with --baseline bc|dp --robot R, Table 2's
+    imitation baseline for R (installed where `submit eval --policy bc --robot R` finds it)."""
+    spec: dict[str, object] = {"preset": preset, "seed": seed, "robot": robot}
+    spec.update({k: v for k, v in (("expert", expert), ("baseline", baseline), ("dataset_pairs", dataset_pairs))
+                 if v is not None})
+    _submit("pretrain", spec, server, json_, key, wait)
 
 
 @submit_app.command("adapt")

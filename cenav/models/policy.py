@@ -8,7 +8,6 @@ GE-only policies "velflow", "regression", "diffusion" (trained checkpoints at
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import torch
@@ -16,7 +15,12 @@ from torch import Tensor, nn
 
 from cenav.embodiments.robot import RobotProfile
 from cenav.errors import ConfigError, NotBuiltError
-from cenav.models.baselines import BASELINE_NAMES, BASELINES
+from cenav.models.baselines import (
+    BASELINE_NAMES,
+    BASELINES,
+    baseline_expert_paths,
+    default_expert_path,
+)
 from cenav.models.checkpoint import load_expert, load_expert_file
 from cenav.sim.observation import Observation
 
@@ -30,20 +34,6 @@ __all__ = [
     "named_expert_policy",
     "shipped_expert_policy",
 ]
-
-
-def default_expert_path(kind: str) -> Path:
-    """Where the named policy `kind` looks for its checkpoint:
-    $CENAV_EXPERTS/<kind>.pt (default runs/experts/<kind>.pt)."""
-    return Path(os.environ.get("CENAV_EXPERTS", "runs/experts")) / f"{kind}.pt"
-
-
-def baseline_expert_paths(baseline: str, robot: str) -> tuple[Path, Path]:
-    """Where the named policy `baseline` ("bc" | "dp") for `robot` looks, in order:
-    $CENAV_EXPERTS/<baseline>-<robot>.pt, then the pretrain folder
-    $CENAV_EXPERTS/<baseline>-<robot>/expert.pt (default $CENAV_EXPERTS = runs/experts)."""
-    file = default_expert_path(f"{baseline}-{robot}")
-    return file, file.with_suffix("") / "expert.pt"
 
 
 class ExpertPolicy:

@@ -8,6 +8,7 @@ service assembles it (`GET /api/results/records/{job_id}` and the experiment exp
      "adapt": <JobPublic of the adapt job whose policy it evaluated> | null,
      "adapt_report": {"history": [{"iteration", "time_s", "sr", ...}], "iterations", "ett_s"} | null,
      "policy_expert_kind": "velflow" (the policy is a pretrain job's expert; optional),
+     "policy_baseline": "bc" | "dp" (the policy is a baseline pretrain job's model; optional),
      "git_commit": "<fallback when a job recorded no provenance>",
      "expert": {"name", "sha256", "path"} | null   (fallback likewise)}
 
@@ -113,7 +114,9 @@ def build_record(source: Mapping[str, Any], method: str | None = None,
     ev_spec, ad_spec = dict(ev.get("spec") or {}), dict((ad or {}).get("spec") or {})
     variant = ad_spec.get("variant") if ad is not None else None
     kind = source.get("policy_expert_kind")  # the policy is a pretrain job's expert: GE-only
-    method = method or method_of(str(ev_spec.get("policy")), variant) or (f"ge-{kind}" if kind else None)
+    baseline = source.get("policy_baseline")  # the policy is a baseline pretrain job's model: bc | dp
+    method = (method or method_of(str(ev_spec.get("policy")), variant) or baseline
+              or (f"ge-{kind}" if kind else None))
     if method is None:
         raise ConfigError(f"job {ev['id']}: cannot tell the method of policy {ev_spec.get('policy')!r}; "
                           f"pass --method ({' | '.join(METHODS)})")

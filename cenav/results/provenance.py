@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from cenav.models.baselines import BASELINE_NAMES
+from cenav.models.baselines import baseline_checkpoint as _baseline_checkpoint
 
 __all__ = ["baseline_checkpoint", "describe_expert", "file_sha256", "git_commit", "job_provenance", "machine_info", "suite_info"]
 
@@ -90,11 +91,10 @@ def suite_info(suite: str) -> dict[str, Any] | None:
 
 
 def baseline_checkpoint(baseline: str, robot: str) -> str | None:
-    """The checkpoint file the named Table 2 baseline ("bc" | "dp") of `robot` loads (the
-    first of `cenav.models.policy.baseline_expert_paths` that exists), or None."""
-    from cenav.models.policy import baseline_expert_paths
-
-    return next((str(p) for p in baseline_expert_paths(baseline, robot) if p.is_file()), None)
+    """The checkpoint file the named Table 2 baseline ("bc" | "dp") of `robot` loads
+    (`cenav.models.baselines.baseline_checkpoint`), or None."""
+    path = _baseline_checkpoint(baseline, robot)
+    return None if path is None else str(path)
 
 
 def job_provenance(kind: str, device: str, expert: str | None = None, suite: str | None = None,

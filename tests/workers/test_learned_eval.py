@@ -169,3 +169,41 @@ def test_a_user_world_spec_is_refused_with_422_naming_the_field(stack: dict) -> 
         resp = client.post("/api/jobs", json={"kind": "evaluate", "spec": spec})
         assert resp.status_code == 422, resp.text
         assert field in resp.text
+
+
+@pytest.mark.slow  # a tiny DWA dataset through the robot's plant, then 30 training steps
+def test_a_baseline_trained_by_a_pretrain_job_is_evaluated_by_name_and_exported_as_bc(stack: dict) -> None:
+    """Table 2 through the service: pretrain {baseline: bc, robot} → an evaluation of policy
+    "bc" queued behind it runs that job's model; the job installs it, so a later evaluation
+    by name loads it with no pretrain; the results file names the method bc."""
+    import hashlib
+
+    from cenav.results.record import ResultRecord
+    from server.results_export import job_record
+
+    client = stack["client"]
+    robot = {**ROBOT, "name": "bc-bot"}
+    assert client.post("/api/robots", json=robot).status_code == 201
+    pre = _submit(client, {"kind": "pretrain", "spec": {"preset": "tiny", "baseline": "bc", "robot": "bc-bot"}})
+    installed = None
+    try:
+        first = _evaluate(stack, {"robot": "bc-bot", "policy": "bc", "suite": "smoke"})
+        assert first["job"]["depends_on"] == [pre]
+        pre_job = client.get(f"/api/jobs/{pre}").json()
+        assert pre_job["state"] == "succeeded", pre_job.get("error")
+        installed = Path(pre_job["result"]["installed_path"])
+        assert installed.name == "bc-bc-bot.pt" and installed.is_file()
+        assert first["run"].data.params["evaluate.policy"] == pre_job["result"]["expert_path"]
+        assert "expert_id" not in pre_job["result"]  # not a General Expert: GET /api/experts does not list it
+        assert pre not in {e["job_id"] for e in client.get("/api/experts").json()["items"]}
+        second = _evaluate(stack, {"robot": "bc-bot", "policy": "bc", "suite": "smoke"})
+        assert second["job"]["depends_on"] == []  # installed: loaded by name
+        prov = second["job"]["result"]["provenance"]["expert"]
+        assert prov["sha256"] == hashlib.sha256(installed.read_bytes()).hexdigest()
+        settings = client.app.state.settings
+        for ev in (first, second):
+            rec = job_record(client.app.state.store, settings.jobs_dir, ev["job"]["id"])
+            assert isinstance(rec, ResultRecord) and rec.method == "bc" and rec.config.robot == "bc-bot"
+    finally:
+        if installed is not None:
+            installed.unlink(missing_ok=True)

@@ -5,7 +5,7 @@ import { age, clear, fmtNum, h, hideBanner, showBanner } from "./dom.js";
 import { FIELDS, validateSpec } from "./validate.js";
 
 const PAGE = 50;
-const NO_VOCAB = { job_kinds: [], job_states: [], variants: [], expert_kinds: [], presets: [], suites: [], tables: [], policies: [], mujoco_robots: [] };
+const NO_VOCAB = { job_kinds: [], job_states: [], variants: [], expert_kinds: [], presets: [], suites: [], tables: [], policies: [], mujoco_robots: [], baselines: [] };
 
 export function stateBadge(state) {
   return h("span", { class: `state state-${state}` }, state);
@@ -73,15 +73,19 @@ function fieldWidget(name, ctx, kind) {
   const vocab = ctx.vocab || NO_VOCAB; // names from GET /api/vocabulary
   switch (name) {
     case "robot": {
+      if (kind === "pretrain") // the data's agent: the ideal 0.2 m disc, or a robot for a baseline
+        return ["robot", select(opts(["ideal", ...(ctx.robots.length ? ctx.robots : ["go2"])]), "ideal")];
       const robots = kind === "experiment" ? ["go2"] : ctx.robots.length ? ctx.robots : ["go2"];
       return ["robot", select(opts(robots), robots.includes("go2") ? "go2" : robots[0])];
     }
+    case "baseline":
+      return ["baseline", select([["", "none (a General Expert)"], ...opts(vocab.baselines || [])], "")];
     case "variant":
       return ["variant", select(opts(vocab.variants), "cenav")];
     case "expert":
       return ["expert", select([["", "none (train one first)"], ...ctx.experts.map((e) => [String(e.id), `${e.id} (${e.kind})`])], "")];
     case "expert_kind":
-      return ["expert", select(opts(vocab.expert_kinds), "velflow")];
+      return ["expert (a baseline sets its own)", select(opts(vocab.expert_kinds), "velflow")];
     case "preset":
       return ["preset", select(opts(vocab.presets), "quick")];
     case "minutes":

@@ -7,7 +7,7 @@
 export const FIELDS = {
   adapt: ["robot", "variant", "expert", "minutes", "iterations", "seed", "num_envs"],
   evaluate: ["robot", "policy", "suite", "seed"],
-  pretrain: ["preset", "expert_kind", "seed"],
+  pretrain: ["preset", "expert_kind", "baseline", "robot", "seed"],
   experiment: ["table", "robot", "minutes", "seeds", "rows", "num_envs"],
   sysid: ["name", "mujoco", "duration", "register_robot", "seed"],
 };
@@ -118,9 +118,23 @@ export function validateSpec(kind, raw, ctx = {}) {
 
   if (kind === "pretrain") {
     oneOf("preset", vocab.presets);
-    const e = String(raw.expert_kind ?? "").trim();
-    if (!vocab.expert_kinds.includes(e)) errors.expert_kind = `expert must be one of ${vocab.expert_kinds.join(", ")}`;
-    else spec.expert = e;
+    const b = String(raw.baseline ?? "").trim();
+    const r = String(raw.robot ?? "ideal").trim() || "ideal";
+    if (b) {
+      // a Table 2 baseline sets its own architecture (bc: regression, dp: diffusion) and
+      // learns one robot's DWA episodes (PretrainSpec)
+      if (!vocab.baselines.includes(b)) errors.baseline = `baseline must be one of ${vocab.baselines.join(", ")} or none`;
+      else spec.baseline = b;
+      if (r === "ideal") errors.robot = "a baseline learns one robot's DWA episodes: choose a robot";
+      else if (robots.length && !robots.includes(r)) errors.robot = `unknown robot "${r}" (known: ${robots.join(", ")})`;
+      else spec.robot = r;
+    } else {
+      const e = String(raw.expert_kind ?? "").trim();
+      if (!vocab.expert_kinds.includes(e)) errors.expert_kind = `expert must be one of ${vocab.expert_kinds.join(", ")}`;
+      else spec.expert = e;
+      if (r !== "ideal" && robots.length && !robots.includes(r)) errors.robot = `unknown robot "${r}" (known: ${robots.join(", ")})`;
+      else spec.robot = r;
+    }
     seed();
   } else if (kind === "adapt") {
     robot(robots);
