@@ -46,20 +46,28 @@ def _axis(value: float | list[float]) -> str:
     return f"{value:.2f}"
 
 
-def _row(profile: RobotProfile, result: TrackingResult) -> dict[str, Any]:
+def _measured(result: TrackingResult) -> dict[str, Any]:
+    """The tracking-protocol columns of one row (fast or MuJoCo robot)."""
     return {
-        "name": profile.name,
-        "engine": "fast",
-        "limits": profile.limits.to_document(),  # s for (-s, s), or [min, max]
-        "radius_m": profile.radius,
         "tracking_error_m": round(result.error_m, 4),
         "final_error_m": round(result.final_error_m, 4),
+        "at_rest_error_m": round(result.rest_error_m, 4),  # a robot that never moves
         "paper_tracking_error_m": result.paper_m,
         "relative_to_paper": (
             None if result.relative_error is None else round(result.relative_error, 4)
         ),
         "num_trials": result.num_trials,
         "seed": result.seed,
+    }
+
+
+def _row(profile: RobotProfile, result: TrackingResult) -> dict[str, Any]:
+    return {
+        "name": profile.name,
+        "engine": "fast",
+        "limits": profile.limits.to_document(),  # s for (-s, s), or [min, max]
+        "radius_m": profile.radius,
+        **_measured(result),
     }
 
 
@@ -84,14 +92,7 @@ def _mujoco_rows(trials: int, seed: int) -> list[dict[str, Any]]:
             "available": True,
             "limits": plant.limits.to_document(),
             "radius_m": plant.radius,
-            "tracking_error_m": round(result.error_m, 4),
-            "final_error_m": round(result.final_error_m, 4),
-            "paper_tracking_error_m": result.paper_m,
-            "relative_to_paper": (
-                None if result.relative_error is None else round(result.relative_error, 4)
-            ),
-            "num_trials": result.num_trials,
-            "seed": result.seed,
+            **_measured(result),
         })
     return rows
 
@@ -99,13 +100,14 @@ def _mujoco_rows(trials: int, seed: int) -> list[dict[str, Any]]:
 def _table(rows: list[dict[str, Any]], title: str) -> Table:
     table = Table(
         title=title,
-        caption="vx, vy in m/s; vyaw in rad/s (s: -s..s); radius and errors in m",
+        caption="vx, vy in m/s; vyaw in rad/s (s: -s..s); radius and errors in m; "
+                "rest: the error of a robot that never moves (a paper value above it needs drift)",
     )
     engines = len({r.get("engine", "fast") for r in rows}) > 1  # the column only when mixed
     table.add_column("robot", no_wrap=True)
     if engines:
         table.add_column("engine", no_wrap=True)
-    for col in ("vx", "vy", "vyaw", "radius", "error", "paper", "vs paper"):
+    for col in ("vx", "vy", "vyaw", "radius", "error", "rest", "paper", "vs paper"):
         table.add_column(col, justify="right", no_wrap=True)
     for r in rows:
         first = [r["name"], r["engine"]] if engines else [r["name"]]
@@ -118,6 +120,7 @@ def _table(rows: list[dict[str, Any]], title: str) -> Table:
             *(_axis(r["limits"][a]) for a in AXIS_NAMES),
             f"{r['radius_m']:.2f}",
             f"{r['tracking_error_m']:.3f}",
+            f"{r['at_rest_error_m']:.3f}",
             "—" if paper is None else f"{paper:.2f}",
             "—" if rel is None else f"{100 * rel:+.1f} %",
         )

@@ -16,6 +16,10 @@ built-in, user-defined or a future MuJoCo one, is measured the same way:
 4. The trial's error is the time-averaged position distance
    e = (1/T) sum_t ||p_achieved(t) - p_ideal(t)|| over the T = 100 steps [m];
    the reported tracking error is the mean of e over trials.
+5. The scale of the protocol: the error of a robot that never moves,
+   e_rest = (1/T) sum_t ||p_ideal(t)|| (same commands). A target above e_rest can only be
+   met by motion in a wrong direction (drift), not by lag or under-tracking alone
+   (docs/DESIGN.md "Table 3 on our robot models").
 
 Commands and plant noise come from generators seeded by `seed`, so a result is
 deterministic for a fixed seed. All trials run as one batch (num_envs = num_trials).
@@ -83,6 +87,8 @@ class TrackingResult:
         error_m: mean over trials of the time-averaged position error [m].
         final_error_m: mean over trials of the position error at the end of the trial [m].
         std_m: std over trials of the time-averaged error [m].
+        rest_error_m: the same error of a robot that stays at rest, mean over trials [m]
+            (module docstring, step 5).
         num_trials: number of trials.
         seed: seed of commands and plant.
         paper_m: the paper's value (Table tab:controller_details), None if not listed.
@@ -93,6 +99,7 @@ class TrackingResult:
     error_m: float
     final_error_m: float
     std_m: float
+    rest_error_m: float
     num_trials: int
     seed: int
     paper_m: float | None
@@ -164,6 +171,7 @@ def tracking_error(
     ideal = torch.zeros(n, 3, device=device)
     achieved = torch.zeros(n, 3, device=device)
     error_sum = torch.zeros(n, device=device)
+    rest_sum = torch.zeros(n, device=device)  # sum_t ||p_ideal(t)||: a robot that never moves
     error = error_sum
     for t in range(protocol.num_steps):  # loop over time; trials are batched
         command = segments[t // protocol.steps_per_segment]
@@ -172,12 +180,14 @@ def tracking_error(
         achieved = _integrate(achieved, velocity, protocol.dt)
         error = (achieved[:, :2] - ideal[:, :2]).norm(dim=1)
         error_sum = error_sum + error
+        rest_sum = rest_sum + ideal[:, :2].norm(dim=1)
     per_trial = error_sum / protocol.num_steps
     return TrackingResult(
         robot=plant.name,
         error_m=float(per_trial.mean()),
         final_error_m=float(error.mean()),
         std_m=float(per_trial.std()) if n > 1 else 0.0,
+        rest_error_m=float((rest_sum / protocol.num_steps).mean()),
         num_trials=n,
         seed=seed,
         paper_m=PAPER_TRACKING_ERROR.get(plant.name),

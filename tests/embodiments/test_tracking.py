@@ -59,3 +59,16 @@ def test_the_protocol_defines_five_two_second_commands_over_ten_seconds() -> Non
     shorter = tracking_error("h1", num_trials=32, protocol=replace(p, duration=4.0))
     longer = tracking_error("h1", num_trials=32, protocol=replace(p, duration=20.0))
     assert shorter.error_m < longer.error_m  # drift accumulates with time
+
+
+def test_a_robot_that_never_moves_scores_the_protocols_rest_error() -> None:
+    """rest_error_m = (1/T) sum_t ||p_ideal(t)||: a plant with zero tracking gain (no noise,
+    no sway) stays at the origin, so its error is exactly that; H1's paper value (1.56 m) is
+    above H1's rest error, which only drift can reach (docs/DESIGN.md)."""
+    base = get_profile("go2")
+    still = replace(base, name="still", controller=ControllerParams(tracking_gain=Axes(0.0, 0.0, 0.0)))
+    result = tracking_error(still, num_trials=32)
+    assert result.error_m == pytest.approx(result.rest_error_m, rel=1e-6) and result.rest_error_m > 0.5
+    h1 = tracking_error("h1")
+    assert h1.rest_error_m < PAPER_TRACKING_ERROR["h1"]
+    assert tracking_error("go2").rest_error_m > PAPER_TRACKING_ERROR["go2"]
