@@ -80,22 +80,46 @@ def suite_calibrate(
     typer.echo(f"wrote {out}")
 
 
+def _numbers(option: str, raw: str, lo: float, hi: float, none_ok: bool = False) -> tuple[float | None, ...]:
+    """Parse a comma-separated list of numbers in [lo, hi] ('none' too with `none_ok`)."""
+    out: list[float | None] = []
+    for item in (x.strip() for x in raw.split(",")):
+        if none_ok and item.lower() == "none":
+            out.append(None)
+            continue
+        try:
+            value = float(item)
+        except ValueError:
+            raise ConfigError(f"{option}: {item!r} is not a number{' or none' if none_ok else ''}") from None
+        if not lo <= value <= hi:
+            raise ConfigError(f"{option}: {value} is outside [{lo}, {hi}]")
+        out.append(value)
+    if not out or len(set(out)) != len(out):
+        raise ConfigError(f"{option} needs distinct values, got {raw!r}")
+    return tuple(out)
+
+
 def dwa_tune(
     robot: Annotated[str, typer.Option(help="robot profile name or profile file")],
     out: Annotated[Path | None, typer.Option(help="JSON file for the search (results/dwa_tuning/ROBOT.json)")] = None,
     pairs: Annotated[int, typer.Option(help="tuning pairs per level")] = 25,
+    margins: Annotated[str, typer.Option(help="safety margins to search [m], comma-separated")] = "0.05,0.1,0.15",
+    caps: Annotated[str, typer.Option(
+        help="speed caps to search [m/s], comma-separated; 'none' = the robot's own limits")] = "none,1.0",
     json_out: JsonFlag = False,
 ) -> None:
     """Search DWA's safety margin, speed cap, motion model and window for a robot on the
     held-out tuning forests (never the evaluation suite); print every row and the best."""
     from cenav.eval.suite import generate_suite
-    from cenav.expert.dwa_tuning import tune_dwa, tuning_suite_spec
+    from cenav.expert.dwa_tuning import tune_dwa, tuning_grid, tuning_suite_spec
 
     if pairs < 1:
         raise ConfigError(f"--pairs must be >= 1, got {pairs}")
+    grid = tuning_grid(_numbers("--margins", margins, lo=0.0, hi=1.0),
+                       _numbers("--caps", caps, lo=0.05, hi=20.0, none_ok=True))
     suite = generate_suite(tuning_suite_spec(pairs))
     with ProgressReporter(f"tuning DWA for {robot}", quiet=json_out) as rep:
-        result = tune_dwa(robot, suite=suite, reporter=rep)
+        result = tune_dwa(robot, grid=grid, suite=suite, reporter=rep)
     if out is not None:
         out.parent.mkdir(parents=True, exist_ok=True)
         out.write_text(json.dumps(result, indent=1) + "\n")

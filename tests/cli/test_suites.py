@@ -37,7 +37,10 @@ def test_suite_check_shows_the_v1_wall_and_warns_for_a_robot_wider_than_the_sele
 
 def test_bad_input_is_one_error_line_and_status_2() -> None:
     for args in (["suite", "check", "--robot", "nobody"], ["suite", "check", "--robot", "go2", "--suite", "nope"],
-                 ["dwa", "tune", "--robot", "go2", "--pairs", "0"]):
+                 ["dwa", "tune", "--robot", "go2", "--pairs", "0"],
+                 ["dwa", "tune", "--robot", "h1", "--caps", "none,fast"],
+                 ["dwa", "tune", "--robot", "h1", "--margins", "0.1,0.1"],
+                 ["dwa", "tune", "--robot", "h1", "--margins", "-0.2"]):
         proc = subprocess.run([sys.executable, "-c", "from cenav.cli.main import app; app()", *args],
                               capture_output=True, text=True, timeout=120)
         assert proc.returncode == 2, (args, proc.stderr)
