@@ -76,6 +76,7 @@ class DWATuning:
 # tests/expert/test_dwa_tuning.py checks each entry is that file's best row).
 TUNED_DWA: dict[str, DWATuning] = {
     "go2": DWATuning(safety_margin=0.15, speed_cap=None, motion_model=True, controller_accel=False),
+    "spot": DWATuning(safety_margin=0.05, speed_cap=None, motion_model=True, controller_accel=False),
 }
 
 

@@ -64,3 +64,25 @@ def test_clearance_is_capped_far_from_boxes() -> None:
     world = _one_box()
     c = world.clearance(torch.tensor([[[5.0, 9.0], [9.5, 5.0]]]), torch.zeros(1, dtype=torch.long), cap=2.0)
     assert c[0].tolist() == pytest.approx([2.0, 2.0])
+
+
+def test_compiled_clearance_equals_eager_for_shapes_off_the_buckets(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The compiled kernel sees the envs padded to a power of two: its result on odd sizes
+    and a strided view of the points (as DWA's rollouts pass) is the eager one."""
+    from cenav.world import kernels
+
+    g = torch.Generator().manual_seed(3)
+    E, P, K, cap = 600, 345, 37, 2.0  # E * P * K above COMPILE_MIN_PAIRS; none a power of two
+    xyz = torch.rand(E, P, 3, generator=g) * 6.0
+    points = xyz[..., :2]  # a strided view, as DWA's rollouts pass
+    boxes = torch.cat([torch.rand(E, K, 2, generator=g) * 6.0, torch.rand(E, K, 2, generator=g) * 0.4 + 0.05,
+                       torch.rand(E, K, 1, generator=g) * math.pi], dim=-1)
+    from cenav.world.geometry import pack_boxes
+
+    geom = pack_boxes(boxes, torch.rand(E, K, generator=g) > 0.2)  # (E, K + 1, 6), dummy rows
+    monkeypatch.setenv("CENAV_COMPILE", "0")
+    eager = kernels.clearance_lists(points, geom, cap)
+    monkeypatch.setenv("CENAV_COMPILE", "1")
+    compiled = kernels.clearance_lists(points, geom, cap)
+    assert "clearance" in kernels._compiled and not kernels._compile_failed
+    assert compiled.shape == (E, P) and torch.allclose(eager, compiled, atol=1e-5)
