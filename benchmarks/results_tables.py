@@ -1,5 +1,5 @@
 """Markdown tables of README.md and docs/DESIGN.md, regenerated from the committed results
-files: the benchmark calibration (`results/calibration/*.json`, `results/dwa_tuning/go2.json`;
+files: the benchmark calibration (`results/calibration/*.json`, `results/dwa_tuning/*.json`;
 docs/DESIGN.md §3 "World"), the paper-scale stage 1 (`results/stage1/*.json`) and the GE-only
 sampling rules (`results/expert_sampling/*.json`; §3 "Sampling the expert").
 
@@ -40,6 +40,25 @@ def tuning_table() -> str:
         label = f"**{r['label']}** (chosen)" if r["tuning"] == best else r["label"]
         lines.append(f"| {label} | {_levels(r['sr'])} | {r['msr']:.2f} | {r['mspl']:.2f} "
                      f"| {r['collisions']} | {r['timeouts']} |")
+    return "\n".join(lines)
+
+
+def robot_tuning_table() -> str:
+    """One row per robot with a committed search (results/dwa_tuning/<robot>.json): the
+    untuned default `DWATuning()` (margin 0.10 m, no cap, motion model, the controller's
+    window) against the chosen row, on the tuning forests."""
+    lines = ["| robot | tuning pairs per level | default DWATuning() mSR (SR per level) "
+             "| chosen tuning | chosen mSR (SR per level) | collisions / timeouts (chosen) |",
+             "|---|---|---|---|---|---|"]
+    default = {"safety_margin": 0.1, "speed_cap": None, "motion_model": True, "controller_accel": True}
+    for path in sorted((RESULTS / "dwa_tuning").glob("*.json")):
+        data = json.loads(path.read_text())
+        rows = {json.dumps(r["tuning"], sort_keys=True): r for r in data["rows"]}
+        base = rows[json.dumps(default, sort_keys=True)]
+        best = rows[json.dumps(data["best"], sort_keys=True)]
+        lines.append(f"| {data['robot']} | {data['pairs'] // 4} | {base['msr']:.3f} ({_levels(base['sr'])}) "
+                     f"| {best['label']} | {best['msr']:.3f} ({_levels(best['sr'])}) "
+                     f"| {best['collisions']} / {best['timeouts']} |")
     return "\n".join(lines)
 
 
@@ -151,7 +170,7 @@ def sim2sim_table() -> str:
     return "\n".join(lines)
 
 
-TABLES = {"sim2sim": sim2sim_table, "worlds": worlds_table, "tuning": tuning_table, "stage1": stage1_table, "sampling": sampling_table}
+TABLES = {"sim2sim": sim2sim_table, "worlds": worlds_table, "tuning": tuning_table, "tuning-robots": robot_tuning_table, "stage1": stage1_table, "sampling": sampling_table}
 
 
 def _replace(text: str, name: str, table: str) -> str:

@@ -91,7 +91,7 @@ class StateEncoder(nn.Module):
 
     def forward(self, scan: Tensor, state: Tensor) -> Tensor:
         """Embedding (E, embed_dim) of scan (E, 144) [m] and state (E, 7)."""
-        dtype = self.mlp[0].weight.dtype
+        dtype = self.cnn[0].weight.dtype  # the first layer that reads the inputs
         x = (scan.to(dtype) / SCAN_RANGE).unsqueeze(1)  # (E, 1, 144)
         feat = self.cnn(x).flatten(1)  # (E, scan_features)
         return self.mlp(torch.cat([feat, normalise_state(state.to(dtype))], dim=1))

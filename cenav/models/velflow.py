@@ -156,8 +156,8 @@ class VelFlow(nn.Module):
     def from_base(self, z: Tensor, ctx: Tensor) -> Tensor:
         """u = f^{-1}(z; ctx), shapes as in `to_base`."""
         u = z
-        for layer, c in zip(reversed(self.layers), ctx.flip(0), strict=True):
-            u = layer.inverse(u, c)
+        for i in reversed(range(len(self.layers))):  # layers L-1 .. 0; ctx[i] is a view, no copy
+            u = self.layers[i].inverse(u, ctx[i])
         return u
 
     def log_prob(self, x: Tensor, scan: Tensor, state: Tensor) -> Tensor:

@@ -35,7 +35,7 @@ from cenav.rl.checkpoint import load_checkpoint, save_checkpoint
 from cenav.rl.env import EnvParams, NavEnv, cenav_reward_fn
 from cenav.rl.guidance import LambdaSchedule, guidance_scale
 from cenav.rl.navrl import navrl_reward_fn
-from cenav.rl.policy import RefinerPolicy, sample_reference
+from cenav.rl.policy import RefinerPolicy, bf16_linear_copy, sample_reference
 from cenav.rl.ppo import PPO, PPOConfig
 from cenav.rl.refiner import ActorCritic, RefinerParams
 from cenav.rl.variants import Variant, get_variant
@@ -172,6 +172,9 @@ class TrainingRun:
                   else cenav_reward_fn(self.plant, config.env.sim.dt))
         self.env = NavEnv(self.plant, config.env, reward, seed=config.seed, device=dev)
         self.expert = expert if expert is not None else _load_expert(config, variant, dev)
+        # v_ref is sampled under bf16 autocast on CPU: from a copy with the casts made once
+        self._sampler = (bf16_linear_copy(self.expert) if self.expert is not None and self._expert_bf16
+                         else self.expert)
         refiner_params = dataclasses.replace(config.refiner, use_reference=variant.uses_expert)
         self.model = ActorCritic(self.plant.limits, refiner_params).to(dev)
         scale = guidance_scale(self.plant.limits)
@@ -247,9 +250,13 @@ class TrainingRun:
 
     def reference(self, scan: torch.Tensor, state: torch.Tensor) -> torch.Tensor:
         """v_ref (E, 3) from the frozen expert, one fresh sample per env (zeros without)."""
-        use_bf16 = self.config.expert_bf16 and torch.device(self.config.device).type == "cpu"
-        with torch.autocast("cpu", dtype=torch.bfloat16, enabled=use_bf16):
-            return sample_reference(self.expert, scan, state, self.ref_generator).float()
+        with torch.autocast("cpu", dtype=torch.bfloat16, enabled=self._expert_bf16):
+            return sample_reference(self._sampler, scan, state, self.ref_generator).float()
+
+    @property
+    def _expert_bf16(self) -> bool:
+        """Whether v_ref is sampled under bf16 autocast (`expert_bf16`, CPU only)."""
+        return self.config.expert_bf16 and torch.device(self.config.device).type == "cpu"
 
     def collect(self) -> dict[str, float]:
         """One rollout of T steps x E envs; returns mean reward terms and episode stats."""

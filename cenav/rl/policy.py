@@ -16,12 +16,27 @@ from cenav.sim.observation import Observation
 
 __all__ = [
     "RefinerPolicy",
+    "bf16_linear_copy",
     "build_refiner",
     "load_expert_beside",
     "load_refiner_policy",
     "refiner_checkpoint_policy",
     "sample_reference",
 ]
+
+
+def bf16_linear_copy(expert: nn.Module) -> nn.Module:
+    """A copy of a frozen expert whose nn.Linear weights and biases are bf16: the cast that
+    bf16 autocast makes of them on every call (frozen weights are not in autocast's cast
+    cache), made once. Under autocast its samples equal the fp32 expert's bit for bit; it
+    saves ~5 of ~55 ms per 1024-env VelFlow sample on one core (docs/DESIGN.md §5)."""
+    import copy
+
+    out = copy.deepcopy(expert)
+    for m in out.modules():
+        if isinstance(m, nn.Linear):
+            m.to(torch.bfloat16)
+    return out
 
 
 def sample_reference(expert: nn.Module | None, scan: Tensor, state: Tensor,
