@@ -42,11 +42,12 @@ def main() -> None:
     ap.add_argument("--runs", type=int, default=3)
     ap.add_argument("--robot", default="go2")
     ap.add_argument("--envs", type=int, default=1024)
+    ap.add_argument("--threads", type=int, default=0, help="torch threads per run (0: torch's default, all cores)")
     ap.add_argument("--out", type=Path, default=None, help="write the JSON report here")
     a = ap.parse_args()
     if a.runs < 1:
         ap.error("--runs must be >= 1")
-    bench_args = ["--robot", a.robot, "--envs", str(a.envs)]
+    bench_args = ["--robot", a.robot, "--envs", str(a.envs)] + (["--threads", str(a.threads)] if a.threads else [])
     trees = {"before": a.before.resolve(), "after": a.after.resolve()}
     runs: dict[str, list[dict]] = {k: [] for k in trees}
     for i in range(a.runs):  # alternate, so that a drift of the machine hits both alike

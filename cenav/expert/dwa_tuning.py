@@ -77,6 +77,8 @@ class DWATuning:
 TUNED_DWA: dict[str, DWATuning] = {
     "go2": DWATuning(safety_margin=0.15, speed_cap=None, motion_model=True, controller_accel=False),
     "spot": DWATuning(safety_margin=0.05, speed_cap=None, motion_model=True, controller_accel=False),
+    # within noise of every other row (2 of 200 episodes): H1's drift defeats DWA (docs/DESIGN.md)
+    "h1": DWATuning(safety_margin=0.1, speed_cap=None, motion_model=False, controller_accel=False),
 }
 
 
