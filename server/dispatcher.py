@@ -38,8 +38,16 @@ from typing import Any
 from server.db.models import FINAL_STATES, Job, utcnow
 from server.db.store import Store
 
-__all__ = ["MAX_WORKER_DEATHS", "NAMESPACE", "RESOURCES", "RESUMABLE_KINDS", "Dispatcher", "actor_name",
-           "checkpoint_path"]
+__all__ = [
+    "MAX_WORKER_DEATHS",
+    "NAMESPACE",
+    "RESOURCES",
+    "RESUMABLE_KINDS",
+    "Dispatcher",
+    "actor_name",
+    "checkpoint_path",
+    "job_resources",
+]
 
 _log = logging.getLogger("server.dispatcher")
 
@@ -55,6 +63,15 @@ RESOURCES: dict[str, dict[str, float]] = {
 }
 # kinds whose entry point resumes from `out/checkpoints/last.pt` (cenav.rl.adapt, cenav.expert.pretrain)
 RESUMABLE_KINDS = ("adapt", "pretrain")
+
+
+def job_resources(job: Job) -> dict[str, float]:
+    """The Ray resources of `job`'s actor: `RESOURCES[kind]`, an adapt job's CPUs being its
+    `spec.threads` (its torch threads, default 1)."""
+    res = dict(RESOURCES[job.kind])
+    if job.kind == "adapt":
+        res["num_cpus"] = float(job.spec.get("threads") or 1)
+    return res
 MAX_WORKER_DEATHS = 3  # a job whose worker died this often (one API lifetime) is not resumed again
 
 
@@ -112,6 +129,7 @@ class Dispatcher:
         self.jobs_dir = Path(jobs_dir)
         self.tracking_uri = tracking_uri
         self.max_running = max_running
+        self._cluster_cpus = float("inf")  # the Ray cluster's CPUs, known once started
         self.cancel_grace_s = cancel_grace_s
         self.poll_interval_s = poll_interval_s
         self.ray_address = ray_address
@@ -131,8 +149,9 @@ class Dispatcher:
         if not ray.is_initialized():
             ray.init(address=self.ray_address, num_cpus=None if self.ray_address else self.ray_num_cpus,
                      include_dashboard=False, namespace="cenav", log_to_driver=False)
+        self._cluster_cpus = float(ray.cluster_resources().get("CPU", 1))
         if self.max_running <= 0:
-            self.max_running = max(1, int(ray.cluster_resources().get("CPU", 1)))
+            self.max_running = max(1, int(self._cluster_cpus))
         self.reconcile()
         self._thread = threading.Thread(target=self._loop, name="cenav-dispatcher", daemon=True)
         self._thread.start()
@@ -347,10 +366,16 @@ class Dispatcher:
                 continue
             if any(s != "succeeded" for s in states) or busy >= self.max_running:
                 continue
+            resources = job_resources(job)
+            if resources["num_cpus"] > self._cluster_cpus:  # Ray would keep it pending forever
+                self.store.finish(job.id, "failed", error=(
+                    f"the job asks for {resources['num_cpus']:g} CPUs (spec.threads); the Ray cluster has "
+                    f"{self._cluster_cpus:g}"))
+                continue
             busy += 1
             name = actor_name(job.id)
             actor = self.actor_class.options(name=name, namespace=NAMESPACE, lifetime="detached",
-                                             **RESOURCES[job.kind]).remote(*self.actor_args)
+                                             **resources).remote(*self.actor_args)
             self.store.mark_dispatched(job.id, name)
             self._tracked[job.id] = _Tracked(actor, actor.run.remote(job.id), job.kind)
             _log.info("dispatched job %s (%s)", job.id, job.kind)

@@ -115,6 +115,8 @@ class AdaptSpec(_Spec):
     iterations: int | None = Field(default=None, gt=0, le=10**7, description="PPO iterations budget")
     seed: Seed = 0
     num_envs: NumEnvs = 1024  # 1024 parallel envs, docs/DESIGN.md §2
+    threads: int = Field(default=1, ge=1, le=256, description="torch threads of the run, and the Ray CPUs it "
+                                                              "holds (default 1: two runs side by side on 2 cores)")
 
     @model_validator(mode="after")
     def _one_budget(self) -> AdaptSpec:

@@ -207,10 +207,14 @@ def _install_baseline(checkpoint: Path, baseline: str, robot: str) -> Path:
 
 
 def run_adapt(job: Job, store: Store, reporter: Reporter, out_dir: Path) -> JobOutcome:
-    """`cenav.rl.adapt.adapt(AdaptConfig(robot, variant, expert, minutes, iterations, seed, num_envs), out_dir, reporter)`."""
+    """`cenav.rl.adapt.adapt(AdaptConfig(robot, variant, expert, minutes, iterations, seed, num_envs), out_dir, reporter)`
+    on `spec.threads` torch threads."""
+    import torch
+
     from cenav.rl.adapt import AdaptConfig, adapt
 
     spec = job.spec
+    torch.set_num_threads(int(spec.get("threads") or 1))  # the job's own process; Ray holds as many CPUs
     cfg = AdaptConfig(robot=_robot_arg(store, spec["robot"], out_dir), variant=spec["variant"],
                       expert=_expert_path(store, job), minutes=float(spec["minutes"] or 0.0),
                       iterations=int(spec["iterations"] or 0), seed=spec["seed"], num_envs=spec["num_envs"])

@@ -208,13 +208,14 @@ def submit_adapt(
     minutes: Annotated[float | None, typer.Option(help="wall-clock budget [min]")] = None,
     iterations: Annotated[int | None, typer.Option(help="PPO iterations (instead of --minutes)")] = None,
     seed: int = 0, num_envs: Annotated[int, typer.Option("--num-envs")] = 1024,
+    threads: Annotated[int, typer.Option(help="torch threads, and the service's CPUs the run holds")] = 1,
     server: ServerOpt = None, json_: JsonOpt = False, key: KeyOpt = None, wait: WaitOpt = False,
 ) -> None:
     """Stage 2: adapt to one robot (60 min unless --minutes/--iterations)."""
     if minutes is None and iterations is None:
         minutes = 60.0
     spec = {"robot": robot, "variant": variant, "expert": expert, "minutes": minutes,
-            "iterations": iterations, "seed": seed, "num_envs": num_envs}
+            "iterations": iterations, "seed": seed, "num_envs": num_envs, "threads": threads}
     _submit("adapt", spec, server, json_, key, wait)
 
 

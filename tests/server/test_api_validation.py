@@ -189,3 +189,22 @@ def test_an_impossible_artifact_name_is_a_clean_404(client: TestClient, name: st
     resp = client.get(f"/api/jobs/{job.id}/artifacts/{name}")
     assert resp.status_code == 404, resp.text
     assert "no file" in resp.json()["detail"] and len(resp.json()["detail"]) < 200
+
+
+def _posted(client: TestClient, spec: dict) -> dict:
+    resp = client.post("/api/jobs", json={"kind": "adapt", "spec": spec})
+    assert resp.status_code == 201, resp.text
+    return resp.json()
+
+
+def test_an_adapt_job_holds_as_many_ray_cpus_as_its_threads(client: TestClient) -> None:
+    from server.dispatcher import job_resources
+
+    store = client.app.state.store
+    one = _posted(client, {"robot": "go2", "variant": "pure-rl", "iterations": 1})
+    two = _posted(client, {"robot": "go2", "variant": "pure-rl", "iterations": 1, "threads": 2})
+    assert one["spec"]["threads"] == 1
+    assert job_resources(store.get_job(one["id"]))["num_cpus"] == 1.0
+    assert job_resources(store.get_job(two["id"]))["num_cpus"] == 2.0
+    resp = client.post("/api/jobs", json={"kind": "adapt", "spec": {"robot": "go2", "iterations": 1, "threads": 0}})
+    assert resp.status_code == 422 and "threads" in resp.text

@@ -69,3 +69,4 @@ def test_an_installed_baseline_is_evaluated_by_name_without_a_pretrain(
     ev = _post(client, "evaluate", {"robot": "spot", "policy": "dp", "suite": "smoke"})
     assert ev["depends_on"] == []
     assert client.get("/api/jobs").json()["total"] == 1
+

@@ -74,6 +74,10 @@ def test_a_bad_budget_is_shown_next_to_its_field_and_never_sent(live_server, pag
     page.click("#submit-btn")
     assert "exactly one of minutes or iterations" in page.inner_text("#err-iterations")
     assert page.inner_text("#err-minutes") == ""
+    page.fill("#f-iterations", "")
+    page.fill("#f-threads", "0")
+    page.click("#submit-btn")
+    assert "threads must be an integer in 1..256" in page.inner_text("#err-threads")
     assert posts == []
     assert page.console_log.errors == []
 

@@ -99,3 +99,13 @@ def test_killing_the_worker_process_fails_the_job_with_the_reason(live: TestClie
     done = _wait_state(live, job["id"], {"cancelled", "failed", "succeeded"}, 30)
     assert done["state"] == "failed"
     assert "worker lost" in done["error"]
+
+
+def test_an_adapt_job_asking_for_more_cpus_than_the_cluster_has_fails_saying_so(live: TestClient) -> None:
+    body = {"kind": "adapt", "spec": {"robot": "go2", "variant": "pure-rl", "iterations": 1, "num_envs": 8,
+                                      "threads": 64}}
+    resp = live.post("/api/jobs", json=body)
+    assert resp.status_code == 201, resp.text
+    done = _wait_state(live, resp.json()["id"], {"cancelled", "failed", "succeeded"}, 30)
+    assert done["state"] == "failed"  # not pending in Ray forever
+    assert "asks for 64 CPUs (spec.threads); the Ray cluster has 2" in done["error"]

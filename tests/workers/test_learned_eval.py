@@ -133,9 +133,10 @@ def test_a_robot_added_by_post_runs_evaluate_and_adapt_jobs_with_its_name_logged
     assert params["robot"] == "crate-bot"  # the worker's param: the name
     assert params["evaluate.robot"].endswith("robot_crate-bot.yaml")  # the library's: the file it read
     adapt_id = _submit(client, {"kind": "adapt", "spec": {"robot": "crate-bot", "variant": "pure-rl",
-                                                          "iterations": 1, "num_envs": 8}})
+                                                          "iterations": 1, "num_envs": 8, "threads": 2}})
     job = stack["finished"](client, adapt_id, timeout=400)
     assert job["state"] == "succeeded", job.get("error")
+    assert job["result"]["provenance"]["machine"]["threads"] == 2  # spec.threads reached torch
     params = _mlflow_run(stack, job).data.params
     assert params["robot"] == "crate-bot" and params["adapt.robot"].endswith("robot_crate-bot.yaml")
     # the refiner this service job trained, evaluated by its job id

@@ -96,6 +96,8 @@ function fieldWidget(name, ctx, kind) {
       return ["seed", text("0", "numeric")];
     case "num_envs":
       return ["num_envs", text("1024", "numeric")];
+    case "threads":
+      return ["threads", text("1", "numeric")];
     case "policy": {
       const list = h("datalist", { id: "policy-options" }, [...vocab.policies, ...vocab.variants].map((p) => h("option", { value: p })));
       const input = text("dwa", "text", `${vocab.policies.join(", ")}, a variant or a job id`);

@@ -5,7 +5,7 @@
 
 /** Fields shown in the submit form for each kind, in order. */
 export const FIELDS = {
-  adapt: ["robot", "variant", "expert", "minutes", "iterations", "seed", "num_envs"],
+  adapt: ["robot", "variant", "expert", "minutes", "iterations", "seed", "num_envs", "threads"],
   evaluate: ["robot", "policy", "suite", "seed"],
   pretrain: ["preset", "expert_kind", "baseline", "robot", "seed"],
   experiment: ["table", "robot", "minutes", "seeds", "rows", "num_envs"],
@@ -156,6 +156,12 @@ export function validateSpec(kind, raw, ctx = {}) {
     spec.iterations = iterations;
     seed();
     numEnvs();
+    if (blank(raw.threads)) spec.threads = 1;
+    else {
+      const t = parseInt10(raw.threads);
+      if (!Number.isInteger(t) || t < 1 || t > 256) errors.threads = "threads must be an integer in 1..256";
+      else spec.threads = t;
+    }
   } else if (kind === "evaluate") {
     robot(robots);
     const p = String(raw.policy ?? "").trim();
