@@ -79,6 +79,9 @@ TUNED_DWA: dict[str, DWATuning] = {
     "spot": DWATuning(safety_margin=0.05, speed_cap=None, motion_model=True, controller_accel=False),
     # within noise of every other row (2 of 200 episodes): H1's drift defeats DWA (docs/DESIGN.md)
     "h1": DWATuning(safety_margin=0.1, speed_cap=None, motion_model=False, controller_accel=False),
+    "magicdog": DWATuning(safety_margin=0.05, speed_cap=1.0, motion_model=True, controller_accel=False),
+    # within noise of the default (0.700 vs 0.695): the quadrotor's controller barely lags
+    "hummingbird": DWATuning(safety_margin=0.1, speed_cap=None, motion_model=False, controller_accel=True),
 }
 
 
