@@ -101,7 +101,7 @@ def _table(rows: list[dict[str, Any]], title: str) -> Table:
     table = Table(
         title=title,
         caption="vx, vy in m/s; vyaw in rad/s (s: -s..s); radius and errors in m; "
-                "rest: the error of a robot that never moves (a paper value above it needs drift)",
+                "rest: the error of a robot that never moves (a value above it needs motion off the path)",
     )
     engines = len({r.get("engine", "fast") for r in rows}) > 1  # the column only when mixed
     table.add_column("robot", no_wrap=True)

@@ -17,9 +17,10 @@ built-in, user-defined or a future MuJoCo one, is measured the same way:
    e = (1/T) sum_t ||p_achieved(t) - p_ideal(t)|| over the T = 100 steps [m];
    the reported tracking error is the mean of e over trials.
 5. The scale of the protocol: the error of a robot that never moves,
-   e_rest = (1/T) sum_t ||p_ideal(t)|| (same commands). A target above e_rest can only be
-   met by motion in a wrong direction (drift), not by lag or under-tracking alone
-   (docs/DESIGN.md "Table 3 on our robot models").
+   e_rest = (1/T) sum_t ||p_ideal(t)|| (same commands). Under-tracking alone (a gain in
+   [0, 1] on the commanded velocity) stays below it; a target above it needs motion off the
+   commanded path: drift, or heading errors large enough to turn the path (docs/DESIGN.md
+   "Table 3 on our robot models" measures which it takes for H1).
 
 Commands and plant noise come from generators seeded by `seed`, so a result is
 deterministic for a fixed seed. All trials run as one batch (num_envs = num_trials).

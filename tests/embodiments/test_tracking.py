@@ -64,7 +64,7 @@ def test_the_protocol_defines_five_two_second_commands_over_ten_seconds() -> Non
 def test_a_robot_that_never_moves_scores_the_protocols_rest_error() -> None:
     """rest_error_m = (1/T) sum_t ||p_ideal(t)||: a plant with zero tracking gain (no noise,
     no sway) stays at the origin, so its error is exactly that; H1's paper value (1.56 m) is
-    above H1's rest error, which only drift can reach (docs/DESIGN.md)."""
+    above H1's rest error (docs/DESIGN.md)."""
     base = get_profile("go2")
     still = replace(base, name="still", controller=ControllerParams(tracking_gain=Axes(0.0, 0.0, 0.0)))
     result = tracking_error(still, num_trials=32)
