@@ -100,14 +100,13 @@ def _mujoco_rows(trials: int, seed: int) -> list[dict[str, Any]]:
 def _table(rows: list[dict[str, Any]], title: str) -> Table:
     table = Table(
         title=title,
-        caption="vx, vy in m/s; vyaw in rad/s (s: -s..s); radius and errors in m; "
-                "rest: the error of a robot that never moves (a value above it needs motion off the path)",
+        caption="vx, vy in m/s; vyaw in rad/s (s: -s..s); radius and errors in m",
     )
     engines = len({r.get("engine", "fast") for r in rows}) > 1  # the column only when mixed
     table.add_column("robot", no_wrap=True)
     if engines:
         table.add_column("engine", no_wrap=True)
-    for col in ("vx", "vy", "vyaw", "radius", "error", "rest", "paper", "vs paper"):
+    for col in ("vx", "vy", "vyaw", "radius", "error", "paper", "vs paper"):
         table.add_column(col, justify="right", no_wrap=True)
     for r in rows:
         first = [r["name"], r["engine"]] if engines else [r["name"]]
@@ -120,11 +119,21 @@ def _table(rows: list[dict[str, Any]], title: str) -> Table:
             *(_axis(r["limits"][a]) for a in AXIS_NAMES),
             f"{r['radius_m']:.2f}",
             f"{r['tracking_error_m']:.3f}",
-            f"{r['at_rest_error_m']:.3f}",
             "—" if paper is None else f"{paper:.2f}",
             "—" if rel is None else f"{100 * rel:+.1f} %",
         )
     return table
+
+
+def _rest_notes(rows: list[dict[str, Any]]) -> list[str]:
+    """A line for each row whose paper value exceeds the protocol's error of a robot at rest
+    (`TrackingResult.rest_error_m`): under-tracking alone cannot reach it."""
+    return [
+        f"{r['name']}: the paper's {r['paper_tracking_error_m']:.2f} m is above the error of a robot at rest "
+        f"({r['at_rest_error_m']:.3f} m): only motion off the commanded path (drift, large heading errors) reaches it"
+        for r in rows
+        if r.get("paper_tracking_error_m") is not None and r["paper_tracking_error_m"] > r["at_rest_error_m"]
+    ]
 
 
 def robots(
@@ -154,6 +163,8 @@ def robots(
         return
     title = "Robots: tracking error vs Table tab:controller_details"
     Console().print(_table(rows + physical, title))
+    for line in _rest_notes(rows + physical):
+        typer.echo(line)
 
 
 def _post_robot(document: dict[str, Any], server: str | None) -> dict[str, Any] | None:
@@ -226,6 +237,8 @@ def tracking_error_cmd(
         emit_json(row)
         return
     Console().print(_table([row], f"Tracking error of '{prof.name}'"))
+    for line in _rest_notes([row]):
+        typer.echo(line)
 
 
 def register(app: typer.Typer) -> None:

@@ -35,6 +35,11 @@ def test_tracking_error_measures_one_robot_or_a_profile_file(tmp_path: Path) -> 
     assert result.exit_code == 0, result.output
     row = json.loads(result.output)
     assert row["name"] == "h1" and row["paper_tracking_error_m"] == 1.56
+    assert row["at_rest_error_m"] < 1.56  # H1's paper value is above the error of a robot at rest
+    table = runner.invoke(_app, ["tracking-error", "--robot", "h1", "--trials", "64"])
+    assert "h1: the paper's 1.56 m is above the error of a robot at rest" in table.output
+    quiet = runner.invoke(_app, ["tracking-error", "--robot", "go2", "--trials", "64"])
+    assert "robot at rest" not in quiet.output  # go2's 0.52 m is below its rest error
     path = tmp_path / "bot.json"
     path.write_text(json.dumps(profile_to_dict(get_profile("go2")) | {"name": "bot"}))
     custom = runner.invoke(_app, ["tracking-error", "--profile", str(path), "--json"])
