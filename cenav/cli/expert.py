@@ -54,6 +54,14 @@ def pretrain_cmd(
     ] = 1e-3,
     checkpoint_every: Annotated[int, typer.Option(help="Steps between checkpoints and validations.")] = 250,
     val_batches: Annotated[int, typer.Option(help="Held-out batches per validation (fixed across validations).")] = 16,
+    execute: Annotated[
+        str | None,
+        typer.Option(help="Command that drives the agent while recording: best (DWA's argmax) | kept (a kept candidate drawn uniformly per step). Default: kept, best for a baseline."),
+    ] = None,
+    velocity_dropout: Annotated[
+        float | None,
+        typer.Option(help="Share of training pairs whose velocity input is zeroed (against copying the velocity), in [0, 1). Default: 0.5, 0 for a baseline."),
+    ] = None,
     json_out: Annotated[bool, typer.Option("--json", help="Print the result as JSON.")] = False,
 ) -> None:
     """Generate (or reuse) the DWA expert dataset and train a stage-1 expert on it.
@@ -73,7 +81,8 @@ def pretrain_cmd(
         batch_size=batch_size, num_threads=threads, time_budget_s=time_budget,
         dataset_dir=str(dataset) if dataset else None, robot=robot, baseline=baseline,
         dataset_pairs=dataset_pairs, patience=patience, checkpoint_every=checkpoint_every,
-        val_batches=val_batches, min_improvement=min_improvement,
+        val_batches=val_batches, min_improvement=min_improvement, execute=execute,
+        velocity_dropout=velocity_dropout,
     )
     config.validate()
     label = f"{baseline}-{robot}" if baseline else kind
@@ -158,6 +167,11 @@ def diagnose_cmd(
         typer.echo(f"  expert {rule:8s} {v['near']:6.1%} {v['far']:6.1%}")
     if "nll" in report:
         typer.echo(f"  held-out NLL of the kept set: near {report['nll']['near']:.3f}, far {report['nll']['far']:.3f}")
+    err = report["kept_mean_error"]
+    typer.echo("  |command - mean kept command|, vx / vy / vyaw   near                 far")
+    for label, key in (("expert mean", "expert"), ("current velocity", "copy_velocity")):
+        near, far = (" / ".join(f"{x:.3f}" for x in err[key][w]) for w in ("near", "far"))
+        typer.echo(f"  {label:17s} {near:>34s}   {far}")
 
 
 def _load_any(name_or_path: str, kind: str | None = None) -> torch.nn.Module:
@@ -326,7 +340,9 @@ def ship_cmd(
     spec = get_suite(suite)
     info = {
         "dataset": {"preset": ds.params.get("preset", {}).get("name"), "checksum": ds.checksum,
-                    "pairs": ds.num_pairs, "states": ds.num_states, "labels": ds.params.get("labels", "kept")},
+                    "pairs": ds.num_pairs, "states": ds.num_states, "labels": ds.params.get("labels", "kept"),
+                    "execute": ds.params.get("execute", "best")},
+        "velocity_dropout": extra.get("velocity_dropout", config.get("velocity_dropout") or 0.0),
         "suite": {"name": spec.name, "version": spec.version, "checksum": spec.checksum},
         "heldout_loss": metrics[loss],
         "loss_name": loss.removeprefix("val/"),

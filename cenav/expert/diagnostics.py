@@ -10,7 +10,11 @@ held-out states of the dataset:
   state, the only geometry the expert sees). The same test is applied to DWA's kept
   commands of the state (the reference) and to `samples` expert commands per state at
   each temperature;
-- held-out NLL (VelFlow) of the kept commands, split near / far.
+- held-out NLL (VelFlow) of the kept commands, split near / far;
+- the copycat test: per state, |expert mean command - mean kept command| per axis (the
+  expert's `samples` at T = 1; the regression's output) against |current velocity - mean
+  kept command|. DWA's kept set lies in a dynamic window around the current velocity, so
+  copying the velocity already comes close; an expert that reads its scan must beat it.
 """
 
 from __future__ import annotations
@@ -57,7 +61,8 @@ def expert_diagnostics(
 
     Returns a JSON-ready dict: {"states", "near_threshold_m", "near_share", "kept_unsafe"
     {"near", "far"}, "samples_unsafe" {"T=1.0": {"near", "far"}, ...}, "nll" {"near",
-    "far"} (VelFlow only), "mean_kept_per_state"}.
+    "far"} (VelFlow only), "mean_kept_per_state", "kept_mean_error" {"expert", "copy_velocity"}
+    each {"near", "far"}: mean absolute error per axis (vx, vy, vyaw)}.
     """
     rng = np.random.default_rng(seed)
     scans, states, kept = [], [], []
@@ -93,7 +98,17 @@ def expert_diagnostics(
         "kept_unsafe": {"near": share(kept_rate, is_near), "far": share(kept_rate, ~is_near)},
         "samples_unsafe": {},
     }
+    kept_mean = (pad * valid[..., None]).sum(1) / valid.sum(1, keepdim=True).float()  # (E, 3)
+
+    def axis_error(pred: Tensor) -> dict[str, list[float]]:
+        err = (pred - kept_mean).abs()  # (E, 3)
+        return {k: err[w].mean(0).tolist() if bool(w.any()) else [float("nan")] * 3
+                for k, w in (("near", is_near), ("far", ~is_near))}
+
     with torch.no_grad():
+        torch.manual_seed(seed)
+        expert_mean = model.sample(scan, state, n=samples).mean(1)  # (E, 3) at the model's own rule
+        out["kept_mean_error"] = {"expert": axis_error(expert_mean), "copy_velocity": axis_error(state[:, 3:6])}
         for t in temperatures:  # a few sampling rules
             kwargs = {"temperature": t} if getattr(model, "kind", "") == "velflow" else {}
             torch.manual_seed(seed)

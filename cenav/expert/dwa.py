@@ -21,9 +21,10 @@ import torch
 from torch import Tensor
 
 from cenav.embodiments.plant import VelocityLimits
+from cenav.errors import ConfigError
 from cenav.sim.observation import Observation
 
-__all__ = ["DWAParams", "DWAPlan", "DWAPlanner", "DWAPolicy", "dynamic_window", "rollout"]
+__all__ = ["EXECUTE", "DWAParams", "DWAPlan", "DWAPlanner", "DWAPolicy", "dynamic_window", "executed_command", "rollout"]
 
 
 @dataclass(frozen=True)
@@ -339,19 +340,44 @@ class DWAPlanner:
         return DWAPlan(best=best, candidates=cand, scores=score, keep=keep, admissible=admissible)
 
 
+# Which command of a plan drives the agent: DWA's argmax, or one kept candidate drawn
+# uniformly (the policy VelFlow imitates; docs/DESIGN.md §3 "Which command DWA executes").
+EXECUTE = ("best", "kept")
+
+
+def executed_command(plan: DWAPlan, execute: str, gen: torch.Generator) -> Tensor:
+    """The command (E, 3) that drives the agent: `plan.best` ("best"), or ("kept") one kept
+    candidate per env drawn uniformly, P(c) = keep_c / sum(keep); an env with no kept
+    candidate executes `plan.best` (DWA's fallback when nothing is admissible)."""
+    if execute == "best":
+        return plan.best
+    w = plan.keep.float()  # (E, C)
+    none = w.sum(1) == 0
+    w[none] = 1.0  # any row; replaced by best below
+    pick = torch.multinomial(w.cpu(), 1, generator=gen)[:, 0].to(w.device)  # (E,)
+    cmd = plan.candidates[torch.arange(w.shape[0], device=w.device), pick]
+    return torch.where(none[:, None], plan.best, cmd)
+
+
 class DWAPolicy:
-    """DWA as a `cenav.policy.Policy`: the command is `DWAPlanner.plan(obs).best`.
+    """DWA as a `cenav.policy.Policy`: the command is `DWAPlanner.plan(obs).best`, or with
+    `execute="kept"` a kept candidate drawn uniformly per step (`executed_command`).
 
     With `limits` (and accelerations / radius in `params`) taken from a robot profile this is
     the paper's baseline "DWA tuned to the robot" (§4 Main Results).
     """
 
-    def __init__(self, params: DWAParams = DWAParams(), limits: VelocityLimits | None = None):
+    def __init__(self, params: DWAParams = DWAParams(), limits: VelocityLimits | None = None,
+                 execute: str = "best", seed: int = 0):
+        if execute not in EXECUTE:
+            raise ConfigError(f"execute must be one of {list(EXECUTE)}, got {execute!r}")
         self.planner = DWAPlanner(params, limits)
+        self.execute = execute
+        self.gen = torch.Generator().manual_seed(seed)
 
     def reset(self, mask: Tensor | None = None) -> None:
         """DWA has no per-env memory (it reads the current velocity from the observation)."""
 
     def act(self, obs: Observation) -> Tensor:
         """Commands (E, 3) (vx [m/s], vy [m/s], vyaw [rad/s])."""
-        return self.planner.plan(obs).best
+        return executed_command(self.planner.plan(obs), self.execute, self.gen)

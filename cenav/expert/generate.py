@@ -2,7 +2,7 @@
 
 Each shard is an independent batched rollout (its own seed, worlds and start-goal pairs):
 DWA with the general constraints of Table tab:dwa_params plans for every env, the IdealPlant
-(0.2 m disc) executes the best command, and every visited state is stored with EVERY kept
+(0.2 m disc) executes the best command (or a kept one, `execute` below), and every visited state is stored with EVERY kept
 candidate (Score >= (1 - delta) Score_max). Trajectories that collide or time out are
 dropped as a whole; the bookkeeping is by episode ids and masks, not per-env loops.
 
@@ -13,6 +13,12 @@ acceleration limits; its velocity limits) and the agent is driven through the ro
 (`make_plant(robot, ...)`), so the stored states carry its tracking imperfections. With
 `labels="best"` each state stores the single executed command `DWAPlan.best` (plain
 behaviour cloning) instead of the kept set.
+
+Which command is executed (`execute`, docs/DESIGN.md §3 "Which command DWA executes"): the paper
+keeps every near-best candidate as a label but does not say which one drives the agent.
+"best" executes `DWAPlan.best` (the classical planner); "kept" executes one kept candidate
+drawn uniformly per step, so the data's states are those of the policy VelFlow learns (a
+sampler of the kept set), not those of the argmax planner.
 """
 
 from __future__ import annotations
@@ -33,7 +39,7 @@ from cenav.embodiments.plant import Plant
 from cenav.embodiments.profiles import resolve_profile
 from cenav.errors import ConfigError
 from cenav.expert.dataset import DatasetWriter, ShardedDataset
-from cenav.expert.dwa import DWAParams, DWAPlanner
+from cenav.expert.dwa import EXECUTE, DWAParams, DWAPlanner, executed_command
 from cenav.expert.dwa_tuning import dwa_params_for
 from cenav.reporting import Cancelled, NullReporter, Reporter
 from cenav.sim.nav_sim import NavSim, SimParams
@@ -43,11 +49,13 @@ from cenav.world.sampling import sample_start_goal
 from cenav.world.world import World, concat_worlds
 
 __all__ = [
+    "EXECUTE",
     "LABELS",
     "PRESETS",
     "DatasetPreset",
     "GenerationStats",
     "ShardRollout",
+    "default_execute",
     "generate_dataset",
     "get_preset",
     "robot_dwa_params",
@@ -209,6 +217,7 @@ def rollout_shard(
     device: torch.device | str = "cpu",
     robot: str = "ideal",
     labels: str = "kept",
+    execute: str | None = None,
 ) -> ShardRollout:
     """Generate one shard: batched DWA episodes (envs batched, loop over time steps); new
     episodes start until `pairs_per_shard` pairs are committed or in flight, then the running
@@ -216,9 +225,10 @@ def rollout_shard(
 
     `robot` != "ideal" drives the agent through that robot's plant (DWA plans with the
     plant's velocity limits); `labels` is "kept" (every kept candidate per state) or "best"
-    (the executed command only, one action per state)."""
-    if labels not in LABELS:
-        raise ConfigError(f"labels must be one of {list(LABELS)}, got {labels!r}")
+    (the executed command only, one action per state); `execute` is "best" or "kept" (see
+    `executed_command`; None: `default_execute(labels)`)."""
+    execute = default_execute(labels) if execute is None else execute
+    _check_choices(labels, execute)
     gen = torch.Generator().manual_seed(seed)
     world = shard_worlds(preset, seed).to(device)
     E = preset.num_envs
@@ -240,10 +250,11 @@ def rollout_shard(
     while steps < preset.max_shard_steps and bool(active.any()):  # over time; envs batched
         steps += 1
         plan = planner.plan(obs)
+        command = executed_command(plan, execute, gen)
         if labels == "best":  # one label per recorded state: the executed command
             keep = active[:, None]  # (E, 1)
             env_i = active.nonzero(as_tuple=True)[0]
-            actions.append(plan.best[env_i])
+            actions.append(command[env_i])
         else:
             keep = plan.keep & active[:, None]  # (E, C)
             env_i, cand_i = keep.nonzero(as_tuple=True)
@@ -255,7 +266,7 @@ def rollout_shard(
         rows += E
         ep_pairs += keep.sum(1)
 
-        res = sim.step(plan.best)
+        res = sim.step(command)
         ep_steps += 1
         done = active & (res.collided | res.reached | (ep_steps >= preset.max_episode_steps))
         won = done & res.reached & ~res.collided
@@ -303,16 +314,35 @@ def _compact(
     )
 
 
+def default_execute(labels: str) -> str:
+    """The executed command when none is named: a kept candidate for a multi-modal dataset
+    (labels "kept", the General Expert's data: docs/DESIGN.md §3 "Which command DWA
+    executes"), DWA's argmax for a baseline's dataset (labels "best": BC / DP imitate what
+    DWA executes, paper §4)."""
+    return "kept" if labels == "kept" else "best"
+
+
+def _check_choices(labels: str, execute: str) -> None:
+    """ConfigError naming a bad `labels` or `execute`."""
+    if labels not in LABELS:
+        raise ConfigError(f"labels must be one of {list(LABELS)}, got {labels!r}")
+    if execute not in EXECUTE:
+        raise ConfigError(f"execute must be one of {list(EXECUTE)}, got {execute!r}")
+
+
 def generation_params(
-    preset: DatasetPreset, dwa: DWAParams, seed: int, robot: str = "ideal", labels: str = "kept"
+    preset: DatasetPreset, dwa: DWAParams, seed: int, robot: str = "ideal", labels: str = "kept",
+    execute: str = "best",
 ) -> dict[str, object]:
-    """What the manifest records (and compares to decide on reuse). `robot` and `labels` are
-    recorded only when not the defaults, so ideal-agent datasets keep their manifests."""
+    """What the manifest records (and compares to decide on reuse). `robot`, `labels` and
+    `execute` are recorded only when not the defaults, so older datasets keep their manifests."""
     params: dict[str, object] = {"preset": asdict(preset), "dwa": asdict(dwa), "seed": seed, "sim_dt": dwa.dt}
     if robot != "ideal":
         params["robot"] = robot
     if labels != "kept":
         params["labels"] = labels
+    if execute != "best":
+        params["execute"] = execute
     return params
 
 
@@ -349,6 +379,7 @@ def generate_dataset(
     device: torch.device | str = "cpu",
     robot: str = "ideal",
     labels: str = "kept",
+    execute: str | None = None,
 ) -> tuple[ShardedDataset, GenerationStats]:
     """Generate (or resume, or reuse) the expert dataset of `preset` in `out_dir`.
 
@@ -360,15 +391,16 @@ def generate_dataset(
 
     `robot` ("ideal" or a robot name such as "go2") picks the plant that executes DWA's
     commands and, when `dwa` is None, DWA's tuning (`robot_dwa_params`); `labels` is "kept"
-    or "best" (see `rollout_shard`). Both are in the manifest: a dataset of another robot or
-    labelling is refused like any other parameter change. ConfigError for an unknown robot.
+    or "best", `execute` "best" | "kept" | None (see `rollout_shard`). All are in the manifest: a
+    dataset of another robot, labelling or execution is refused like any other parameter
+    change. ConfigError for an unknown robot.
     """
     reporter = reporter or NullReporter()
-    if labels not in LABELS:
-        raise ConfigError(f"labels must be one of {list(LABELS)}, got {labels!r}")
+    execute = default_execute(labels) if execute is None else execute
+    _check_choices(labels, execute)
     robot_dwa = robot_dwa_params(robot)  # ConfigError for an unknown robot, before any write
     dwa = dwa if dwa is not None else robot_dwa
-    params = generation_params(preset, dwa, seed, robot, labels)
+    params = generation_params(preset, dwa, seed, robot, labels, execute)
     params = _keep_stored_target(Path(out_dir), params)
     writer = DatasetWriter(out_dir, params, overwrite=overwrite)
     stats = GenerationStats(shards_reused=len(writer.shards))
@@ -379,7 +411,7 @@ def generate_dataset(
             raise Cancelled("dataset generation cancelled")
         ts = time.perf_counter()
         s = shard_seed(seed, k)
-        roll = rollout_shard(preset, dwa, s, device, robot=robot, labels=labels)
+        roll = rollout_shard(preset, dwa, s, device, robot=robot, labels=labels, execute=execute)
         if len(roll.action) == 0:
             raise ConfigError(
                 f"shard {k}: no successful DWA episode in {roll.steps} steps "

@@ -21,17 +21,25 @@ import torch
 
 from cenav.errors import ConfigError
 from cenav.expert.dataset import ShardedDataset
-from cenav.expert.generate import GenerationStats, generate_dataset, get_preset
+from cenav.expert.generate import (
+    EXECUTE,
+    GenerationStats,
+    default_execute,
+    generate_dataset,
+    get_preset,
+)
 from cenav.models.baselines import BASELINES
 from cenav.models.checkpoint import build_expert, save_expert
 from cenav.models.expert import EXPERT_KINDS, ExpertBatch
 from cenav.reporting import Cancelled, NullReporter, Reporter
 
-__all__ = ["LOSS_NAMES", "TRAIN_STEPS", "PretrainConfig", "PretrainResult", "pretrain"]
+__all__ = ["GE_VELOCITY_DROPOUT", "LOSS_NAMES", "TRAIN_STEPS", "PretrainConfig", "PretrainResult", "drop_velocity", "pretrain"]
 
 _log = logging.getLogger(__name__)
 
 LOSS_NAMES = {"velflow": "nll", "regression": "mse", "diffusion": "denoise"}
+# Velocity dropout of a General Expert's training (docs/DESIGN.md §3 "The copycat expert").
+GE_VELOCITY_DROPOUT = 0.5
 # optimisation steps per preset when PretrainConfig.steps is None
 TRAIN_STEPS = {"tiny": 30, "quick": 1500, "paper": 200_000}
 
@@ -71,6 +79,17 @@ class PretrainConfig:
             patience the written expert is the best-validated one, not the last.
         min_improvement: the held-out loss decrease (in loss units: nats for nll) that
             counts as an improvement.
+        velocity_dropout: share of the training pairs whose velocity input (state[3:6]:
+            vx, vy, vyaw) is zeroed, a fresh draw per step (past-motion dropout, Bansal et al.
+            2018, ChauffeurNet). DWA's kept set lies in a dynamic window around the current
+            velocity, so an expert can fit most of it by copying that velocity; dropping it
+            makes the expert read its scan (docs/DESIGN.md §3 "The copycat expert").
+            Validation and deployment always see the velocity. None: `GE_VELOCITY_DROPOUT`
+            for a General Expert, 0 for a Table 2 baseline (plain BC / DP, as in the paper).
+        execute: which command drives the agent while the dataset is recorded: "best"
+            (DWA's argmax) or "kept" (a kept candidate drawn uniformly per step, the policy
+            VelFlow imitates; docs/DESIGN.md §3 "Which command DWA executes"). None: "kept"
+            for a General Expert, "best" for a baseline (it imitates what DWA executes).
     """
 
     preset: str = "quick"
@@ -94,6 +113,8 @@ class PretrainConfig:
     dataset_pairs: int | None = None
     patience: int | None = None
     min_improvement: float = 1e-3
+    velocity_dropout: float | None = None
+    execute: str | None = None
 
     @classmethod
     def for_baseline(cls, baseline: str, robot: str, **kwargs: object) -> PretrainConfig:
@@ -101,6 +122,18 @@ class PretrainConfig:
         if baseline not in BASELINES:
             raise ConfigError(f"baseline must be one of {list(BASELINES)}, got {baseline!r}")
         return cls(expert=BASELINES[baseline], baseline=baseline, robot=robot, **kwargs)  # type: ignore[arg-type]
+
+    @property
+    def execution(self) -> str:
+        """The command that drives the agent while recording: `execute`, or its default."""
+        return self.execute if self.execute is not None else default_execute(self.labels)
+
+    @property
+    def dropout(self) -> float:
+        """The velocity dropout of training: `velocity_dropout`, or its default."""
+        if self.velocity_dropout is not None:
+            return self.velocity_dropout
+        return 0.0 if self.baseline is not None else GE_VELOCITY_DROPOUT
 
     @property
     def labels(self) -> str:
@@ -138,6 +171,10 @@ class PretrainConfig:
             raise ConfigError(f"min_improvement must be >= 0, got {self.min_improvement}")
         if self.lr <= 0 or self.batch_size < 1 or self.train_steps < 1:
             raise ConfigError("lr, batch_size and steps must be positive")
+        if not 0.0 <= self.dropout < 1.0:
+            raise ConfigError(f"velocity_dropout must lie in [0, 1), got {self.velocity_dropout}")
+        if self.execution not in EXECUTE:
+            raise ConfigError(f"execute must be one of {list(EXECUTE)}, got {self.execute!r}")
         if self.baseline is not None:
             if self.baseline not in BASELINES:
                 raise ConfigError(f"baseline must be one of {list(BASELINES)}, got {self.baseline!r}")
@@ -220,6 +257,19 @@ def _stream(ds: ShardedDataset, shards: list[int], batch: int, seed: int, epoch:
         epoch += 1
 
 
+def drop_velocity(batch: ExpertBatch, p: float, seed: int, step: int) -> ExpertBatch:
+    """`batch` with the velocity (state[:, 3:6]) of each pair zeroed with probability `p`
+    (`PretrainConfig.velocity_dropout`); the draw depends on (seed, step) only, so a resumed
+    run repeats it. p = 0 returns `batch` itself."""
+    if p <= 0.0:
+        return batch
+    gen = torch.Generator().manual_seed(seed * 1_000_003 + step)
+    drop = (torch.rand(batch.state.shape[0], generator=gen) < p).to(batch.state.device)  # (B,)
+    state = batch.state.clone()
+    state[drop, 3:6] = 0.0
+    return replace(batch, state=state)
+
+
 def _autocast(config: PretrainConfig) -> contextlib.AbstractContextManager[None]:
     dev = torch.device(config.device).type
     if config.bf16:
@@ -269,7 +319,7 @@ def pretrain(config: PretrainConfig, out_dir: Path | str, reporter: Reporter | N
     data_dir = Path(config.dataset_dir) if config.dataset_dir else out_dir / "dataset"
     ds, gen_stats = generate_dataset(
         preset, data_dir, seed=config.seed, reporter=_Scaled(reporter, 0.0, 0.3),
-        robot=config.robot, labels=config.labels,
+        robot=config.robot, labels=config.labels, execute=config.execution,
     )
     train_shards, val_shards = _split(ds, preset.heldout_shards)
 
@@ -288,10 +338,11 @@ def pretrain(config: PretrainConfig, out_dir: Path | str, reporter: Reporter | N
     plateaued = config.patience is not None and best.stale >= config.patience  # a resumed, stopped run
     while step < config.train_steps and not plateaued:
         epoch, batch = next(stream)
+        batch = drop_velocity(batch.to(config.device), config.dropout, config.seed, step)
         for g in opt.param_groups:
             g["lr"] = _lr_at(config, step)
         with _autocast(config):
-            loss = model.loss(batch.to(config.device))
+            loss = model.loss(batch)
         opt.zero_grad(set_to_none=True)
         loss.float().backward()
         torch.nn.utils.clip_grad_norm_(model.parameters(), config.grad_clip)
@@ -336,7 +387,8 @@ def pretrain(config: PretrainConfig, out_dir: Path | str, reporter: Reporter | N
     metrics["train/best_step"] = float(best.step)
     (out_dir / "val_history.json").write_text(json.dumps(
         {"loss": f"val/{name}", "columns": ["step", "train_seconds", "loss"], "rows": history}, indent=0))
-    extra = {"config": asdict(config), "metrics": metrics, "baseline": config.baseline, "robot": _robot_name(config.robot)}
+    extra = {"config": asdict(config), "metrics": metrics, "baseline": config.baseline, "robot": _robot_name(config.robot),
+             "velocity_dropout": config.dropout, "execute": config.execution}
     expert_path = save_expert(out_dir / "expert.pt", model, extra)
     (out_dir / "metrics.json").write_text(json.dumps(metrics, indent=2, sort_keys=True))
     reporter.artifact(expert_path, "checkpoint")

@@ -96,7 +96,8 @@ def _beyond_noise(records: Sequence[tuple[Path, ResultRecord]]) -> Claim:
     measured = f"{_show('cenav', a)} vs {_show('pure-rl', b)}"
     if a is None or b is None or a.std is None or b.std is None:
         return Claim(claim, measured + " (needs >= 2 seeds of each)", paper, NOT_MEASURED)
-    check_comparable(select(records, "cenav", "go2") + select(records, "pure-rl", "go2"), "claims, cenav vs pure-rl")
+    check_comparable(select(records, "cenav", "go2") + select(records, "pure-rl", "go2"), "claims, cenav vs pure-rl",
+                     same_expert=False)
     margin = max(a.std, b.std)
     diff = a.mean - b.mean
     measured += f": difference {diff:+.3f}, larger std {margin:.3f}"

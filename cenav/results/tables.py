@@ -97,9 +97,18 @@ def _budget(r: ResultRecord) -> str:
     return f"{r.config.iterations} iterations"
 
 
-def check_comparable(chosen: Sequence[tuple[Path, ResultRecord]], what: str) -> None:
-    """Refuse records of one cell that differ in suite checksum or training budget."""
-    for key, name in ((lambda r: r.suite.checksum, "suite checksum"), (_budget, "training budget")):
+def _expert_sha(r: ResultRecord) -> str:
+    return r.expert.sha256 if r.expert is not None else "none"
+
+
+def check_comparable(chosen: Sequence[tuple[Path, ResultRecord]], what: str, same_expert: bool = True) -> None:
+    """Refuse records of one cell that differ in suite checksum, training budget or (with
+    `same_expert`) stage-1 expert sha256: a re-shipped General Expert starts new cells and
+    never joins old ones. Records of two methods compared with each other pass False."""
+    keys = [(lambda r: r.suite.checksum, "suite checksum"), (_budget, "training budget")]
+    if same_expert:
+        keys.append((_expert_sha, "expert checksum"))
+    for key, name in keys:
         values = {key(r): p for p, r in chosen}
         if len(values) > 1:
             shown = "; ".join(f"{v} ({p})" for v, p in values.items())

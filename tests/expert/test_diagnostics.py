@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import numpy as np
 import torch
 from typer.testing import CliRunner
 
@@ -36,6 +37,19 @@ def test_diagnostics_report_shares_and_nll_on_the_tiny_dataset(tiny_dataset: Pat
     assert out["states"] == 50 and 0.0 <= out["near_share"] <= 1.0
     assert set(out["samples_unsafe"]) == {"T=1", "T=0"} and set(out["nll"]) == {"near", "far"}
     assert out["mean_kept_per_state"] >= 1.0
+    err = out["kept_mean_error"]
+    assert set(err) == {"expert", "copy_velocity"} and all(len(v) == 3 for e in err.values() for v in e.values())
+    # copying the velocity: by hand from the stored states and kept sets of the same rows
+    a = ds.shard(0)
+    rows = np.sort(np.random.default_rng(0).choice(a.scan.shape[0], size=50, replace=False))
+    order = np.argsort(a.action_state, kind="stable")
+    kept_mean = np.stack([a.action[order][np.searchsorted(a.action_state[order], r):
+                                          np.searchsorted(a.action_state[order], r, side="right")].mean(0) for r in rows])
+    copy = np.abs(a.state[rows, 3:6] - kept_mean)
+    near = np.asarray(a.scan[rows], dtype=np.float32).min(1) < 1.0
+    if near.any():
+        assert np.allclose(err["copy_velocity"]["near"], copy[near].mean(0), atol=1e-5)
+    assert np.allclose(err["copy_velocity"]["far"], copy[~near].mean(0), atol=1e-5)
     ckpt = save_expert(tmp_path / "expert.pt", model, extra={})
     result = CliRunner().invoke(_app, ["expert", "diagnose", "--expert", str(ckpt), "--dataset", str(tiny_dataset),
                                        "--states", "20", "--samples", "2", "--temperatures", "1.0", "--json"])

@@ -86,6 +86,18 @@ def test_records_of_one_cell_with_different_budgets_are_refused(make: Make, writ
         build_table("main", load_records(folder))
 
 
+def test_records_of_one_cell_with_different_experts_are_refused(make: Make, write_records) -> None:
+    from dataclasses import replace
+
+    from cenav.results.record import ExpertInfo
+
+    other = replace(make("cenav", (0.5, 0.5, 0.5, 0.5), seed=1),
+                    expert=ExpertInfo("ge-velflow", "cd" * 32, "/x/ge-velflow.pt"))
+    folder = write_records([make("cenav", (0.5, 0.5, 0.5, 0.5), seed=0), other])
+    with pytest.raises(ConfigError, match=r"row 'Ours'.*expert checksum: abab.*cdcd"):
+        build_table("main", load_records(folder))
+
+
 def test_paper_numbers_are_the_papers_and_the_service_uses_the_same() -> None:
     from server.experiments import PAPER as SERVICE_PAPER
 
