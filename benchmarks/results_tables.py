@@ -140,6 +140,62 @@ def sampling_table() -> str:
     return "\n".join(lines)
 
 
+FACTORS = (  # (folder under results/expert_factors, executed command, velocity dropout)
+    ("argmax", "DWA's argmax", "0"),
+    ("kept", "a kept candidate", "0"),
+    ("kept-vd", "a kept candidate", "0.5"),
+)
+
+
+def factors_table() -> str:
+    """GE-only SR (T = 1; regression: its output) of the paper-scale experts for each way of
+    making the data and training (results/expert_factors/<variant>/<robot>-<kind>.json),
+    next to the scan-blind goal seeker and DWA (results/dwa_execution/ideal.json)."""
+    ref = json.loads((RESULTS / "dwa_execution" / "ideal.json").read_text())
+    go2 = json.loads((RESULTS / "calibration" / "dwa-go2-paper-v2.json").read_text())["metrics"]
+    go2_dwa = f"{_levels([go2[f'sr_no{n}'] for n in (100, 300, 500, 700)])} ({go2['msr']:.3f}), tuned to go2"
+    lines = [
+        "| data: command executed | velocity dropout | expert | ideal agent: SR 100 / 300 / 500 / 700 (mSR) "
+        "| go2: SR 100 / 300 / 500 / 700 (mSR) |",
+        "|---|---|---|---|---|",
+    ]
+    for r in ref["rows"]:
+        cell = go2_dwa if r["policy"].startswith("DWA, argmax") else "—"
+        lines.append(f"| — | — | {r['policy']} | {_levels(r['sr'])} ({r['msr']:.3f}) | {cell} |")
+    for folder, executed, dropout in FACTORS:
+        for kind in ("velflow", "regression", "diffusion"):
+            cells = []
+            for robot in ("ideal", "go2"):
+                f = RESULTS / "expert_factors" / folder / f"{robot}-{kind}.json"
+                if not f.is_file():
+                    cells.append("not measured")
+                    continue
+                d = json.loads(f.read_text())
+                row = next(r for r in d["rows"] if r["rule"] in ("T=1.0", "default"))
+                cells.append(f"{_levels(row['sr'])} ({row['msr']:.3f})")
+            if cells == ["not measured", "not measured"]:
+                continue
+            lines.append(f"| {executed} | {dropout} | {kind} | {cells[0]} | {cells[1]} |")
+    return "\n".join(lines)
+
+
+def probe_table() -> str:
+    """The 2,000-step regression probe over the velocity dropout p
+    (results/expert_factors/probe-p*.json, `benchmarks/copycat_probe.py`)."""
+    files = sorted((RESULTS / "expert_factors").glob("probe-p*.json"), key=lambda f: json.loads(f.read_text())["p"])
+    lines = [
+        "| velocity dropout p | error to the mean kept command near obstacles, vx / vy / vyaw: model (copying the velocity) "
+        "| ideal agent, first 50 pairs per level: SR 100 / 300 / 500 / 700 | mSR |",
+        "|---|---|---|---|",
+    ]
+    for f in files:
+        d = json.loads(f.read_text())
+        e = d["kept_mean_error"]["near"]
+        err = " / ".join(f"{m:.3f} ({c:.3f})" for m, c in zip(e["model"], e["copy_velocity"], strict=True))
+        lines.append(f"| {d['p']:g} | {err} | {_levels(d['ideal_sr'])} | {d['ideal_msr']:.3f} |")
+    return "\n".join(lines)
+
+
 def sim2sim_table() -> str:
     """The sim-to-sim check of issue 13 (results/sim2sim/): the refiner trained on the plant
     identified from the MuJoCo Go2, on that plant and on the MuJoCo Go2, next to DWA."""
@@ -170,7 +226,7 @@ def sim2sim_table() -> str:
     return "\n".join(lines)
 
 
-TABLES = {"sim2sim": sim2sim_table, "worlds": worlds_table, "tuning": tuning_table, "tuning-robots": robot_tuning_table, "stage1": stage1_table, "sampling": sampling_table}
+TABLES = {"sim2sim": sim2sim_table, "worlds": worlds_table, "tuning": tuning_table, "tuning-robots": robot_tuning_table, "stage1": stage1_table, "sampling": sampling_table, "factors": factors_table, "probe": probe_table}
 
 
 def _replace(text: str, name: str, table: str) -> str:

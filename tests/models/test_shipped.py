@@ -68,6 +68,12 @@ def test_the_three_experts_are_shipped_from_one_dataset() -> None:
     entries = {e.name: e for e in shipped_experts()}
     assert {"ge-velflow", "ge-regression", "ge-diffusion"} <= set(entries)
     assert len({e.info["dataset"]["checksum"] for e in entries.values()}) == 1
+    # trained as the project trains a General Expert (docs/DESIGN.md §3): data that executes a
+    # kept candidate, velocity dropout GE_VELOCITY_DROPOUT
+    from cenav.expert.pretrain import GE_VELOCITY_DROPOUT
+
+    for e in entries.values():
+        assert e.info["dataset"]["execute"] == "kept" and e.info["velocity_dropout"] == GE_VELOCITY_DROPOUT, e.name
     sizes = [e.info["parameters"] for e in entries.values()]
     assert max(sizes) < 1.01 * min(sizes)  # the same size (paper §4.3: the ablation experts match VelFlow)
 
