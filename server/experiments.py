@@ -17,7 +17,7 @@ from typing import TYPE_CHECKING, Any
 from cenav.errors import ConfigError
 from cenav.results.paper import PAPER as _PAPER
 from cenav.results.paper import ROWS as _PAPER_ROWS
-from cenav.results.record import load_records
+from cenav.results.record import ResultRecord, load_records
 from cenav.results.tables import check_comparable, column_value, select, stat
 from server.results_export import export_experiment, resolve_results_dir
 from server.schemas import AdaptSpec, EvaluateSpec, ExperimentSpec
@@ -153,8 +153,10 @@ def covered_cells(spec: ExperimentSpec, root: Path | None = None) -> dict[tuple[
     the service's working directory (default: the current one).
 
     Raises ConfigError when a file there is malformed, when the records of one row differ in
-    suite checksum or training budget, or when a trained row's record has a budget other than
-    `spec.minutes` (it would not be comparable with the runs this experiment adds)."""
+    suite checksum, training budget or expert, when a trained row's record has a budget other
+    than `spec.minutes`, or when a record was made with an earlier release of the shipped
+    expert the row uses now (`_stale_expert`): either would not be comparable with the runs
+    this experiment adds."""
     if spec.results_dir is None:
         return {}
     folder = resolve_results_dir(spec.results_dir, root) / spec.table
@@ -169,6 +171,10 @@ def covered_cells(spec: ExperimentSpec, root: Path | None = None) -> dict[tuple[
                   if r.config.seed in spec.seeds]
         check_comparable(chosen, f"results_dir {shown}, row {label!r}")
         for path, rec in chosen:
+            stale = _stale_expert(rec, how, arg)
+            if stale is not None:
+                raise ConfigError(f"{shown / path.relative_to(folder)} {stale}; move it out of {shown} (git keeps "
+                                  "it) or use another results_dir")
             if how != "eval" and (rec.config.minutes is None or not math.isclose(rec.config.minutes, spec.minutes)):
                 budget = "an iterations budget" if rec.config.minutes is None else f"{rec.config.minutes:g} min"
                 raise ConfigError(f"{shown / path.relative_to(folder)} was trained with {budget}, this experiment "
@@ -178,6 +184,23 @@ def covered_cells(spec: ExperimentSpec, root: Path | None = None) -> dict[tuple[
                     str(shown / path.relative_to(folder)), rec.job_id, rec.adapt_job_id,
                     {col: column_value(rec, col) for col in COLUMNS[spec.table]})
     return out
+
+
+def _stale_expert(rec: ResultRecord, how: str, arg: str) -> str | None:
+    """Why `rec` was made with another release of the shipped General Expert that its row
+    uses today (the adapt variant's `VARIANT_EXPERT` kind, or the GE-only row's kind), or
+    None: it names no shipped expert, a trained one, or today's file (same sha256)."""
+    from cenav.models.shipped import find_shipped
+    from cenav.vocabulary import VARIANT_EXPERT
+
+    kind = arg if how == "eval" else VARIANT_EXPERT.get("cenav" if how == "robot" else arg)
+    if rec.expert is None or kind is None or rec.expert.name != f"ge-{kind}":
+        return None
+    today = find_shipped(f"ge-{kind}")
+    if today is None or today.sha256 == rec.expert.sha256:
+        return None
+    return (f"was made with an earlier release of {rec.expert.name} ({rec.expert.sha256[:10]}…); the shipped one "
+            f"is {today.sha256[:10]}…, and a cell never mixes two experts")
 
 
 _IN_PROGRESS = ("running", "queued")  # the order "least advanced" reads: running before queued

@@ -11,6 +11,7 @@ from typing import Any
 import pytest
 from fastapi.testclient import TestClient
 
+from cenav.errors import ConfigError
 from cenav.results.paper import ROWS as PAPER_ROWS
 from cenav.results.record import LevelResult, MachineInfo, ResultRecord, RunConfig, SuiteInfo
 from server.db.session import upgrade_schema
@@ -188,6 +189,27 @@ def test_a_file_of_another_training_budget_refuses_the_experiment_naming_results
     resp = _post(client, table="ablation", minutes=60.0, rows=["CE-Nav"], results_dir="results")
     assert resp.status_code == 422 and "bad.json" in resp.json()["detail"][0]["msg"]
     assert _total(client) == 0
+
+
+def test_a_file_of_an_earlier_release_of_the_shipped_expert_refuses_the_experiment(tmp_path: Path) -> None:
+    from dataclasses import replace
+
+    from cenav.models.shipped import find_shipped
+    from cenav.results.record import ExpertInfo
+
+    today = find_shipped("ge-velflow")
+    assert today is not None
+    folder = tmp_path / "res" / "ablation"
+    old = replace(_record("cenav", 0, 0.8), expert=ExpertInfo("ge-velflow", "7f" * 32, "/old/ge-velflow.pt"))
+    old.save(folder / "cenav-old.json")
+    spec = ExperimentSpec(table="ablation", minutes=30.0, seeds=[0], rows=["CE-Nav"], results_dir="res")
+    with pytest.raises(ConfigError, match=r"cenav-old.json was made with an earlier release of ge-velflow "
+                                          r"\(7f7f7f7f7f…\); the shipped one is " + today.sha256[:10]):
+        covered_cells(spec, root=tmp_path)
+    replace(old, expert=ExpertInfo("ge-velflow", today.sha256, str(today.path))).save(folder / "cenav-old.json")
+    assert sorted(covered_cells(spec, root=tmp_path)) == [("CE-Nav", 0)]  # today's release covers the cell
+    replace(old, expert=ExpertInfo("my-flow", "7f" * 32, "/x.pt")).save(folder / "cenav-old.json")
+    assert sorted(covered_cells(spec, root=tmp_path)) == [("CE-Nav", 0)]  # a user's expert: not a release
 
 
 def test_covered_cells_match_method_robot_and_seed(tmp_path: Path) -> None:
