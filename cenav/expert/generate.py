@@ -2,9 +2,10 @@
 
 Each shard is an independent batched rollout (its own seed, worlds and start-goal pairs):
 DWA with the general constraints of Table tab:dwa_params plans for every env, the IdealPlant
-(0.2 m disc) executes the best command (or a kept one, `execute` below), and every visited state is stored with EVERY kept
-candidate (Score >= (1 - delta) Score_max). Trajectories that collide or time out are
-dropped as a whole; the bookkeeping is by episode ids and masks, not per-env loops.
+(0.2 m disc) executes one kept command (or the best one, `execute` below), and every
+visited state is stored with EVERY kept candidate (Score >= (1 - delta) Score_max).
+Trajectories that collide or time out are dropped as a whole; the bookkeeping is by episode
+ids and masks, not per-env loops.
 
 Robot datasets (the Table 2 imitation baselines bc / dp, paper §4 Main Results: "a new
 complete dataset ... generated from Go2's successful DWA trajectories"): with `robot` set,
