@@ -69,11 +69,7 @@ def main() -> None:
     t0 = time.perf_counter()
     model.train()
     for step in range(args.steps):  # PretrainConfig's schedule: cosine 5e-4 -> 5e-5, bf16, clip 1
-        batch = drop_velocity(next(stream).to("cpu"), args.p, 0, step) if args.p < 1 else next(stream).to("cpu")
-        if args.p >= 1:
-            state = batch.state.clone()
-            state[:, 3:6] = 0.0
-            batch = type(batch)(batch.scan, state, batch.action)
+        batch = drop_velocity(next(stream).to("cpu"), args.p, 0, step)  # p = 1: every pair (U[0, 1) < 1)
         for g in opt.param_groups:
             g["lr"] = 5e-4 * (0.1 + 0.9 * 0.5 * (1 + math.cos(math.pi * step / args.steps)))
         with torch.autocast("cpu", dtype=torch.bfloat16):
