@@ -17,7 +17,7 @@ from typing import TYPE_CHECKING, Any
 from cenav.errors import ConfigError
 from cenav.results.paper import PAPER as _PAPER
 from cenav.results.paper import ROWS as _PAPER_ROWS
-from cenav.results.record import ResultRecord, load_records
+from cenav.results.record import SUPERSEDED, ResultRecord, load_records
 from cenav.results.tables import check_comparable, column_value, select, stat
 from server.results_export import export_experiment, resolve_results_dir
 from server.schemas import AdaptSpec, EvaluateSpec, ExperimentSpec
@@ -102,8 +102,8 @@ class Covered:
     """A (row, seed) cell that a results file already holds (`cenav.results.record`).
 
     Attributes:
-        file: the file, as `<results_dir>/<table>/<name>.json` (relative to the service's
-            working directory).
+        file: the file, as `<results_dir>/<path>.json` (relative to the service's working
+            directory; new files go to `<results_dir>/<table>/`).
         job_id: the evaluate job the record holds; adapt_job_id: its training job (or None).
         values: the record's value of each column of the table (None: not in the record).
     """
@@ -147,10 +147,12 @@ def expand_experiment(spec: ExperimentSpec) -> list[ChildRow]:
 
 
 def covered_cells(spec: ExperimentSpec, root: Path | None = None) -> dict[tuple[str, int], Covered]:
-    """The (row label, seed) cells of `spec` that a results file in `<results_dir>/<table>/`
-    already holds: a record (read with `cenav.results.load_records`) of the row's method and
-    robot, on the paper suite, with that seed. {} without `results_dir` or folder. `root` is
-    the service's working directory (default: the current one).
+    """The (row label, seed) cells of `spec` that a results file below `<results_dir>/`
+    already holds: a record (read with `cenav.results.load_records`, so superseded folders
+    are skipped) of the row's method and robot, on the paper suite, with that seed. The whole
+    folder counts, as `cenav-cli results --from` reads it: Table 3's Go2 row is Table 1's
+    CE-Nav cells. {} without `results_dir` or folder. `root` is the service's working
+    directory (default: the current one).
 
     Raises ConfigError when a file there is malformed, when the records of one row differ in
     suite checksum, training budget or expert, when a trained row's record has a budget other
@@ -159,11 +161,11 @@ def covered_cells(spec: ExperimentSpec, root: Path | None = None) -> dict[tuple[
     this experiment adds."""
     if spec.results_dir is None:
         return {}
-    folder = resolve_results_dir(spec.results_dir, root) / spec.table
+    folder = resolve_results_dir(spec.results_dir, root)
     if not folder.is_dir():
         return {}
     records = load_records(folder)
-    shown = Path(spec.results_dir) / spec.table
+    shown = Path(spec.results_dir)
     out: dict[tuple[str, int], Covered] = {}
     for label, (how, arg) in _selected(spec):
         robot = arg if how == "robot" else spec.robot
@@ -173,8 +175,9 @@ def covered_cells(spec: ExperimentSpec, root: Path | None = None) -> dict[tuple[
         for path, rec in chosen:
             stale = _stale_expert(rec, how, arg)
             if stale is not None:
-                raise ConfigError(f"{shown / path.relative_to(folder)} {stale}; move it out of {shown} (git keeps "
-                                  "it) or use another results_dir")
+                raise ConfigError(f"{shown / path.relative_to(folder)} {stale}; move it into a folder marked "
+                                  f"superseded (one holding {SUPERSEDED}) or out of {shown} (git keeps it), "
+                                  "or use another results_dir")
             if how != "eval" and (rec.config.minutes is None or not math.isclose(rec.config.minutes, spec.minutes)):
                 budget = "an iterations budget" if rec.config.minutes is None else f"{rec.config.minutes:g} min"
                 raise ConfigError(f"{shown / path.relative_to(folder)} was trained with {budget}, this experiment "

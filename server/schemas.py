@@ -227,7 +227,7 @@ class SysidSpec(_Spec):
 class ExperimentSpec(_Spec):
     """A paper table: ablation (Table 1), main (Table 2), cross (Table 3); each of its `rows`
     (default: all) once per seed in `seeds`. With `results_dir`, a (row, seed) that a results
-    file in `<results_dir>/<table>/` already holds is not run again (`server.experiments`)."""
+    file below `<results_dir>/` already holds is not run again (`server.experiments`)."""
 
     table: TableName
     robot: RobotName = "go2"
@@ -235,7 +235,7 @@ class ExperimentSpec(_Spec):
     results_dir: str | None = Field(
         default=None, min_length=1, max_length=255,
         description="write a results file per finished row into this folder (relative to the "
-                    "service's working directory, no '..'), under <table>/; cells a file there "
+                    "service's working directory, no '..'), under <table>/; cells a file below it "
                     "already holds are not run again")
     seeds: list[Annotated[int, Field(strict=True, ge=0, le=2**31 - 1)]] = Field(
         default_factory=lambda: [0], min_length=1, max_length=10,

@@ -34,6 +34,7 @@ __all__ = [
     "FORMAT",
     "FORMAT_VERSION",
     "METHODS",
+    "SUPERSEDED",
     "CurvePoint",
     "ExpertInfo",
     "LevelResult",
@@ -44,6 +45,7 @@ __all__ = [
     "first_time_at",
     "load_records",
     "method_of",
+    "superseded",
     "time_to_fraction",
 ]
 
@@ -350,8 +352,20 @@ class ResultRecord:
         return cls.from_json(data, str(path))
 
 
+SUPERSEDED = "SUPERSEDED.md"  # a folder holding this file keeps records of an earlier release
+
+
+def superseded(path: Path, folder: Path) -> bool:
+    """Whether `path` lies in a sub-folder of `folder` marked by a `SUPERSEDED.md` file
+    (records kept for the record, e.g. runs with an earlier release of a shipped expert)."""
+    return any((parent / SUPERSEDED).is_file() for parent in path.parents
+               if parent != folder and folder in parent.parents)
+
+
 def load_records(folder: Path | str) -> list[tuple[Path, ResultRecord]]:
-    """Every `*.json` record below `folder` (recursively, sorted by path), validated.
+    """Every `*.json` record below `folder` (recursively, sorted by path), validated, except
+    those in a sub-folder marked superseded (`SUPERSEDED.md`; read that folder itself with
+    `--from` to see them).
 
     Raises ConfigError when `folder` is not a directory, a file is malformed (naming the
     file and field), or two files hold the same evaluate job."""
@@ -361,6 +375,8 @@ def load_records(folder: Path | str) -> list[tuple[Path, ResultRecord]]:
     out: list[tuple[Path, ResultRecord]] = []
     seen: dict[str, Path] = {}
     for path in sorted(folder.rglob("*.json")):
+        if superseded(path, folder):
+            continue
         data_text = path.read_text(errors="replace")
         if f'"{FORMAT}"' not in data_text:  # other JSON below results/ (e.g. DWA tuning logs)
             continue

@@ -12,6 +12,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from sqlalchemy import Engine, func, select, update
+from sqlalchemy.orm import Session
 
 from server.db.models import FINAL_STATES, Expert, Job, JobEvent, RobotProfileRow, utcnow
 from server.db.session import make_engine, make_session_factory
@@ -236,18 +237,36 @@ class Store:
         return True
 
     def request_cancel(self, job_id: str) -> Job | None:
-        """Flag a cancel; a queued job that no worker has started is cancelled at once."""
+        """Flag a cancel; a queued job that no worker has started is cancelled at once.
+
+        The cancel reaches the job's unfinished children too (an experiment's runs), and
+        theirs: cancelling an experiment stops the work it queued, not only its own wait."""
         with self.session.begin() as s:
             job = s.get(Job, job_id, with_for_update=True)
             if job is None or job.state in FINAL_STATES:
                 return job
-            if job.cancel_requested_at is None:
-                job.cancel_requested_at = utcnow()
-            if job.state == "queued" and job.dispatched_at is None:
-                job.state, job.finished_at, job.message = "cancelled", utcnow(), "cancelled before start"
-            s.add(JobEvent(job_id=job_id, type="state", created_at=utcnow(),
-                           data={"state": job.state, "cancel_requested": True}))
+            pending, seen = [job], {job_id}
+            while pending:
+                current = pending.pop()
+                self._flag_cancel(s, current)
+                children = s.scalars(select(Job).where(Job.parent_id == current.id,
+                                                       Job.state.not_in(FINAL_STATES)).with_for_update())
+                for child in children:
+                    if child.id not in seen:
+                        seen.add(child.id)
+                        pending.append(child)
         return self.get_job(job_id)
+
+    @staticmethod
+    def _flag_cancel(s: Session, job: Job) -> None:
+        """Set `job`'s cancel flag (once), cancel it at once when no worker has it yet, and
+        record the state event; inside the caller's transaction `s`."""
+        if job.cancel_requested_at is None:
+            job.cancel_requested_at = utcnow()
+        if job.state == "queued" and job.dispatched_at is None:
+            job.state, job.finished_at, job.message = "cancelled", utcnow(), "cancelled before start"
+        s.add(JobEvent(job_id=job.id, type="state", created_at=utcnow(),
+                       data={"state": job.state, "cancel_requested": True}))
 
     def cancel_requested(self, job_id: str) -> bool:
         """True once a cancel was asked for (workers poll this)."""

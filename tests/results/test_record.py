@@ -78,6 +78,18 @@ def test_a_folder_skips_other_json_and_refuses_one_job_in_two_files(
         load_records(tmp_path / "missing")
 
 
+def test_a_folder_marked_superseded_is_skipped_below_and_read_when_named(
+        make: Callable[..., ResultRecord], tmp_path: Path) -> None:
+    today, old = make("cenav", (0.9, 0.6, 0.3, 0.2)), make("cenav", (0.8, 0.5, 0.2, 0.1), seed=1)
+    today.save(tmp_path / "ablation" / "today.json")
+    old.save(tmp_path / "first-release" / "ablation" / "old.json")
+    assert [r for _, r in load_records(tmp_path)] == [today, old]  # unmarked: both, by path
+    (tmp_path / "first-release" / "SUPERSEDED.md").write_text("an earlier expert release\n")
+    assert [r for _, r in load_records(tmp_path)] == [today]
+    assert [r for _, r in load_records(tmp_path / "first-release")] == [old]  # the folder itself
+    assert [r for _, r in load_records(tmp_path / "first-release" / "ablation")] == [old]
+
+
 def test_the_method_is_the_variant_else_the_policy_name() -> None:
     assert method_of("j123", "pure-rl") == "pure-rl"
     assert method_of("dwa", None) == "dwa"

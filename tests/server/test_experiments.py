@@ -224,6 +224,16 @@ def test_covered_cells_match_method_robot_and_seed(tmp_path: Path) -> None:
     assert covered_cells(ExperimentSpec(table="cross", seeds=[0], results_dir="elsewhere"), root=tmp_path) == {}
 
 
+def test_a_file_anywhere_below_results_dir_covers_a_cell_but_not_one_in_a_superseded_folder(tmp_path: Path) -> None:
+    _record("cenav", 0, 0.8).save(tmp_path / "res" / "ablation" / "cenav-go2-0.json")
+    _record("cenav", 1, 0.7).save(tmp_path / "res" / "first-release" / "ablation" / "cenav-go2-1.json")
+    (tmp_path / "res" / "first-release" / "SUPERSEDED.md").write_text("earlier release\n")
+    spec = ExperimentSpec(table="cross", minutes=30.0, seeds=[0, 1], rows=["Unitree Go2"], results_dir="res")
+    covered = covered_cells(spec, root=tmp_path)
+    assert sorted(covered) == [("Unitree Go2", 0)]  # Table 3's Go2 row is Table 1's CE-Nav cell
+    assert covered[("Unitree Go2", 0)].file == "res/ablation/cenav-go2-0.json"
+
+
 # ---- the filled table --------------------------------------------------------------------
 
 def test_a_cell_is_the_mean_std_and_n_over_its_succeeded_seeds(tmp_path: Path) -> None:

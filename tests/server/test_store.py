@@ -97,6 +97,23 @@ def test_cancel_of_an_undispatched_job_is_immediate_and_of_a_dispatched_one_is_a
     assert flagged is not None and flagged.state == "queued" and store.cancel_requested(b.id)
 
 
+def test_cancelling_an_experiment_cancels_its_unfinished_runs_and_keeps_finished_ones(store: Store) -> None:
+    drafts = [JobDraft(kind="adapt", spec={}, id="j-run", parent_id="j-exp"),
+              JobDraft(kind="evaluate", spec={}, id="j-eval", parent_id="j-exp", depends_on=("j-run",)),
+              JobDraft(kind="evaluate", spec={}, id="j-done", parent_id="j-exp"),
+              JobDraft(kind="experiment", spec={}, id="j-exp", depends_on=("j-run", "j-eval", "j-done")),
+              JobDraft(kind="adapt", spec={}, id="j-other")]
+    store.create_jobs(drafts)
+    store.mark_dispatched("j-run", "actor-a")  # a worker has it: it gets the flag and stops itself
+    store.finish("j-done", "succeeded")
+    assert store.request_cancel("j-exp").state == "cancelled"  # type: ignore[union-attr]
+    assert store.get_job("j-eval").state == "cancelled"  # type: ignore[union-attr]
+    run = store.get_job("j-run")
+    assert run is not None and run.state == "queued" and store.cancel_requested("j-run")
+    assert store.get_job("j-done").state == "succeeded" and not store.cancel_requested("j-done")  # type: ignore[union-attr]
+    assert store.get_job("j-other").state == "queued" and not store.cancel_requested("j-other")  # type: ignore[union-attr]
+
+
 def test_an_experiment_parent_and_its_children_insert_together(store: Store) -> None:
     child = JobDraft(kind="evaluate", spec={}, id="j-child", parent_id="j-parent")
     parent = JobDraft(kind="experiment", spec={}, id="j-parent", depends_on=("j-child",))
