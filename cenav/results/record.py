@@ -45,7 +45,6 @@ __all__ = [
     "first_time_at",
     "load_records",
     "method_of",
-    "superseded",
     "time_to_fraction",
 ]
 
@@ -355,13 +354,6 @@ class ResultRecord:
 SUPERSEDED = "SUPERSEDED.md"  # a folder holding this file keeps records of an earlier release
 
 
-def superseded(path: Path, folder: Path) -> bool:
-    """Whether `path` lies in a sub-folder of `folder` marked by a `SUPERSEDED.md` file
-    (records kept for the record, e.g. runs with an earlier release of a shipped expert)."""
-    return any((parent / SUPERSEDED).is_file() for parent in path.parents
-               if parent != folder and folder in parent.parents)
-
-
 def load_records(folder: Path | str) -> list[tuple[Path, ResultRecord]]:
     """Every `*.json` record below `folder` (recursively, sorted by path), validated, except
     those in a sub-folder marked superseded (`SUPERSEDED.md`; read that folder itself with
@@ -374,8 +366,9 @@ def load_records(folder: Path | str) -> list[tuple[Path, ResultRecord]]:
         raise ConfigError(f"--from {folder}: not a directory")
     out: list[tuple[Path, ResultRecord]] = []
     seen: dict[str, Path] = {}
+    marked = {m.parent for m in folder.rglob(SUPERSEDED) if m.parent != folder}
     for path in sorted(folder.rglob("*.json")):
-        if superseded(path, folder):
+        if marked.intersection(path.parents):  # below a folder marked superseded
             continue
         data_text = path.read_text(errors="replace")
         if f'"{FORMAT}"' not in data_text:  # other JSON below results/ (e.g. DWA tuning logs)

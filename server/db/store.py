@@ -245,16 +245,12 @@ class Store:
             job = s.get(Job, job_id, with_for_update=True)
             if job is None or job.state in FINAL_STATES:
                 return job
-            pending, seen = [job], {job_id}
+            pending = [job]  # a job has one parent, so the walk meets each child once
             while pending:
                 current = pending.pop()
                 self._flag_cancel(s, current)
-                children = s.scalars(select(Job).where(Job.parent_id == current.id,
-                                                       Job.state.not_in(FINAL_STATES)).with_for_update())
-                for child in children:
-                    if child.id not in seen:
-                        seen.add(child.id)
-                        pending.append(child)
+                pending.extend(s.scalars(select(Job).where(Job.parent_id == current.id,
+                                                           Job.state.not_in(FINAL_STATES)).with_for_update()))
         return self.get_job(job_id)
 
     @staticmethod
