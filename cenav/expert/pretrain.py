@@ -31,6 +31,7 @@ from cenav.expert.generate import (
 from cenav.models.baselines import BASELINES
 from cenav.models.checkpoint import build_expert, save_expert
 from cenav.models.expert import EXPERT_KINDS, ExpertBatch
+from cenav.models.precision import bf16_autocast
 from cenav.reporting import Cancelled, NullReporter, Reporter
 
 __all__ = ["GE_VELOCITY_DROPOUT", "LOSS_NAMES", "TRAIN_STEPS", "PretrainConfig", "PretrainResult", "drop_velocity", "pretrain"]
@@ -58,7 +59,8 @@ class PretrainConfig:
         steps: optimisation steps (None: TRAIN_STEPS[preset]).
         seed: dataset and training seed.
         device: torch device.
-        bf16: bf16 autocast of the networks on CPU (AMX; docs/DESIGN.md §5); flow log-dets in fp32.
+        bf16: bf16 autocast of the networks where the CPU has native bf16 (AVX-512 BF16 / AMX;
+            `cenav.models.precision`, docs/DESIGN.md §5) or on an accelerator; flow log-dets in fp32.
         num_threads: torch intra-op threads (None: all cores).
         checkpoint_every: steps between checkpoints (and validation).
         log_every: steps between train-loss metrics.
@@ -271,10 +273,7 @@ def drop_velocity(batch: ExpertBatch, p: float, seed: int, step: int) -> ExpertB
 
 
 def _autocast(config: PretrainConfig) -> contextlib.AbstractContextManager[None]:
-    dev = torch.device(config.device).type
-    if config.bf16:
-        return torch.autocast(dev, dtype=torch.bfloat16)
-    return contextlib.nullcontext()
+    return bf16_autocast(config.bf16, config.device)
 
 
 @torch.no_grad()

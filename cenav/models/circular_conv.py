@@ -17,16 +17,11 @@ import torch
 from torch import Tensor, nn
 from torch.nn import functional as F
 
-__all__ = ["MATMUL_MIN_BATCH", "CircularConv1d", "amx_available", "circular_pad"]
+from cenav.models.precision import amx_available
+
+__all__ = ["MATMUL_MIN_BATCH", "CircularConv1d", "circular_pad"]
 
 MATMUL_MIN_BATCH = 256  # rows; below it building W costs more than the convolution saves
-
-
-def amx_available() -> bool:
-    """Whether this CPU has AMX bf16 tiles (torch's own probe; False where it has none)."""
-    probe = getattr(torch.cpu, "_is_amx_tile_supported", None)
-    return bool(probe()) if probe is not None else False
-
 
 _AMX = amx_available()
 

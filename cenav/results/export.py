@@ -89,7 +89,9 @@ def _machine(prov: Mapping[str, Any]) -> MachineInfo | None:
     m = prov.get("machine")
     if not m:
         return None
-    return MachineInfo(int(m["cores"]), str(m["torch"]), str(m["device"]), int(m["threads"]))
+    bf16 = m.get("native_bf16")
+    return MachineInfo(int(m["cores"]), str(m["torch"]), str(m["device"]), int(m["threads"]),
+                       str(m["cpu"]) if m.get("cpu") else None, None if bf16 is None else bool(bf16))
 
 
 def _expert(prov: Mapping[str, Any], fallback: Mapping[str, Any] | None) -> ExpertInfo | None:

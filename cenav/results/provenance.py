@@ -17,7 +17,8 @@ from typing import Any
 from cenav.models.baselines import BASELINE_NAMES
 from cenav.models.baselines import baseline_checkpoint as _baseline_checkpoint
 
-__all__ = ["baseline_checkpoint", "describe_expert", "file_sha256", "git_commit", "job_provenance", "machine_info", "suite_info"]
+__all__ = ["baseline_checkpoint", "cpu_model", "describe_expert", "file_sha256", "git_commit", "job_provenance",
+           "machine_info", "suite_info"]
 
 _NO_EXPERT = frozenset({"dwa"})  # evaluated policies that are no trained model
 
@@ -49,13 +50,30 @@ def git_commit(where: Path | None = None) -> str:
     return head + ("+dirty" if status.stdout.strip() else "")
 
 
+def cpu_model() -> str | None:
+    """The CPU's model name ("AMD EPYC"): /proc/cpuinfo's first "model name", else
+    `platform.processor()`; None when neither names one."""
+    import platform
+
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip() or None
+    except OSError:
+        pass
+    return platform.processor() or None
+
+
 def machine_info(device: str) -> dict[str, Any]:
     """{"cores": os.cpu_count(), "torch": version, "device": `device`, "threads": torch's
-    intra-op threads in this process}."""
+    intra-op threads in this process, "cpu": `cpu_model()`, "native_bf16": whether the CPU
+    runs bf16 natively (`cenav.models.precision.native_bf16`: whether training used it)}."""
     import torch
 
+    from cenav.models.precision import native_bf16
+
     return {"cores": os.cpu_count() or 1, "torch": str(torch.__version__), "device": device,
-            "threads": int(torch.get_num_threads())}
+            "threads": int(torch.get_num_threads()), "cpu": cpu_model(), "native_bf16": native_bf16()}
 
 
 def describe_expert(expert: str | None) -> dict[str, Any] | None:

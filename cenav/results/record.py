@@ -10,7 +10,7 @@ A record is what `cenav-cli results export JOB_ID --out results/...` writes and 
      "levels": [{"num_obstacles", "episodes", "sr", "spl"}, ...], "msr", "mspl",
      "ett_s", "ett_h", "time_to_90_s", "curve": [{"time_s", "iteration", "sr"}, ...],
      "expert": {"name", "sha256", "path"} | null, "git_commit",
-     "machine": {"cores", "torch", "device", "threads"} | null,
+     "machine": {"cores", "torch", "device", "threads", ["cpu", "native_bf16"]} | null,
      "spec": {"evaluate": {...}, "adapt": {...} | null}, "exported_at": "<ISO 8601 UTC>"}
 
 Any bad file is refused with a `ConfigError` naming the file and the field
@@ -149,12 +149,26 @@ class MachineInfo:
         torch: torch version.
         device: torch device of the job ("cpu", "cuda").
         threads: torch intra-op threads of the worker (`torch.get_num_threads()`).
+        cpu: the CPU's model name (None: recorded before workers named it).
+        native_bf16: whether that CPU runs bf16 natively, i.e. whether training used bf16
+            autocast (`cenav.models.precision`; None: not recorded). The same budget buys
+            ~2.5x the iterations with it (docs/DESIGN.md §5).
     """
 
     cores: int
     torch: str
     device: str
     threads: int
+    cpu: str | None = None
+    native_bf16: bool | None = None
+
+    def describe(self) -> str:
+        """One line for a table footer: "2 cores, torch 2.13.0, cpu, 1 thread(s) per run",
+        with "(CPU model, bf16|fp32)" after the cores where recorded."""
+        extra = [x for x in (self.cpu, None if self.native_bf16 is None else ("bf16" if self.native_bf16 else "fp32"))
+                 if x]
+        cores = f"{self.cores} cores" + (f" ({', '.join(extra)})" if extra else "")
+        return f"{cores}, torch {self.torch}, {self.device}, {self.threads} thread(s) per run"
 
 
 @dataclass(frozen=True)
@@ -324,8 +338,12 @@ class ResultRecord:
         machine = None
         if ma is not None:
             ma = r.mapping(ma, "machine")
+            bf16 = ma.get("native_bf16")
+            if bf16 is not None and not isinstance(bf16, bool):
+                r.fail("machine.native_bf16", f"must be true, false or null, got {bf16!r}")
             machine = MachineInfo(r.integer(ma, "cores", "machine.", low=1), r.string(ma, "torch", "machine."),
-                                  r.string(ma, "device", "machine."), r.integer(ma, "threads", "machine.", low=1))
+                                  r.string(ma, "device", "machine."), r.integer(ma, "threads", "machine.", low=1),
+                                  r.string(ma, "cpu", "machine.", optional=True), bf16)
         spec = r.mapping(r.get(obj, "spec"), "spec")
         if not isinstance(spec.get("evaluate"), Mapping):
             r.fail("spec.evaluate", "must be the evaluate job's spec (an object)")

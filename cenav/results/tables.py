@@ -148,8 +148,7 @@ def build_table(name: str, records: Sequence[tuple[Path, ResultRecord]], suite: 
         rows.append(TableRow(prow, cells, tuple(str(p) for p, _ in chosen)))
     suites = tuple(sorted({f"{r.suite.name} v{r.suite.version} ({r.suite.checksum[:12]})" for r in used}))
     budgets = tuple(sorted({_budget(r) for r in used if r.config.variant is not None}))
-    machines = tuple(sorted({f"{m.cores} cores, torch {m.torch}, {m.device}, {m.threads} thread(s) per run"
-                             for r in used if (m := r.machine) is not None}))
+    machines = tuple(sorted({m.describe() for r in used if (m := r.machine) is not None}))
     return Table(name, columns, tuple(rows), suites, budgets, machines)
 
 

@@ -30,6 +30,7 @@ from typing import Any
 import torch
 
 from cenav.errors import ConfigError
+from cenav.models.precision import uses_bf16
 from cenav.reporting import Cancelled, NullReporter, Reporter
 from cenav.rl.checkpoint import load_checkpoint, save_checkpoint
 from cenav.rl.env import EnvParams, NavEnv, cenav_reward_fn
@@ -68,8 +69,9 @@ class AdaptConfig:
         reward_scale: the PPO sees reward * reward_scale (ours: keeps values O(10); the
             logged reward terms are unscaled).
         estimate_after: iterations timed before a minutes budget fixes the planned N.
-        expert_bf16: sample v_ref under bf16 autocast on CPU (ours: ~1.5x faster VelFlow
-            sampling during training; deployment samples in fp32).
+        expert_bf16: sample v_ref under bf16 autocast on a CPU with native bf16 (ours:
+            ~1.5x faster VelFlow sampling during training there; fp32 elsewhere, and
+            deployment samples in fp32).
         env: environment settings; ppo: PPO hyper-parameters; refiner: network settings.
     """
 
@@ -255,8 +257,9 @@ class TrainingRun:
 
     @property
     def _expert_bf16(self) -> bool:
-        """Whether v_ref is sampled under bf16 autocast (`expert_bf16`, CPU only)."""
-        return self.config.expert_bf16 and torch.device(self.config.device).type == "cpu"
+        """Whether v_ref is sampled under bf16 autocast (`expert_bf16`, on a CPU with native
+        bf16 only: `cenav.models.precision.uses_bf16`)."""
+        return torch.device(self.config.device).type == "cpu" and uses_bf16(self.config.expert_bf16, "cpu")
 
     def collect(self) -> dict[str, float]:
         """One rollout of T steps x E envs; returns mean reward terms and episode stats."""

@@ -13,6 +13,7 @@ import torch
 from torch import Tensor, nn
 
 from cenav.errors import ConfigError
+from cenav.models.precision import bf16_autocast
 from cenav.rl.gae import compute_gae, normalize_advantages
 from cenav.rl.guidance import guidance_loss
 from cenav.rl.refiner import ACTION_EPS, ActorCritic, scale_action
@@ -37,7 +38,7 @@ class PPOConfig:
     actor_lr: float = 5e-4  # paper §4.1 implementation details
     critic_lr: float = 1e-3  # paper §4.1
     encoder_lr: float = 1e-3  # paper §4.1 ("shared feature extractor")
-    bf16: bool = True  # bf16 autocast of the update on CPU (docs/DESIGN.md §5: ~2.4x faster)
+    bf16: bool = True  # bf16 autocast of the update where the CPU has native bf16 (docs/DESIGN.md §5)
 
     def __post_init__(self) -> None:
         for name in ("num_epochs", "num_minibatches"):
@@ -67,9 +68,7 @@ class PPO:
         self.generator = torch.Generator().manual_seed(0)
 
     def _autocast(self) -> contextlib.AbstractContextManager:
-        if self.config.bf16 and self.device.type == "cpu":
-            return torch.autocast("cpu", dtype=torch.bfloat16)
-        return contextlib.nullcontext()
+        return bf16_autocast(self.config.bf16 and self.device.type == "cpu", self.device)
 
     @torch.no_grad()
     def act(self, scan: Tensor, state: Tensor, v_ref: Tensor) -> Tensor:

@@ -9,7 +9,9 @@ from pathlib import Path
 import pytest
 import torch
 
+from cenav.models.precision import native_bf16
 from cenav.results.provenance import (
+    cpu_model,
     describe_expert,
     git_commit,
     job_provenance,
@@ -21,7 +23,9 @@ from cenav.results.provenance import (
 def test_the_machine_is_this_process_as_torch_sees_it() -> None:
     m = machine_info("cpu")
     assert m == {"cores": os.cpu_count(), "torch": torch.__version__, "device": "cpu",
-                 "threads": torch.get_num_threads()}
+                 "threads": torch.get_num_threads(), "cpu": cpu_model(), "native_bf16": native_bf16()}
+    if Path("/proc/cpuinfo").exists():  # Linux names its CPU
+        assert m["cpu"] and m["cpu"] in Path("/proc/cpuinfo").read_text()
 
 
 def test_an_expert_file_is_named_by_its_folder_and_hashed(tmp_path: Path) -> None:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from collections.abc import Callable
 from pathlib import Path
@@ -45,6 +46,8 @@ def test_time_to_90_is_the_first_validation_point_at_90_percent_of_the_last() ->
     (lambda d: d.update(time_to_90_s=5.0), "time_to_90_s", "does not match the curve"),
     (lambda d: d["expert"].update(sha256="xyz"), "expert.sha256", "hex"),
     (lambda d: d["suite"].pop("checksum"), "suite.checksum", "missing"),
+    (lambda d: d["machine"].update(native_bf16="yes"), "machine.native_bf16", "true, false or null"),
+    (lambda d: d["machine"].update(cpu=""), "machine.cpu", "non-empty string"),
 ])
 def test_a_malformed_file_is_refused_naming_the_file_and_the_field(
         make: Callable[..., ResultRecord], tmp_path: Path, edit: Callable[[dict], object], field: str, why: str) -> None:
@@ -95,3 +98,12 @@ def test_the_method_is_the_variant_else_the_policy_name() -> None:
     assert method_of("dwa", None) == "dwa"
     assert method_of("velflow", None) == method_of("ge-velflow", None) == "ge-velflow"
     assert method_of("/runs/x/expert.pt", None) is None
+
+
+def test_the_machine_line_names_the_cpu_and_its_precision_where_recorded(
+        make: Callable[..., ResultRecord], tmp_path: Path) -> None:
+    old = make("cenav", (0.9, 0.5, 0.2, 0.1))
+    assert old.machine.describe() == "2 cores, torch 2.13.0, cpu, 1 thread(s) per run"  # recorded before the CPU
+    new = dataclasses.replace(old, machine=dataclasses.replace(old.machine, cpu="AMD EPYC", native_bf16=False))
+    assert new.machine.describe() == "2 cores (AMD EPYC, fp32), torch 2.13.0, cpu, 1 thread(s) per run"
+    assert ResultRecord.load(new.save(tmp_path / "r.json")) == new
