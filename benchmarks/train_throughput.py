@@ -21,6 +21,9 @@ import subprocess
 import sys
 from pathlib import Path
 
+from cenav.models.precision import native_bf16
+from cenav.results.provenance import cpu_model
+
 
 def _commit(tree: Path) -> str:
     return subprocess.run(["git", "-C", str(tree), "rev-parse", "--short", "HEAD"], capture_output=True,
@@ -43,11 +46,14 @@ def main() -> None:
     ap.add_argument("--robot", default="go2")
     ap.add_argument("--envs", type=int, default=1024)
     ap.add_argument("--threads", type=int, default=0, help="torch threads per run (0: torch's default, all cores)")
+    ap.add_argument("--iterations", type=int, default=0,
+                    help="timed iterations per run (0: bench train's default, 3)")
     ap.add_argument("--out", type=Path, default=None, help="write the JSON report here")
     a = ap.parse_args()
     if a.runs < 1:
         ap.error("--runs must be >= 1")
     bench_args = ["--robot", a.robot, "--envs", str(a.envs)] + (["--threads", str(a.threads)] if a.threads else [])
+    bench_args += ["--iterations", str(a.iterations)] if a.iterations else []
     trees = {"before": a.before.resolve(), "after": a.after.resolve()}
     runs: dict[str, list[dict]] = {k: [] for k in trees}
     for i in range(a.runs):  # alternate, so that a drift of the machine hits both alike
@@ -58,7 +64,8 @@ def main() -> None:
                   f"(collect {r['collect_s_per_iter']:.2f} s + update {r['update_s_per_iter']:.2f} s)", flush=True)
     report = {
         "command": "cenav-cli bench train " + " ".join(bench_args),
-        "machine": {"cpus": os.cpu_count(), "platform": platform.platform(), "python": platform.python_version()},
+        "machine": {"cpus": os.cpu_count(), "cpu": cpu_model(), "native_bf16": native_bf16(),
+                    "platform": platform.platform(), "python": platform.python_version()},
         "load_average_at_end": os.getloadavg(),
     }
     for name, tree in trees.items():
