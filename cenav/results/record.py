@@ -150,9 +150,10 @@ class MachineInfo:
         device: torch device of the job ("cpu", "cuda").
         threads: torch intra-op threads of the worker (`torch.get_num_threads()`).
         cpu: the CPU's model name (None: recorded before workers named it).
-        native_bf16: whether that CPU runs bf16 natively, i.e. whether training used bf16
-            autocast (`cenav.models.precision`; None: not recorded). The same budget buys
-            ~2.5x the iterations with it (docs/DESIGN.md §5).
+        native_bf16: whether that CPU runs bf16 natively, i.e. whether training with the
+            default `bf16` flags used bf16 autocast (`cenav.models.precision`; None: not
+            recorded). The same 30 min bought ~3x the PPO iterations on the AMX machine
+            as on an AVX2-only one in fp32 (docs/DESIGN.md §5).
     """
 
     cores: int
