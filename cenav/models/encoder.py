@@ -62,7 +62,10 @@ class StateEncoder(nn.Module):
 
     forward(scan (E, 144) [m], state (E, 7)) -> embedding (E, embed_dim).
     The scan is divided by the 4 m range; circular padding makes ray 143 a neighbour of
-    ray 0 (the scan covers 360 deg); `CircularConv1d` holds that convolution.
+    ray 0 (the scan covers 360 deg); `CircularConv1d` holds that convolution. The CNN runs
+    channels-last (`CircularConv1d.channels_last`) unless its first layer would take the
+    circulant GEMM (AMX, bf16, a large batch), where it runs channels-first through `cnn`;
+    both give the features in `cnn`'s (C, L) order, so checkpoints load unchanged.
 
     References: paper §3.3.2, "State Encoder".
     """
@@ -92,6 +95,13 @@ class StateEncoder(nn.Module):
     def forward(self, scan: Tensor, state: Tensor) -> Tensor:
         """Embedding (E, embed_dim) of scan (E, 144) [m] and state (E, 7)."""
         dtype = self.cnn[0].weight.dtype  # the first layer that reads the inputs
-        x = (scan.to(dtype) / SCAN_RANGE).unsqueeze(1)  # (E, 1, 144)
-        feat = self.cnn(x).flatten(1)  # (E, scan_features)
+        x = scan.to(dtype) / SCAN_RANGE  # (E, 144)
+        first: CircularConv1d = self.cnn[0]
+        if first.takes_circulant(x.unsqueeze(1)):
+            feat = self.cnn(x.unsqueeze(1)).flatten(1)  # (E, C L): channels-first (E, C, L) flattened
+        else:
+            h = x.unsqueeze(2)  # (E, 144, 1), channels-last
+            for conv, act in zip(self.cnn[0::2], self.cnn[1::2], strict=True):
+                h = act(conv.channels_last(h))  # (E, L_out, C_out)
+            feat = h.transpose(1, 2).flatten(1)  # (E, C L), the order of cnn's output
         return self.mlp(torch.cat([feat, normalise_state(state.to(dtype))], dim=1))

@@ -1,4 +1,4 @@
-"""CircularConv1d: both evaluations equal torch's padding_mode="circular" (values, gradients)."""
+"""CircularConv1d: every evaluation equals torch's padding_mode="circular" (values, gradients)."""
 
 from __future__ import annotations
 
@@ -7,13 +7,26 @@ import torch
 from torch import nn
 
 from cenav.models.circular_conv import CircularConv1d, circular_pad
-from cenav.models.encoder import StateEncoder
+from cenav.models.encoder import StateEncoder, normalise_state
+from cenav.sim.observation import SCAN_RANGE
 
 
 def test_circular_pad_wraps_the_last_axis() -> None:
     x = torch.arange(6.0).view(1, 1, 6)
     assert circular_pad(x, 2).flatten().tolist() == [4, 5, 0, 1, 2, 3, 4, 5, 0, 1]
     assert circular_pad(x, 0) is x
+
+
+@pytest.mark.parametrize("dim", [1, 2])
+def test_circular_pad_backward_folds_the_wrap_back(dim: int) -> None:
+    """The one-copy backward of `circular_pad` is the adjoint of the wrap (gradcheck, fp64)."""
+    torch.manual_seed(0)
+    x = torch.randn(2, 7, 5, dtype=torch.float64, requires_grad=True)
+    assert torch.autograd.gradcheck(lambda t: circular_pad(t, 2, dim=dim), (x,))
+    g = torch.randn_like(circular_pad(x, 2, dim=dim))
+    ours = torch.autograd.grad(circular_pad(x, 2, dim=dim), x, g)[0]
+    wrap = torch.cat([x.narrow(dim, x.shape[dim] - 2, 2), x, x.narrow(dim, 0, 2)], dim=dim)
+    torch.testing.assert_close(ours, torch.autograd.grad(wrap, x, g)[0])
 
 
 def _pair(c_in: int, c_out: int, length: int) -> tuple[CircularConv1d, nn.Conv1d]:
@@ -25,11 +38,14 @@ def _pair(c_in: int, c_out: int, length: int) -> tuple[CircularConv1d, nn.Conv1d
 
 
 @pytest.mark.parametrize(("c_in", "c_out", "length"), [(1, 16, 144), (16, 32, 72), (32, 32, 36), (3, 4, 11)])
-@pytest.mark.parametrize("path", ["direct", "circulant"])
-def test_both_paths_equal_torch_circular_conv(c_in: int, c_out: int, length: int, path: str) -> None:
+@pytest.mark.parametrize("path", ["direct", "circulant", "channels_last"])
+def test_every_path_equals_torch_circular_conv(c_in: int, c_out: int, length: int, path: str) -> None:
     ours, ref = _pair(c_in, c_out, length)
     x = torch.randn(8, c_in, length, requires_grad=True)
-    y = getattr(ours, path)(x)
+    if path == "channels_last":  # (N, L, C) in and out
+        y = ours.channels_last(x.transpose(1, 2).contiguous()).transpose(1, 2)
+    else:
+        y = getattr(ours, path)(x)
     y_ref = ref(x)
     assert y.shape == y_ref.shape == (8, c_out, ours.out_length)
     torch.testing.assert_close(y, y_ref, atol=1e-5, rtol=1e-5)
@@ -55,3 +71,23 @@ def test_encoder_cnn_is_equivariant_to_a_rotation_by_its_total_stride() -> None:
     enc = StateEncoder()
     x = torch.rand(4, 1, 144)
     torch.testing.assert_close(enc.cnn(torch.roll(x, 8, dims=-1)), torch.roll(enc.cnn(x), 1, dims=-1))
+
+
+@pytest.mark.parametrize("batch", [1, 300])
+def test_encoder_features_are_the_channels_first_cnn_flattened(batch: int) -> None:
+    """The encoder's channels-last CNN gives cnn's (C, L)-ordered features, so checkpoints
+    trained through `cnn` keep their meaning (values and gradients)."""
+    torch.manual_seed(2)
+    enc = StateEncoder()
+    scan, state = 4.0 * torch.rand(batch, 144), torch.randn(batch, 7)
+
+    def channels_first() -> torch.Tensor:
+        feat = enc.cnn((scan / SCAN_RANGE).unsqueeze(1)).flatten(1)
+        return enc.mlp(torch.cat([feat, normalise_state(state)], dim=1))
+
+    ours, ref = enc(scan, state), channels_first()
+    torch.testing.assert_close(ours, ref, atol=1e-5, rtol=1e-5)
+    params = list(enc.parameters())
+    g = torch.randn_like(ref)
+    for a, b in zip(torch.autograd.grad(ours, params, g), torch.autograd.grad(ref, params, g), strict=True):
+        torch.testing.assert_close(a, b, atol=1e-4, rtol=1e-4)
