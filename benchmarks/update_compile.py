@@ -11,33 +11,20 @@ largest relative gradient difference (docs/DESIGN.md §5). Run it on an idle mac
 
 from __future__ import annotations
 
-import argparse
-import json
-import os
-import platform
 import time
-from pathlib import Path
+from collections.abc import Callable
 
 import torch
-from encoder_layout import MINIBATCH, _median_ms  # benchmarks/ is the script's directory
+from encoder_layout import MINIBATCH  # benchmarks/ is the script's directory
+from timing import median_ms, parse_args, write_report
 
 from cenav.embodiments.controller import make_plant
-from cenav.models.precision import native_bf16
-from cenav.results.provenance import cpu_model
 from cenav.rl.refiner import ActorCritic
 from cenav.sim.observation import NUM_RAYS, SCAN_RANGE, STATE_DIM
 
 
 def main() -> None:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--threads", type=int, default=2, help="torch CPU threads")
-    ap.add_argument("--repeats", type=int, default=8, help="timed steps of each")
-    ap.add_argument("--out", type=Path, default=None, help="write the JSON report here")
-    a = ap.parse_args()
-    if a.threads < 1 or a.repeats < 1:
-        ap.error("--threads and --repeats must be >= 1")
-    torch.set_num_threads(a.threads)
-    torch.manual_seed(0)
+    a = parse_args(__doc__, repeats=8)
     model = ActorCritic(make_plant("go2", 1, device="cpu", seed=0).limits)
     scan = torch.rand(MINIBATCH, NUM_RAYS) * SCAN_RANGE  # (B, 144) [m]
     state = torch.randn(MINIBATCH, STATE_DIM)  # (B, 7)
@@ -53,9 +40,9 @@ def main() -> None:
 
     compiled = torch.compile(loss)
 
-    def step(fn: object) -> list[torch.Tensor]:
+    def step(fn: Callable[[], torch.Tensor]) -> list[torch.Tensor]:
         model.zero_grad(set_to_none=True)
-        fn().backward()  # type: ignore[operator]
+        fn().backward()
         return [p.grad.clone() for p in model.parameters() if p.grad is not None]
 
     t0 = time.perf_counter()
@@ -63,22 +50,11 @@ def main() -> None:
     compile_s = time.perf_counter() - t0
     grads_eager = step(loss)
     rel = max(float((g - h).abs().max() / (g.abs().max() + 1e-12)) for g, h in zip(grads_eager, grads_compiled, strict=True))
-    ms = _median_ms({"eager": lambda: step(loss), "compiled": lambda: step(compiled)}, a.repeats)
+    ms = median_ms({"eager": lambda: step(loss), "compiled": lambda: step(compiled)}, a.repeats)
     print(f"forward+backward at {MINIBATCH}: eager {ms['eager']:.1f} ms, compiled {ms['compiled']:.1f} ms "
           f"(first compiled call {compile_s:.1f} s; largest relative gradient difference {rel:.1e})")
-    report = {
-        "command": f"benchmarks/update_compile.py --threads {a.threads} --repeats {a.repeats}",
-        "machine": {"cpus": os.cpu_count(), "cpu": cpu_model(), "native_bf16": native_bf16(),
-                    "torch": torch.__version__, "platform": platform.platform()},
-        "threads": a.threads,
-        f"forward+backward at {MINIBATCH} [ms]": ms,
-        "first_compiled_call_s": compile_s,
-        "max_relative_grad_difference": rel,
-        "load_average_at_end": os.getloadavg(),
-    }
-    if a.out is not None:
-        a.out.parent.mkdir(parents=True, exist_ok=True)
-        a.out.write_text(json.dumps(report, indent=2) + "\n")
+    write_report(a, "update_compile.py", {f"forward+backward at {MINIBATCH} [ms]": ms, "first_compiled_call_s": compile_s,
+                                          "max_relative_grad_difference": rel})
 
 
 if __name__ == "__main__":

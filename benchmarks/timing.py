@@ -1,0 +1,65 @@
+"""What the in-process micro-benchmarks share: their arguments, alternating timing, the machine, the report.
+
+`encoder_layout.py` and `update_compile.py` import it (their directory is on sys.path when
+run as scripts).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import statistics
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import torch
+
+from cenav.models.precision import native_bf16
+from cenav.results.provenance import cpu_model
+
+
+def parse_args(doc: str, repeats: int) -> argparse.Namespace:
+    """--threads (default 2), --repeats, --out; sets torch's threads and seed 0."""
+    ap = argparse.ArgumentParser(description=doc.splitlines()[0])
+    ap.add_argument("--threads", type=int, default=2, help="torch CPU threads")
+    ap.add_argument("--repeats", type=int, default=repeats, help="timed calls of each evaluation")
+    ap.add_argument("--out", type=Path, default=None, help="write the JSON report here")
+    a = ap.parse_args()
+    if a.threads < 1 or a.repeats < 1:
+        ap.error("--threads and --repeats must be >= 1")
+    torch.set_num_threads(a.threads)
+    torch.manual_seed(0)
+    return a
+
+
+def median_ms(fns: dict[str, Callable[[], object]], repeats: int) -> dict[str, float]:
+    """Median wall-clock [ms] of each fn, called alternately after two warm-up calls each."""
+    for fn in fns.values():
+        fn()
+        fn()
+    times: dict[str, list[float]] = {k: [] for k in fns}
+    for _ in range(repeats):
+        for name, fn in fns.items():
+            t0 = time.perf_counter()
+            fn()
+            times[name].append(1e3 * (time.perf_counter() - t0))
+    return {k: statistics.median(v) for k, v in times.items()}
+
+
+def write_report(a: argparse.Namespace, script: str, results: dict) -> None:
+    """Write {command, machine, threads, **results, load average} to `a.out` when given."""
+    if a.out is None:
+        return
+    report = {
+        "command": f"benchmarks/{script} --threads {a.threads} --repeats {a.repeats}",
+        "machine": {"cpus": os.cpu_count(), "cpu": cpu_model(), "native_bf16": native_bf16(),
+                    "torch": torch.__version__, "platform": platform.platform()},
+        "threads": a.threads,
+        **results,
+        "load_average_at_end": os.getloadavg(),
+    }
+    a.out.parent.mkdir(parents=True, exist_ok=True)
+    a.out.write_text(json.dumps(report, indent=2) + "\n")
