@@ -22,13 +22,17 @@ def test_scene_scan_sees_the_box_ahead_and_nothing_behind() -> None:
 
 
 def _fit(model: torch.nn.Module, steps: int) -> None:
-    """Train on the decision-point observation: expert detours left or right (vy = +-1)."""
+    """Train on the decision-point observation: expert detours left or right (vy = ±1), each
+    a Gaussian of std 0.05 around (0.8, ±1, ±0.8): a density with two separated modes. (Exact
+    points would make the NLL unbounded, and the training's end state then hangs on float
+    rounding: with point targets, seed 0 stopped separating the modes after a change that
+    moved only the encoder's rounding.)"""
     scan, state = decision_point_observation()
     torch.manual_seed(0)
     opt = torch.optim.Adam(model.parameters(), lr=1e-3)
     for _ in range(steps):
         side = torch.randint(0, 2, (256,)).float() * 2 - 1
-        action = torch.stack([torch.full((256,), 0.8), side, 0.8 * side], 1)
+        action = torch.stack([torch.full((256,), 0.8), side, 0.8 * side], 1) + 0.05 * torch.randn(256, 3)
         loss = model.loss(ExpertBatch(scan.expand(256, -1), state.expand(256, -1), action))
         opt.zero_grad()
         loss.backward()
@@ -38,7 +42,8 @@ def _fit(model: torch.nn.Module, steps: int) -> None:
 def test_trained_flow_is_bimodal_and_regression_lies_between() -> None:
     torch.set_num_threads(1)
     # Seed the initial weights too: they would otherwise depend on the tests run before
-    # (at lr 1e-3, 400 steps of 256 this tiny flow separated the modes for 8 of 8 seeds).
+    # (at lr 1e-3, 400 steps of 256 this tiny flow separated the modes for seeds 0-23, dip
+    # ratio <= 0.24; seeds 0-7 also with the channels-first encoder of f73faf5).
     torch.manual_seed(0)
     flow = VelFlow(VelFlowParams(num_layers=4, hidden=32, encoder=ENC))
     reg = RegressionExpert(RegressionParams(hidden=32, depth=2, encoder=ENC))
