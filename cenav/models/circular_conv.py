@@ -33,7 +33,8 @@ _AMX = amx_available()
 class _CircularPad(torch.autograd.Function):
     """circular_pad with a one-copy backward: g_x = g[p : p + L], g_x[:p] += g[L + p:],
     g_x[L − p:] += g[:p] (along `dim`). Autograd's own backward of the `cat` of three slices
-    builds three zero-filled copies of x and adds them (~12 % of the encoder's training step)."""
+    builds three zero-filled copies of x and adds them (~10 % of the CNN's training step in a
+    torch.profiler run on the AVX2 EPYC)."""
 
     @staticmethod
     def forward(ctx, x: Tensor, pad: int, dim: int) -> Tensor:  # type: ignore[override]
