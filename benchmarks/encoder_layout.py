@@ -1,10 +1,11 @@
 """The state encoder's CNN, channels-first against channels-last, in one process (docs/DESIGN.md §5).
 
 For each circular convolution of a `StateEncoder` (its real shapes) and for the whole
-encoder, times the channels-first evaluation (`CircularConv1d.direct`, the encoder's `cnn`
-flattened) against the channels-last one (`CircularConv1d.channels_last`, the encoder's
-`forward`): forward without gradients at the collection batch (1,024 envs) and forward +
-backward at one PPO minibatch (6,144 samples). The two alternate, `--repeats` times each,
+encoder, times the channels-first evaluation (`CircularConv1d.direct`; the encoder with
+`channels_last=False`) against the channels-last one (`CircularConv1d.channels_last`;
+`channels_last=True`): forward without gradients at the collection batch (1,024 envs) and
+forward + backward at one PPO minibatch (6,144 samples). `timing` is a sibling module
+(the script's directory is on sys.path). The two alternate, `--repeats` times each,
 and the medians are reported. Run it on an idle machine:
 
     .venv/bin/python benchmarks/encoder_layout.py --threads 2 --out results/bench/encoder_layout.json
@@ -15,14 +16,11 @@ from __future__ import annotations
 from collections.abc import Callable
 
 import torch
-from timing import median_ms, parse_args, write_report  # benchmarks/ is the script's directory
+from timing import COLLECT_BATCH, MINIBATCH, median_ms, parse_args, write_report
 
 from cenav.models.circular_conv import CircularConv1d
-from cenav.models.encoder import StateEncoder, normalise_state
+from cenav.models.encoder import StateEncoder
 from cenav.sim.observation import NUM_RAYS, SCAN_RANGE, STATE_DIM
-
-COLLECT_BATCH = 1024  # envs of `bench train`
-MINIBATCH = 6144  # 1,024 envs x 24 steps / 4 minibatches (PPOConfig)
 
 
 def _train_step(fn: Callable[[], torch.Tensor]) -> Callable[[], None]:
@@ -62,11 +60,10 @@ def _encoder_case(enc: StateEncoder, repeats: int) -> dict:
         scan, state = SCAN_RANGE * torch.rand(batch, NUM_RAYS), torch.randn(batch, STATE_DIM)
 
         def first(scan: torch.Tensor = scan, state: torch.Tensor = state) -> torch.Tensor:
-            feat = enc.cnn((scan / SCAN_RANGE).unsqueeze(1)).flatten(1)
-            return enc.mlp(torch.cat([feat, normalise_state(state)], dim=1))
+            return enc(scan, state, channels_last=False)
 
         def last(scan: torch.Tensor = scan, state: torch.Tensor = state) -> torch.Tensor:
-            return enc(scan, state)
+            return enc(scan, state, channels_last=True)
 
         wrap = _no_grad if mode == "forward" else _train_step
         row[f"{mode} at {batch} [ms]"] = median_ms({"channels_first": wrap(first), "channels_last": wrap(last)},

@@ -19,6 +19,11 @@ import torch
 
 from cenav.models.precision import native_bf16
 from cenav.results.provenance import cpu_model
+from cenav.rl.adapt import AdaptConfig
+from cenav.rl.ppo import PPOConfig
+
+COLLECT_BATCH = 1024  # envs of `cenav-cli bench train`
+MINIBATCH = COLLECT_BATCH * AdaptConfig.steps_per_iteration // PPOConfig.num_minibatches  # 6,144 samples
 
 
 def parse_args(doc: str, repeats: int) -> argparse.Namespace:

@@ -15,8 +15,7 @@ import time
 from collections.abc import Callable
 
 import torch
-from encoder_layout import MINIBATCH  # benchmarks/ is the script's directory
-from timing import median_ms, parse_args, write_report
+from timing import MINIBATCH, median_ms, parse_args, write_report  # a sibling module
 
 from cenav.embodiments.controller import make_plant
 from cenav.rl.refiner import ActorCritic

@@ -92,16 +92,22 @@ class StateEncoder(nn.Module):
         """Embedding size."""
         return self.params.embed_dim
 
-    def forward(self, scan: Tensor, state: Tensor) -> Tensor:
-        """Embedding (E, embed_dim) of scan (E, 144) [m] and state (E, 7)."""
+    def forward(self, scan: Tensor, state: Tensor, channels_last: bool | None = None) -> Tensor:
+        """Embedding (E, embed_dim) of scan (E, 144) [m] and state (E, 7).
+
+        channels_last: the CNN's layout (class docstring); None chooses it (channels-first
+        where the first layer takes the circulant GEMM); both give the same features.
+        """
         dtype = self.cnn[0].weight.dtype  # the first layer that reads the inputs
         x = scan.to(dtype) / SCAN_RANGE  # (E, 144)
-        first: CircularConv1d = self.cnn[0]
-        if first.takes_circulant(x.unsqueeze(1)):
-            feat = self.cnn(x.unsqueeze(1)).flatten(1)  # (E, C L): channels-first (E, C, L) flattened
-        else:
+        if channels_last is None:
+            first: CircularConv1d = self.cnn[0]
+            channels_last = not first.takes_circulant(x.unsqueeze(1))
+        if channels_last:
             h = x.unsqueeze(2)  # (E, 144, 1), channels-last
             for conv, act in zip(self.cnn[0::2], self.cnn[1::2], strict=True):
                 h = act(conv.channels_last(h))  # (E, L_out, C_out)
             feat = h.transpose(1, 2).flatten(1)  # (E, C L), the order of cnn's output
+        else:
+            feat = self.cnn(x.unsqueeze(1)).flatten(1)  # (E, C L): channels-first (E, C, L) flattened
         return self.mlp(torch.cat([feat, normalise_state(state.to(dtype))], dim=1))
