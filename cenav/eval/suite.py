@@ -139,9 +139,7 @@ class Suite:
     def world(self, device: torch.device | str = "cpu") -> World:
         """The L level worlds as one World (built once, then moved to `device`)."""
         if not self._world:
-            b = torch.from_numpy(self.boxes)
-            extent = torch.full((b.shape[0], 2), float(self.size))
-            self._world.append(World(b, torch.ones(b.shape[:2], dtype=torch.bool), extent))
+            self._world.append(level_world(self.boxes, self.size))
         w = self._world[0]
         return w if torch.device(device) == w.device else w.to(device)
 
@@ -260,11 +258,25 @@ def suite_worlds(spec: SuiteSpec) -> World:
         for i, n_o in enumerate(spec.levels)  # a few levels
     ]
     B = max(b.shape[0] for b in per_level)
-    # Pad with copies of the level's last wall so every row stays a real (valid) box.
+    # Pad with copies of the level's last wall (the suite's stored boxes and checksum keep
+    # this layout); `level_world` marks the copies invalid.
     boxes = np.stack([np.concatenate([b, np.repeat(b[-1:], B - b.shape[0], 0)]) for b in per_level])
-    b = torch.from_numpy(boxes.astype(np.float32))
-    extent = torch.full((len(spec.levels), 2), float(spec.size))
-    return World(b, torch.ones(b.shape[:2], dtype=torch.bool), extent)
+    return level_world(boxes.astype(np.float32), spec.size)
+
+
+def level_world(boxes: np.ndarray, size: float) -> World:
+    """The (L, B, 5) level boxes of a suite, squares of side `size` [m], as one World.
+
+    Levels are padded to B rows with copies of a wall; every repeat of a row is marked invalid,
+    which changes no query (a copy has the same geometry) but keeps the copies out of the
+    spatial index's K-nearest lists: there, hundreds of copies of one wall filled every list
+    near it, so no certificate held and those queries fell through to the all-boxes pass
+    (docs/DESIGN.md §3, "Suite worlds without duplicate boxes")."""
+    valid = np.zeros(boxes.shape[:2], dtype=bool)
+    for lv in range(boxes.shape[0]):  # a handful of levels
+        valid[lv, np.unique(boxes[lv], axis=0, return_index=True)[1]] = True
+    b = torch.from_numpy(np.ascontiguousarray(boxes, dtype=np.float32))
+    return World(b, torch.from_numpy(valid), torch.full((b.shape[0], 2), float(size)))
 
 
 def _level_pairs(

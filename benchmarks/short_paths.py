@@ -1,0 +1,122 @@
+"""Wall-clock of the short paths a user waits on, before and after a change, in one run.
+
+Four measurements, each in a fresh process that imports one checkout's `cenav` (`--before`,
+e.g. a `git worktree` of the older commit, and `--after`, this one), alternating, `--runs`
+times each, at one torch thread (the service's setting):
+
+- `raster`: `cenav.world.occupancy.rasterise` of the four `paper` levels (40 m, 0.05 m cells,
+  inflated by 0.35 m), the grid behind every start-goal sampler and path search;
+- `eval_dwa`, `eval_velflow`: `cenav-cli eval --policy dwa|ge-velflow --robot go2 --suite
+  quick --json` (40 episodes), its `wall_time_s`; the metrics of both checkouts must agree;
+- `adapt`: `cenav-cli adapt --robot go2 --variant pure-rl --iterations 10 --envs 8`, the
+  process's wall-clock: environment set-up, 10 PPO iterations and the final validation on
+  `quick`, what a short job on the service costs before its first number.
+
+    git worktree add --detach /tmp/before <old-commit>
+    .venv/bin/python benchmarks/short_paths.py --before /tmp/before --runs 3 \
+        --out results/bench/short_paths.json
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+from cenav.results.provenance import cpu_model
+
+_CLI = "import sys; from cenav.cli.main import app; sys.argv = ['cenav-cli', *sys.argv[1:]]; app()"
+_RASTER = """
+import json, time
+from cenav.eval.suite import SUITES, suite_worlds
+from cenav.world.occupancy import rasterise
+world = suite_worlds(SUITES["paper"])
+t0 = time.perf_counter()
+cells = [int(rasterise(world, w, 0.05, 0.35).sum()) for w in range(world.num_worlds)]
+print(json.dumps({"s": time.perf_counter() - t0, "occupied": cells}))
+"""
+
+
+def _commit(tree: Path) -> str:
+    return subprocess.run(["git", "-C", str(tree), "rev-parse", "--short", "HEAD"], capture_output=True,
+                          text=True, check=True).stdout.strip()
+
+
+def _python(tree: Path, args: list[str]) -> tuple[str, float]:
+    """stdout and wall-clock [s] of `python args` with `tree` first on the path, 1 thread."""
+    env = dict(os.environ, PYTHONPATH=str(tree), OMP_NUM_THREADS="1")
+    t0 = time.perf_counter()
+    out = subprocess.run([sys.executable, *args], cwd=tree, env=env, capture_output=True, text=True, check=True).stdout
+    return out, time.perf_counter() - t0
+
+
+def _json(out: str) -> dict:
+    return json.loads(out[out.index("{"):])
+
+
+def _measure(tree: Path, what: str) -> dict:
+    if what == "raster":
+        d = _json(_python(tree, ["-c", _RASTER])[0])
+        return {"s": d["s"], "check": d["occupied"]}
+    if what in ("eval_dwa", "eval_velflow"):
+        policy = "dwa" if what == "eval_dwa" else "ge-velflow"
+        d = _json(_python(tree, ["-c", _CLI, "eval", "--policy", policy, "--robot", "go2", "--suite", "quick",
+                                 "--json"])[0])
+        return {"s": d["wall_time_s"], "check": d["metrics"]}
+    with tempfile.TemporaryDirectory() as tmp:
+        out, wall = _python(tree, ["-c", _CLI, "adapt", "--robot", "go2", "--variant", "pure-rl", "--iterations",
+                                   "10", "--envs", "8", "--threads", "1", "--out", str(Path(tmp) / "run"), "--json"])
+    d = _json(out)
+    return {"s": wall, "check": {k: v for k, v in d["metrics"].items() if k.startswith("val/")}}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--before", type=Path, required=True, help="checkout of the code before the change")
+    ap.add_argument("--after", type=Path, default=Path(__file__).resolve().parents[1], help="checkout after it")
+    ap.add_argument("--runs", type=int, default=3)
+    ap.add_argument("--out", type=Path, default=None, help="write the JSON report here")
+    a = ap.parse_args()
+    if a.runs < 1:
+        ap.error("--runs must be >= 1")
+    trees = {"before": a.before.resolve(), "after": a.after.resolve()}
+    kinds = ("raster", "eval_dwa", "eval_velflow", "adapt")
+    runs: dict[str, dict[str, list[dict]]] = {k: {w: [] for w in kinds} for k in trees}
+    for i in range(a.runs):  # alternate, so that a drift of the machine hits both alike
+        for what in kinds:
+            for name, tree in trees.items():
+                r = _measure(tree, what)
+                runs[name][what].append(r)
+                print(f"run {i + 1} {what:<12} {name:<6} {r['s']:7.2f} s", flush=True)
+    report: dict = {
+        "command": f"benchmarks/short_paths.py --before <worktree> --runs {a.runs}",
+        "machine": {"cpus": os.cpu_count(), "cpu": cpu_model(), "platform": platform.platform(),
+                    "python": platform.python_version()},
+        "threads": 1,
+    }
+    for name, tree in trees.items():
+        report[name] = {"commit": _commit(tree)} | {
+            what: {"median_s": statistics.median(r["s"] for r in rs), "runs_s": [r["s"] for r in rs],
+                   "check": rs[0]["check"]}
+            for what, rs in runs[name].items()
+        }
+    for what in kinds:
+        b, c = report["before"][what], report["after"][what]
+        same = "same results" if b["check"] == c["check"] else "RESULTS DIFFER"
+        print(f"{what:<12} median {b['median_s']:7.2f} s -> {c['median_s']:7.2f} s "
+              f"({b['median_s'] / c['median_s']:.2f}x, {same})")
+    report["load_average_at_end"] = os.getloadavg()
+    if a.out is not None:
+        a.out.parent.mkdir(parents=True, exist_ok=True)
+        a.out.write_text(json.dumps(report, indent=2) + "\n")
+
+
+if __name__ == "__main__":
+    main()
