@@ -13,6 +13,7 @@ import torch
 
 from cenav.eval.suite import get_suite
 from cenav.world.geometry import point_box_distance
+from cenav.world.kernels import eager_only
 from cenav.world.world import World
 
 
@@ -51,22 +52,23 @@ def test_queries_near_the_padding_wall_match_those_with_its_copies_and_need_no_f
     worlds: tuple[World, World], monkeypatch: pytest.MonkeyPatch
 ) -> None:
     deduped, with_copies = worlds
-    pos, yaw, lv = _near_the_padding_wall(with_copies, 256, seed=0)
-    want_scan = with_copies.scan(pos, yaw, lv)
-    want_clear = with_copies.clearance(pos[:, None], lv, cap=1.5)
+    with eager_only():  # the eager kernels: a unit test is not worth a compile
+        pos, yaw, lv = _near_the_padding_wall(with_copies, 256, seed=0)
+        want_scan = with_copies.scan(pos, yaw, lv)
+        want_clear = with_copies.clearance(pos[:, None], lv, cap=1.5)
 
-    fallbacks: list[int] = []
-    for name in ("_rays_tier2", "_points_tier2"):
-        real = getattr(World, name)
+        fallbacks: list[int] = []
+        for name in ("_rays_tier2", "_points_tier2"):
+            real = getattr(World, name)
 
-        def spy(self: World, *args: object, _real: object = real) -> torch.Tensor:
-            fallbacks.append(int(args[0].shape[0]))  # type: ignore[attr-defined]
-            return _real(self, *args)  # type: ignore[operator]
+            def spy(self: World, *args: object, _real: object = real) -> torch.Tensor:
+                fallbacks.append(int(args[0].shape[0]))  # type: ignore[attr-defined]
+                return _real(self, *args)  # type: ignore[operator]
 
-        monkeypatch.setattr(World, name, spy)
-    got_scan = deduped.scan(pos, yaw, lv)
-    got_clear = deduped.clearance(pos[:, None], lv, cap=1.5)
-    torch.testing.assert_close(got_scan, want_scan, rtol=0.0, atol=1e-4)  # [m]
-    assert torch.equal(got_clear, want_clear)
-    assert fallbacks == []  # tier 1 certifies every ray and point there
-    assert float(np.mean(want_scan.numpy() < 4.0)) > 0.2  # the poses do see the wall
+            monkeypatch.setattr(World, name, spy)
+        got_scan = deduped.scan(pos, yaw, lv)
+        got_clear = deduped.clearance(pos[:, None], lv, cap=1.5)
+        torch.testing.assert_close(got_scan, want_scan, rtol=0.0, atol=1e-4)  # [m]
+        assert torch.equal(got_clear, want_clear)
+        assert fallbacks == []  # tier 1 certifies every ray and point there
+        assert float(np.mean(want_scan.numpy() < 4.0)) > 0.2  # the poses do see the wall
