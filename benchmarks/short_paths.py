@@ -22,7 +22,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import platform
 import statistics
 import subprocess
 import sys
@@ -30,7 +29,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from cenav.results.provenance import cpu_model
+from timing import commit_of, machine  # a sibling module
 
 _CLI = "import sys; from cenav.cli.main import app; sys.argv = ['cenav-cli', *sys.argv[1:]]; app()"
 _RASTER = """
@@ -42,11 +41,6 @@ t0 = time.perf_counter()
 cells = [int(rasterise(world, w, 0.05, 0.35).sum()) for w in range(world.num_worlds)]
 print(json.dumps({"s": time.perf_counter() - t0, "occupied": cells}))
 """
-
-
-def _commit(tree: Path) -> str:
-    return subprocess.run(["git", "-C", str(tree), "rev-parse", "--short", "HEAD"], capture_output=True,
-                          text=True, check=True).stdout.strip()
 
 
 def _python(tree: Path, args: list[str]) -> tuple[str, float]:
@@ -97,12 +91,11 @@ def main() -> None:
                 print(f"run {i + 1} {what:<12} {name:<6} {r['s']:7.2f} s", flush=True)
     report: dict = {
         "command": f"benchmarks/short_paths.py --before <worktree> --runs {a.runs}",
-        "machine": {"cpus": os.cpu_count(), "cpu": cpu_model(), "platform": platform.platform(),
-                    "python": platform.python_version()},
+        "machine": machine(),
         "threads": 1,
     }
     for name, tree in trees.items():
-        report[name] = {"commit": _commit(tree)} | {
+        report[name] = {"commit": commit_of(tree)} | {
             what: {"median_s": statistics.median(r["s"] for r in rs), "runs_s": [r["s"] for r in rs],
                    "check": rs[0]["check"]}
             for what, rs in runs[name].items()

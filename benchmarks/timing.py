@@ -1,7 +1,8 @@
-"""What the in-process micro-benchmarks share: their arguments, alternating timing, the machine, the report.
+"""What the benchmark scripts share: arguments, alternating timing, the machine, the commit, the report.
 
-`encoder_layout.py` and `update_compile.py` import it (their directory is on sys.path when
-run as scripts).
+`encoder_layout.py` and `update_compile.py` (in-process) and `train_throughput.py` and
+`short_paths.py` (one process per checkout) import it; their directory is on sys.path when
+run as scripts.
 """
 
 from __future__ import annotations
@@ -11,6 +12,7 @@ import json
 import os
 import platform
 import statistics
+import subprocess
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -54,14 +56,25 @@ def median_ms(fns: dict[str, Callable[[], object]], repeats: int) -> dict[str, f
     return {k: statistics.median(v) for k, v in times.items()}
 
 
+def machine() -> dict[str, object]:
+    """The machine a report was measured on: cores, CPU model, native bf16, torch, platform, Python."""
+    return {"cpus": os.cpu_count(), "cpu": cpu_model(), "native_bf16": native_bf16(), "torch": torch.__version__,
+            "platform": platform.platform(), "python": platform.python_version()}
+
+
+def commit_of(tree: Path) -> str:
+    """The short commit a checkout is at."""
+    return subprocess.run(["git", "-C", str(tree), "rev-parse", "--short", "HEAD"], capture_output=True,
+                          text=True, check=True).stdout.strip()
+
+
 def write_report(a: argparse.Namespace, script: str, results: dict) -> None:
     """Write {command, machine, threads, **results, load average} to `a.out` when given."""
     if a.out is None:
         return
     report = {
         "command": f"benchmarks/{script} --threads {a.threads} --repeats {a.repeats}",
-        "machine": {"cpus": os.cpu_count(), "cpu": cpu_model(), "native_bf16": native_bf16(),
-                    "torch": torch.__version__, "platform": platform.platform()},
+        "machine": machine(),
         "threads": a.threads,
         **results,
         "load_average_at_end": os.getloadavg(),

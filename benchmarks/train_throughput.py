@@ -15,19 +15,12 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import platform
 import statistics
 import subprocess
 import sys
 from pathlib import Path
 
-from cenav.models.precision import native_bf16
-from cenav.results.provenance import cpu_model
-
-
-def _commit(tree: Path) -> str:
-    return subprocess.run(["git", "-C", str(tree), "rev-parse", "--short", "HEAD"], capture_output=True,
-                          text=True, check=True).stdout.strip()
+from timing import commit_of, machine  # a sibling module
 
 
 def _bench(tree: Path, args: list[str]) -> dict:
@@ -64,14 +57,13 @@ def main() -> None:
                   f"(collect {r['collect_s_per_iter']:.2f} s + update {r['update_s_per_iter']:.2f} s)", flush=True)
     report = {
         "command": "cenav-cli bench train " + " ".join(bench_args),
-        "machine": {"cpus": os.cpu_count(), "cpu": cpu_model(), "native_bf16": native_bf16(),
-                    "platform": platform.platform(), "python": platform.python_version()},
+        "machine": machine(),
         "load_average_at_end": os.getloadavg(),
     }
     for name, tree in trees.items():
         rs = runs[name]
         report[name] = {
-            "commit": _commit(tree),
+            "commit": commit_of(tree),
             "median_env_steps_per_s": statistics.median(r["env_steps_per_s"] for r in rs),
             "median_collect_s": statistics.median(r["collect_s_per_iter"] for r in rs),
             "median_update_s": statistics.median(r["update_s_per_iter"] for r in rs),
