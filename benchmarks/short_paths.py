@@ -1,6 +1,6 @@
 """Wall-clock of the short paths a user waits on, before and after a change, in one run.
 
-Four measurements, each in a fresh process that imports one checkout's `cenav` (`--before`,
+Five measurements, each in a fresh process that imports one checkout's `cenav` (`--before`,
 e.g. a `git worktree` of the older commit, and `--after`, this one), alternating, `--runs`
 times each, at one torch thread (the service's setting):
 
@@ -8,13 +8,14 @@ times each, at one torch thread (the service's setting):
   inflated by 0.35 m), the grid behind every start-goal sampler and path search;
 - `eval_dwa`, `eval_velflow`: `cenav-cli eval --policy dwa|ge-velflow --robot go2 --suite
   quick --json` (40 episodes), its `wall_time_s`; the metrics of both checkouts must agree;
+- `eval_dwa_smoke`: the same on the `smoke` suite (4 episodes), the size of a first try;
 - `adapt`: `cenav-cli adapt --robot go2 --variant pure-rl --iterations 10 --envs 8`, the
   process's wall-clock: environment set-up, 10 PPO iterations and the final validation on
   `quick`, what a short job on the service costs before its first number.
 
     git worktree add --detach /tmp/before <old-commit>
     .venv/bin/python benchmarks/short_paths.py --before /tmp/before --runs 3 \
-        --out results/bench/short_paths.json
+        --out results/bench/short_paths.json [--only eval_dwa,adapt]
 """
 
 from __future__ import annotations
@@ -43,6 +44,9 @@ print(json.dumps({"s": time.perf_counter() - t0, "occupied": cells}))
 """
 
 
+_KINDS = ("raster", "eval_dwa", "eval_dwa_smoke", "eval_velflow", "adapt")
+
+
 def _python(tree: Path, args: list[str]) -> tuple[str, float]:
     """stdout and wall-clock [s] of `python args` with `tree` first on the path, 1 thread."""
     env = dict(os.environ, PYTHONPATH=str(tree), OMP_NUM_THREADS="1")
@@ -59,9 +63,10 @@ def _measure(tree: Path, what: str) -> dict:
     if what == "raster":
         d = _json(_python(tree, ["-c", _RASTER])[0])
         return {"s": d["s"], "check": d["occupied"]}
-    if what in ("eval_dwa", "eval_velflow"):
-        policy = "dwa" if what == "eval_dwa" else "ge-velflow"
-        d = _json(_python(tree, ["-c", _CLI, "eval", "--policy", policy, "--robot", "go2", "--suite", "quick",
+    if what in ("eval_dwa", "eval_velflow", "eval_dwa_smoke"):
+        policy = "ge-velflow" if what == "eval_velflow" else "dwa"
+        suite = "smoke" if what == "eval_dwa_smoke" else "quick"
+        d = _json(_python(tree, ["-c", _CLI, "eval", "--policy", policy, "--robot", "go2", "--suite", suite,
                                  "--json"])[0])
         return {"s": d["wall_time_s"], "check": d["metrics"]}
     with tempfile.TemporaryDirectory() as tmp:
@@ -77,11 +82,14 @@ def main() -> None:
     ap.add_argument("--after", type=Path, default=Path(__file__).resolve().parents[1], help="checkout after it")
     ap.add_argument("--runs", type=int, default=3)
     ap.add_argument("--out", type=Path, default=None, help="write the JSON report here")
+    ap.add_argument("--only", default=",".join(_KINDS), help=f"comma-separated subset of {', '.join(_KINDS)}")
     a = ap.parse_args()
     if a.runs < 1:
         ap.error("--runs must be >= 1")
+    kinds = tuple(k.strip() for k in a.only.split(",") if k.strip())
+    if not kinds or set(kinds) - set(_KINDS):
+        ap.error(f"--only takes a comma-separated subset of {', '.join(_KINDS)}, got {a.only!r}")
     trees = {"before": a.before.resolve(), "after": a.after.resolve()}
-    kinds = ("raster", "eval_dwa", "eval_velflow", "adapt")
     runs: dict[str, dict[str, list[dict]]] = {k: {w: [] for w in kinds} for k in trees}
     for i in range(a.runs):  # alternate, so that a drift of the machine hits both alike
         for what in kinds:
@@ -90,7 +98,7 @@ def main() -> None:
                 runs[name][what].append(r)
                 print(f"run {i + 1} {what:<12} {name:<6} {r['s']:7.2f} s", flush=True)
     report: dict = {
-        "command": f"benchmarks/short_paths.py --before <worktree> --runs {a.runs}",
+        "command": f"benchmarks/short_paths.py --before <worktree> --runs {a.runs} --only {','.join(kinds)}",
         "machine": machine(),
         "threads": 1,
     }

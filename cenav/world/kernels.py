@@ -7,8 +7,11 @@ thresholds, which fuses the whole ray–box expression and the min over boxes in
 
 Compilation is used when it is enabled (`CENAV_COMPILE`, default on; `CENAV_COMPILE=0`
 disables it) and the problem is large enough to amortise the warm-up
-(>= `COMPILE_MIN_PAIRS` evaluations); a compile failure logs one warning and falls back to
-eager for the rest of the process.
+(>= `COMPILE_MIN_PAIRS` evaluations, and for the static per-env kernels a batch of at least
+`MIN_BUCKET` envs, so that padding to a bucket at most doubles the work); a compile failure
+logs one warning and falls back to eager for the rest of the process. The eager path works
+in chunks of `_EAGER_CHUNK` evaluations, small enough that each intermediate stays in the
+core's cache (docs/DESIGN.md §5, "Small batches run eager").
 """
 
 from __future__ import annotations
@@ -28,6 +31,7 @@ from cenav.world.geometry import line_box_distances, point_box_distance, ray_box
 
 __all__ = [
     "COMPILE_MIN_PAIRS",
+    "MIN_BUCKET",
     "clearance_lists",
     "compile_enabled",
     "eager_only",
@@ -43,13 +47,17 @@ log = logging.getLogger(__name__)
 
 # Smallest number of (query, box) evaluations for which the compiled kernel is used: a
 # 100-env evaluation (460k per dense scan) and the flagged rays of a 1024-env scan run
-# compiled, one-off small queries (short scripts, ~30-env resets) stay eager. Static kernels
-# see batch sizes padded to powers of two (a handful of compiles per process). The choice
+# compiled, one-off small queries (short scripts, ~30-env resets) stay eager. The choice
 # depends on the call alone, never on what ran before, so results do not depend on the
 # history of the process.
 COMPILE_MIN_PAIRS = 200_000
-# Eager path: evaluations per chunk (bounds the memory of (E, R, K) intermediates).
-_EAGER_CHUNK = 4_000_000
+# Static kernels see batch sizes padded to powers of two >= MIN_BUCKET (a handful of
+# compiles per process). A batch of fewer envs runs eager: padded, a 4-env DWA step did 16x
+# its work, and the smoke suite's DWA evaluation took 10-18 s compiled against 3-4 s eager.
+MIN_BUCKET = 64
+# Eager path: evaluations per chunk. 2**18 keeps each float32 intermediate at 1 MiB, within
+# the core's cache; 4M (16 MiB each) made the eager DWA evaluation of `quick` ~1.5x slower.
+_EAGER_CHUNK = 1 << 18
 _INDUCTOR_OPTIONS = {
     "realize_opcount_threshold": 1000,
     "realize_reads_threshold": 1000,
@@ -143,16 +151,17 @@ def _run(name: str, fn: Callable[..., Any], pairs: int, *args: object, dynamic: 
 
 
 def _next_bucket(n: int) -> int:
-    """Batch sizes are padded to a power of two (>= 64) before a static-shape compiled call,
+    """Batch sizes are padded to a power of two (>= MIN_BUCKET) before a static-shape compiled call,
     so varying batch sizes (e.g. partial resets) compile a handful of kernels, not one each."""
-    return max(64, 1 << (n - 1).bit_length())
+    return max(MIN_BUCKET, 1 << (n - 1).bit_length())
 
 
 def _run_bucketed(name: str, fn: Callable[..., Tensor], pairs: int, tensors: tuple[Tensor, ...], *scalars: object) -> Tensor | None:
-    """`_run` on `tensors` zero-padded along dim 0 to `_next_bucket`; the result is cut back."""
-    if pairs < COMPILE_MIN_PAIRS or not compile_enabled():
-        return None
+    """`_run` on `tensors` zero-padded along dim 0 to `_next_bucket`; the result is cut back.
+    None (use the eager path) below `MIN_BUCKET` envs, where padding would multiply the work."""
     n = tensors[0].shape[0]
+    if n < MIN_BUCKET or pairs < COMPILE_MIN_PAIRS or not compile_enabled():
+        return None
     nb = _next_bucket(n)
     if nb != n:
         tensors = tuple(torch.cat([t, t.new_zeros((nb - n, *t.shape[1:]))]) for t in tensors)
