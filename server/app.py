@@ -60,7 +60,8 @@ def create_app(settings: Settings | None = None, viewer: Any = None) -> FastAPI:
         store.register_shipped_experts()  # the General Experts of cenav/models/shipped/
         app.state.store = store
         app.state.settings = settings
-        app.state.planner = Planner(store, lambda: robots.known_robots(store), settings.chain_pretrain_preset)
+        app.state.planner = Planner(store, lambda: robots.known_robots(store), settings.chain_pretrain_preset,
+                                    settings.jobs_dir)
         app.state.dispatcher = None
         # separate thread budgets: reads (GET /api/jobs, SSE polls) never queue behind a burst of
         # submissions, and a burst of submissions (SQLite serialises writers anyway) does not

@@ -10,6 +10,7 @@ from __future__ import annotations
 import importlib.util
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 from cenav import vocabulary
@@ -17,6 +18,7 @@ from cenav.errors import ConfigError
 from cenav.models.baselines import baseline_checkpoint
 from server.db.models import FINAL_STATES
 from server.db.store import JobDraft, Store, new_id
+from server.dispatcher import checkpoint_path
 from server.experiments import covered_cells, expand_experiment
 from server.schemas import AdaptSpec, EvaluateSpec, ExperimentSpec, PretrainSpec, SysidSpec
 
@@ -71,10 +73,12 @@ class Plan:
 class Planner:
     """Resolve references (robots, experts, policies) and expand chains and experiments."""
 
-    def __init__(self, store: Store, known_robots: Callable[[], set[str]], chain_preset: str) -> None:
+    def __init__(self, store: Store, known_robots: Callable[[], set[str]], chain_preset: str,
+                 jobs_dir: Path | None = None) -> None:
         self.store = store
         self.known_robots = known_robots
         self.chain_preset = chain_preset
+        self.jobs_dir = jobs_dir  # where a stopped adapt's last checkpoint lies (None: not looked for)
 
     def plan(self, kind: str, spec: Any, submitted_by: str | None, idempotency_key: str | None) -> Plan:
         """The jobs for one submission; raises `RefusedError` when it cannot run."""
@@ -192,10 +196,15 @@ class Planner:
                 raise RefusedError(("policy",), f"policy '{policy}' is neither "
                                            f"{'|'.join(vocabulary.POLICIES)}, an adapt variant, "
                                            "nor an adapt/pretrain job id")
-            if job.state in FINAL_STATES and job.state != "succeeded":
-                raise RefusedError(("policy",), f"job '{policy}' ended {job.state}; it has no policy")
             inputs = {"policy_from_job": job.id}
-            deps += [] if job.state == "succeeded" else [job.id]
+            if job.state in FINAL_STATES and job.state != "succeeded":
+                # a cancelled or failed adapt keeps its last checkpoint: that refiner is evaluated
+                last = None if self.jobs_dir is None else checkpoint_path(self.jobs_dir, job.id)
+                if job.kind != "adapt" or last is None or not last.is_file():
+                    raise RefusedError(("policy",), f"job '{policy}' ended {job.state} and left no "
+                                                    "checkpoint; it has no policy")
+                inputs["checkpoint"] = "last"
+            deps += [] if job.state in FINAL_STATES else [job.id]
         return JobDraft(kind="evaluate", spec=spec.model_dump(), id=new_id(), robot=spec.robot,
                         submitted_by=submitted_by, depends_on=tuple(deps), inputs=inputs)
 

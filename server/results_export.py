@@ -112,6 +112,9 @@ def export_source(store: Store, jobs_dir: Path, job_id: str, tracking_uri: str |
     ev = _evaluation_of(store, job) if job.kind == "adapt" else job
     src = store.get_job((ev.inputs or {}).get("policy_from_job", ""))
     adapt = src if src is not None and src.kind == "adapt" else None
+    if adapt is not None and adapt.state != "succeeded":
+        raise ExportRefused(409, f"evaluation {ev.id} ran the last checkpoint of adapt job {adapt.id}, which "
+                                 f"ended {adapt.state}: an unfinished run is not a results cell")
     train = adapt or ev
     source: dict[str, Any] = {
         "evaluate": _job_dict(ev), "evaluate_report": _report(jobs_dir, ev.id, _EVAL_KEYS),

@@ -94,9 +94,19 @@ def _expert_path(store: Store, job: Job) -> str | None:
     return None
 
 
-def _policy_arg(store: Store, job: Job) -> str:
-    """The evaluate `policy` argument: a name, or the checkpoint of a pretrain/adapt job."""
+def _policy_arg(store: Store, job: Job, out_dir: Path) -> str:
+    """The evaluate `policy` argument: a name, the checkpoint of a succeeded pretrain/adapt
+    job, or (input "checkpoint": "last") the last checkpoint a cancelled or failed adapt kept
+    in its own folder, `<jobs_dir>/<id>/out/checkpoints/last.pt` (`out_dir` is this job's
+    `<jobs_dir>/<id>/out`)."""
+    from server.dispatcher import checkpoint_path
+
     inputs = job.inputs or {}
+    if inputs.get("checkpoint") == "last":
+        last = checkpoint_path(out_dir.parent.parent, inputs["policy_from_job"])
+        if not last.is_file():
+            raise RuntimeError(f"adapt job {inputs['policy_from_job']} left no checkpoint ({last})")
+        return str(last.resolve())
     if "policy_from_job" in inputs:
         src = store.get_job(inputs["policy_from_job"])
         if src is None or src.state != "succeeded":
@@ -234,7 +244,7 @@ def run_evaluate(job: Job, store: Store, reporter: Reporter, out_dir: Path) -> J
     spec = job.spec
     engine = spec.get("engine", "fast")  # specs stored before engines existed: fast
     robot = spec["robot"] if engine == "mujoco" else _robot_arg(store, spec["robot"], out_dir)
-    req = EvalRequest(robot=robot, policy=_policy_arg(store, job), suite=spec["suite"], seed=spec["seed"],
+    req = EvalRequest(robot=robot, policy=_policy_arg(store, job, out_dir), suite=spec["suite"], seed=spec["seed"],
                       engine=engine, pairs_per_level=spec.get("pairs_per_level"), **_user_world_args(spec, out_dir))
     report = run_evaluation(req, out_dir, reporter)
     metrics = _float_metrics(report.metrics)
@@ -300,11 +310,11 @@ def run_kind(job: Job, store: Store, reporter: ServiceReporter, out_dir: Path) -
     """Dispatch on `job.kind`; the entry point logs its params under "<kind>."; the result
     gains `provenance` (machine, git commit, expert, suite: `cenav.results.provenance`)."""
     outcome = RUNNERS[job.kind](job, store, _LibraryReporter(reporter, job.kind), out_dir)
-    outcome.result = {**outcome.result, "provenance": _provenance(job, store)}
+    outcome.result = {**outcome.result, "provenance": _provenance(job, store, out_dir)}
     return outcome
 
 
-def _provenance(job: Job, store: Store) -> dict[str, Any]:
+def _provenance(job: Job, store: Store, out_dir: Path) -> dict[str, Any]:
     """What the results export records about where `job` ran; never fails the job."""
     import logging
 
@@ -315,7 +325,7 @@ def _provenance(job: Job, store: Store) -> dict[str, Any]:
             expert = _expert_path(store, job) or job.spec.get("expert")
         elif job.kind == "evaluate":
             src = store.get_job((job.inputs or {}).get("policy_from_job", ""))
-            expert = None if src is not None and src.kind == "adapt" else _policy_arg(store, job)
+            expert = None if src is not None and src.kind == "adapt" else _policy_arg(store, job, out_dir)
         else:
             expert = None
         # the worker passes no device: the entry points' default ("cpu") ran unless the spec names one

@@ -134,6 +134,17 @@ def test_unknown_job_is_404_and_retry_of_a_queued_job_is_409(client: TestClient)
         assert retried.status_code == 201 and retried.json()["retry_of"] == job["id"]
 
 
+def test_an_adapt_cancelled_before_its_first_checkpoint_is_refused_as_a_policy(client: TestClient) -> None:
+    if importlib.util.find_spec("cenav.rl.adapt") is None:
+        pytest.skip("cenav.rl.adapt not built")
+    job = client.post("/api/jobs", json=_adapt()).json()
+    assert client.post(f"/api/jobs/{job['id']}/cancel").json()["state"] == "cancelled"
+    body = {"kind": "evaluate", "spec": {"robot": "go2", "policy": job["id"], "suite": "smoke"}}
+    resp = client.post("/api/jobs", json=body)
+    assert resp.status_code == 422
+    assert f"job '{job['id']}' ended cancelled and left no checkpoint" in resp.text
+
+
 def test_results_table_lists_the_paper_rows_with_paper_values(client: TestClient) -> None:
     table = client.get("/api/results", params={"table": "main"}).json()
     assert table["columns"] == ["msr", "mspl", "ett_h"]

@@ -9,6 +9,7 @@ iteration; its default training world pool takes most of its ~40 s here).
 
 from __future__ import annotations
 
+import shutil
 from collections.abc import Callable, Iterator
 from pathlib import Path
 
@@ -82,9 +83,14 @@ def stack(
     pretrain_id = _succeeded(store, "pretrain", {"preset": "tiny", "expert": "velflow", "seed": 0},
                              {"expert_path": str(expert)})
     store.add_expert("velflow", str(expert), pretrain_id, {})
+    # a cancelled adapt: its run folder (last checkpoint + expert copy) where the service keeps it, no result
+    (stopped,) = store.create_jobs([JobDraft(kind="adapt", spec={"robot": "go2", "variant": "cenav"}, robot="go2")])
+    assert store.mark_running(stopped.id, None) and store.finish(stopped.id, "cancelled")
+    shutil.copytree(refiner.parents[1], settings.jobs_dir / stopped.id / "out")
+    last = settings.jobs_dir / stopped.id / "out" / "checkpoints" / "last.pt"
     with TestClient(create_app(settings), base_url="http://127.0.0.1") as client:  # a trusted Host
         yield {"client": client, "adapt_id": adapt_id, "pretrain_id": pretrain_id, "mlflow_uri": mlflow_uri,
-               "finished": finished_job}
+               "finished": finished_job, "cancelled_id": stopped.id, "cancelled_last": last.resolve()}
 
 
 def _submit(client: TestClient, body: dict) -> str:
@@ -113,6 +119,15 @@ def _evaluate(stack: dict, spec: dict) -> dict:
 def test_a_learned_refiner_is_evaluated_by_its_adapt_job_id(stack: dict) -> None:
     out = _evaluate(stack, {"robot": "go2", "policy": stack["adapt_id"], "suite": "smoke"})
     assert out["run"].data.params["evaluate.policy"].endswith("last.pt")
+
+
+def test_a_cancelled_adapt_is_evaluated_by_its_job_id_from_its_last_checkpoint(stack: dict) -> None:
+    client, job_id = stack["client"], stack["cancelled_id"]
+    out = _evaluate(stack, {"robot": "go2", "policy": job_id, "suite": "smoke"})
+    assert out["run"].data.params["evaluate.policy"] == str(stack["cancelled_last"])
+    # an evaluation of an unfinished run is no results cell
+    resp = client.get(f"/api/results/records/{out['job']['id']}")
+    assert resp.status_code == 409 and f"adapt job {job_id}, which ended cancelled" in resp.json()["detail"]
 
 
 def test_an_expert_is_evaluated_by_name_and_by_its_pretrain_job_id(stack: dict) -> None:
