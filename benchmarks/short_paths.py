@@ -1,6 +1,6 @@
 """Wall-clock of the short paths a user waits on, before and after a change, in one run.
 
-Five measurements, each in a fresh process that imports one checkout's `cenav` (`--before`,
+Six measurements, each in a fresh process that imports one checkout's `cenav` (`--before`,
 e.g. a `git worktree` of the older commit, and `--after`, this one), alternating, `--runs`
 times each, at one torch thread (the service's setting):
 
@@ -9,6 +9,8 @@ times each, at one torch thread (the service's setting):
 - `eval_dwa`, `eval_velflow`: `cenav-cli eval --policy dwa|ge-velflow --robot go2 --suite
   quick --json` (40 episodes), its `wall_time_s`; the metrics of both checkouts must agree;
 - `eval_dwa_smoke`: the same on the `smoke` suite (4 episodes), the size of a first try;
+- `up`: `cenav-cli up` on an empty data folder until it prints "CE-Nav is up" (MLflow,
+  viewer, Ray, schema, API), then Ctrl-C; what every session on the service starts with;
 - `adapt`: `cenav-cli adapt --robot go2 --variant pure-rl --iterations 10 --envs 8`, the
   process's wall-clock: environment set-up, 10 PPO iterations and the final validation on
   `quick`, what a short job on the service costs before its first number.
@@ -44,7 +46,7 @@ print(json.dumps({"s": time.perf_counter() - t0, "occupied": cells}))
 """
 
 
-_KINDS = ("raster", "eval_dwa", "eval_dwa_smoke", "eval_velflow", "adapt")
+_KINDS = ("raster", "eval_dwa", "eval_dwa_smoke", "eval_velflow", "adapt", "up")
 
 
 def _python(tree: Path, args: list[str]) -> tuple[str, float]:
@@ -59,7 +61,45 @@ def _json(out: str) -> dict:
     return json.loads(out[out.index("{"):])
 
 
+def _free_port() -> int:
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def _up(tree: Path) -> float:
+    """Seconds from `cenav-cli up` (fresh data folder, free loopback ports) to its banner."""
+    import signal
+
+    with tempfile.TemporaryDirectory() as tmp:
+        env = {k: v for k, v in os.environ.items() if not k.startswith(("CENAV_", "RAY_"))}
+        env.update(PYTHONPATH=str(tree), OMP_NUM_THREADS="1", CENAV_DATA_DIR=str(Path(tmp) / "data"),
+                   CENAV_PORT=str(_free_port()), CENAV_MLFLOW_PORT=str(_free_port()),
+                   CENAV_VIEWER_PORT=str(_free_port()))
+        log = Path(tmp) / "up.log"
+        t0 = time.perf_counter()
+        with log.open("wb") as out:
+            proc = subprocess.Popen([sys.executable, "-c", _CLI, "up"], cwd=tree, env=env, stdout=out,
+                                    stderr=subprocess.STDOUT, start_new_session=True)
+        try:
+            while "CE-Nav is up" not in log.read_text():
+                if proc.poll() is not None or time.perf_counter() - t0 > 300:
+                    raise RuntimeError(f"cenav-cli up in {tree} did not come up:\n{log.read_text()[-2000:]}")
+                time.sleep(0.1)
+            wall = time.perf_counter() - t0
+            proc.send_signal(signal.SIGINT)
+            proc.wait(timeout=120)
+        finally:
+            if proc.poll() is None:
+                os.killpg(proc.pid, signal.SIGKILL)
+        return wall
+
+
 def _measure(tree: Path, what: str) -> dict:
+    if what == "up":
+        return {"s": _up(tree), "check": None}
     if what == "raster":
         d = _json(_python(tree, ["-c", _RASTER])[0])
         return {"s": d["s"], "check": d["occupied"]}

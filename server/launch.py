@@ -1,8 +1,9 @@
 """`python -m server.launch`: the embedded stack on one machine, on loopback by default.
 
 Starts the MLflow tracking server (subprocess; unless `CENAV_MLFLOW_URI` names one), the
-viser viewer (when `cenav.viz.viewer` is built), and the API + dashboard under uvicorn; the
-API joins or starts Ray. Ctrl-C (SIGINT) or SIGTERM stops all of it.
+viser viewer (when `cenav.viz.viewer` is built) and the embedded Ray node (unless
+`CENAV_RAY_ADDRESS` names a cluster) while MLflow boots, then, once MLflow is healthy, the
+API + dashboard under uvicorn. Ctrl-C (SIGINT) or SIGTERM stops all of it.
 """
 
 from __future__ import annotations
@@ -61,10 +62,17 @@ def run_stack(settings: Settings) -> None:
     viewer = None
     try:
         if not settings.mlflow_uri:
-            _log.info("starting MLflow on %s, then the viewer, Ray and the API ...", settings.tracking_uri)
+            _log.info("starting MLflow on %s, the viewer, Ray and the API ...", settings.tracking_uri)
             mlflow_proc = start_mlflow_server(settings.data_dir / "mlflow", settings.mlflow_port, "127.0.0.1")
-            wait_healthy(settings.tracking_uri, mlflow_proc)
+        # the viewer and Ray start while MLflow boots in its own process (each takes seconds);
+        # the API, whose dispatcher sends jobs that log to MLflow, starts once it is healthy
         viewer = _start_viewer(settings)
+        if settings.dispatch and not settings.ray_address:
+            from server.embedded_ray import start_embedded_ray
+
+            start_embedded_ray(settings.ray_num_cpus)  # the API's start-up finds it running
+        if mlflow_proc is not None:
+            wait_healthy(settings.tracking_uri, mlflow_proc)
         server = uvicorn.Server(uvicorn.Config(create_app(settings, viewer=viewer), host=settings.host,
                                                port=settings.port, log_level="warning"))
         threading.Thread(target=_announce_when_up, args=(server, settings, viewer is not None),
