@@ -12,7 +12,7 @@ import typer
 from cenav import vocabulary as vocab
 from cenav.cli.bench import bench_app
 from cenav.cli.output import emit_json
-from cenav.rl.ppo import PPOConfig
+from cenav.rl.ppo_config import PPOConfig
 
 __all__ = ["register"]
 

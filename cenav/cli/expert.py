@@ -5,9 +5,8 @@ from __future__ import annotations
 import statistics
 import time
 from pathlib import Path
-from typing import Annotated
+from typing import TYPE_CHECKING, Annotated
 
-import torch
 import typer
 
 from cenav import vocabulary as vocab
@@ -15,8 +14,10 @@ from cenav.cli.bench import bench_app
 from cenav.cli.output import emit_json
 from cenav.cli.progress import ProgressReporter
 from cenav.errors import ConfigError
-from cenav.models.checkpoint import build_expert, load_expert
-from cenav.models.expert import EXPERT_KINDS
+from cenav.vocabulary import EXPERT_KINDS
+
+if TYPE_CHECKING:  # torch and the models load when a command runs, not with the CLI
+    import torch
 
 __all__ = ["register"]
 
@@ -187,6 +188,8 @@ def _checkpoint(path: Path) -> Path:
 
 def _time_sample(model: torch.nn.Module, repeats: int) -> float:
     """Median wall time [ms] of one `sample(scan, state, n=1)` for a batch of 1."""
+    import torch
+
     scan, state = torch.rand(1, 144) * 4.0, torch.randn(1, 7)
     times = []
     with torch.inference_mode():
@@ -205,6 +208,10 @@ def bench_expert_cmd(
     json_out: Annotated[bool, typer.Option("--json", help="Print the figures as JSON.")] = False,
 ) -> None:
     """One expert sample for a batch of 1 (encoder + flow) on ONE thread; target <= 2 ms."""
+    import torch
+
+    from cenav.models.checkpoint import build_expert, load_expert
+
     if repeats < 1:
         raise ConfigError("--repeats must be >= 1")
     threads = torch.get_num_threads()

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
-from typing import Annotated, Any
+from typing import TYPE_CHECKING, Annotated, Any
 
 import httpx
 import typer
@@ -23,16 +23,11 @@ from rich.table import Table
 
 from cenav.cli.output import emit_json
 from cenav.cli.service import ServerOpt, ServiceError, _base, _detail, _headers
-from cenav.embodiments.plant import AXIS_NAMES
-from cenav.embodiments.profiles import builtin_profiles, get_profile, load_profile
-from cenav.embodiments.robot import RobotProfile
-from cenav.embodiments.tracking import TrackingResult, tracking_error
-from cenav.embodiments.user_profiles import (
-    find_user_profile,
-    save_user_profile,
-    user_profiles,
-)
 from cenav.errors import ConfigError
+
+if TYPE_CHECKING:  # the embodiments import torch: loaded when a command runs, not with the CLI
+    from cenav.embodiments.robot import RobotProfile
+    from cenav.embodiments.tracking import TrackingResult
 
 __all__ = ["register"]
 
@@ -75,6 +70,7 @@ def _mujoco_rows(trials: int, seed: int) -> list[dict[str, Any]]:
     """One row per MuJoCo robot: its tracking error under the same protocol (trials batched
     over MjData envs), or why it is unavailable (the install command)."""
     from cenav.embodiments.mujoco_plant import make_mujoco_plant, mujoco_robots
+    from cenav.embodiments.tracking import tracking_error
 
     if trials < 1:
         raise ConfigError(f"--mujoco-trials must be >= 1, got {trials}")
@@ -98,6 +94,8 @@ def _mujoco_rows(trials: int, seed: int) -> list[dict[str, Any]]:
 
 
 def _table(rows: list[dict[str, Any]], title: str) -> Table:
+    from cenav.embodiments.plant import AXIS_NAMES
+
     table = Table(
         title=title,
         caption="vx, vy in m/s; vyaw in rad/s (s: -s..s); radius and errors in m",
@@ -151,6 +149,10 @@ def robots(
     robots, measured with the same protocol."""
     if ctx.invoked_subcommand is not None:
         return
+    from cenav.embodiments.profiles import builtin_profiles
+    from cenav.embodiments.tracking import tracking_error
+    from cenav.embodiments.user_profiles import find_user_profile, user_profiles
+
     profiles = [*builtin_profiles().values()]
     profiles += [p for n in user_profiles() if (p := find_user_profile(n)) is not None]
     rows = [
@@ -198,6 +200,9 @@ def add_robot(
     """Add a robot: validate FILE, then register it with the service (POST /api/robots) or,
     with --local or when no service answers at the default address, in the local store
     ($CENAV_ROBOTS_DIR, default ~/.cenav/robots) where --robot NAME then finds it."""
+    from cenav.embodiments.profiles import builtin_profiles, load_profile
+    from cenav.embodiments.user_profiles import save_user_profile
+
     profile = load_profile(file)  # ConfigError names the file and the field
     if profile.name in builtin_profiles():
         raise ConfigError(f"robot '{profile.name}' is built in; choose another name")
@@ -231,6 +236,9 @@ def tracking_error_cmd(
     json_out: JsonFlag = False,
 ) -> None:
     """Measure one robot's tracking error (protocol in cenav/embodiments/tracking.py)."""
+    from cenav.embodiments.profiles import get_profile, load_profile
+    from cenav.embodiments.tracking import tracking_error
+
     prof = load_profile(profile) if profile is not None else get_profile(robot)
     row = _row(prof, tracking_error(prof, num_trials=trials, seed=seed))
     if json_out:

@@ -17,10 +17,6 @@ from rich.console import Console
 from rich.table import Table
 
 from cenav.cli.output import emit_json
-from cenav.embodiments.mujoco_plant import mujoco_plant_type
-from cenav.embodiments.plant import AXIS_NAMES
-from cenav.embodiments.profiles import builtin_profiles
-from cenav.embodiments.sysid_runner import SysidRequest, run_sysid
 from cenav.errors import ConfigError
 
 __all__ = ["register"]
@@ -47,6 +43,12 @@ def sysid_cmd(
     of the identified plant next to the source robot's."""
     if (csv is None) == (mujoco is None):
         raise ConfigError("give exactly one of --csv FILE or --mujoco ROBOT")
+    # the embodiments import torch: loaded when the command runs, not with the CLI
+    from cenav.embodiments.mujoco_plant import mujoco_plant_type
+    from cenav.embodiments.plant import AXIS_NAMES
+    from cenav.embodiments.profiles import builtin_profiles
+    from cenav.embodiments.sysid_runner import SysidRequest, run_sysid
+
     if name in builtin_profiles():
         raise ConfigError(f"--name '{name}' is a built-in robot; choose another name")
     if trials < 1 or source_trials < 1:
