@@ -3,7 +3,8 @@
 One background thread in the API process. It dispatches at most `max_running_jobs` jobs
 (default: the cluster's CPUs), fails a job whose dependency failed, kills a worker that does
 not honour a cancel within `cancel_grace_s`, and handles a job whose actor died (killed
-process, lost node). An experiment needs no worker: once its children are final the
+process, lost node); a running adapt gets long enough to end its PPO iteration and save it
+(`cancel_grace`). An experiment needs no worker: once its children are final the
 dispatcher fills its table itself (`server.experiments.fill_table`).
 
 The worker is injected: `actor_class` is a Ray actor class (the service passes
@@ -78,6 +79,25 @@ MAX_WORKER_DEATHS = 3  # a job whose worker died this often (one API lifetime) i
 def actor_name(job_id: str) -> str:
     """Ray actor name of a job (namespace `cenav`), used to find it again after a restart."""
     return f"cenav-job-{job_id}"
+
+
+MAX_CANCEL_GRACE_S = 300.0  # [s] a worker still running this long after a cancel is killed
+
+
+def cancel_grace(job: Job, base_s: float) -> float:
+    """Seconds a running `job` has to honour a cancel before its worker is killed.
+
+    An adapt checks for a cancel once per PPO iteration and then saves `last.pt`; killed
+    inside an iteration it would keep only its last periodic checkpoint (every 10
+    iterations), or none. Its grace is therefore 1.5 x its last iteration's collect +
+    update time (the job's latest `time/collect_s`, `time/update_s` metrics) + 2 s, at
+    least `base_s` and at most `MAX_CANCEL_GRACE_S`; any other job gets `base_s`.
+    """
+    if job.kind != "adapt":
+        return base_s
+    m = job.metrics or {}
+    iteration_s = float(m.get("time/collect_s", 0.0)) + float(m.get("time/update_s", 0.0))
+    return min(MAX_CANCEL_GRACE_S, max(base_s, 1.5 * iteration_s + 2.0))
 
 
 def checkpoint_path(jobs_dir: Path, job_id: str) -> Path:
@@ -313,7 +333,7 @@ class Dispatcher:
             if asked is None or job.id not in self._tracked:
                 continue
             started = job.state == "running"
-            if not started or (now - asked).total_seconds() >= self.cancel_grace_s:
+            if not started or (now - asked).total_seconds() >= cancel_grace(job, self.cancel_grace_s):
                 self._kill(self._tracked.pop(job.id))
                 msg = "cancelled (worker stopped after the grace period)" if started else "cancelled before start"
                 # the run is ended before the job turns final: "cancelled" implies a closed run
