@@ -32,9 +32,8 @@ import tempfile
 import time
 from pathlib import Path
 
-from timing import commit_of, machine  # a sibling module
+from timing import CLI_CODE, commit_of, json_tail, machine  # a sibling module
 
-_CLI = "import sys; from cenav.cli.main import app; sys.argv = ['cenav-cli', *sys.argv[1:]]; app()"
 _RASTER = """
 import json, time
 from cenav.eval.suite import SUITES, suite_worlds
@@ -57,10 +56,6 @@ def _python(tree: Path, args: list[str]) -> tuple[str, float]:
     return out, time.perf_counter() - t0
 
 
-def _json(out: str) -> dict:
-    return json.loads(out[out.index("{"):])
-
-
 def _free_port() -> int:
     import socket
 
@@ -81,7 +76,7 @@ def _up(tree: Path) -> float:
         log = Path(tmp) / "up.log"
         t0 = time.perf_counter()
         with log.open("wb") as out:
-            proc = subprocess.Popen([sys.executable, "-c", _CLI, "up"], cwd=tree, env=env, stdout=out,
+            proc = subprocess.Popen([sys.executable, "-c", CLI_CODE, "up"], cwd=tree, env=env, stdout=out,
                                     stderr=subprocess.STDOUT, start_new_session=True)
         try:
             while "CE-Nav is up" not in log.read_text():
@@ -101,18 +96,18 @@ def _measure(tree: Path, what: str) -> dict:
     if what == "up":
         return {"s": _up(tree), "check": None}
     if what == "raster":
-        d = _json(_python(tree, ["-c", _RASTER])[0])
+        d = json_tail(_python(tree, ["-c", _RASTER])[0])
         return {"s": d["s"], "check": d["occupied"]}
     if what in ("eval_dwa", "eval_velflow", "eval_dwa_smoke"):
         policy = "ge-velflow" if what == "eval_velflow" else "dwa"
         suite = "smoke" if what == "eval_dwa_smoke" else "quick"
-        d = _json(_python(tree, ["-c", _CLI, "eval", "--policy", policy, "--robot", "go2", "--suite", suite,
+        d = json_tail(_python(tree, ["-c", CLI_CODE, "eval", "--policy", policy, "--robot", "go2", "--suite", suite,
                                  "--json"])[0])
         return {"s": d["wall_time_s"], "check": d["metrics"]}
     with tempfile.TemporaryDirectory() as tmp:
-        out, wall = _python(tree, ["-c", _CLI, "adapt", "--robot", "go2", "--variant", "pure-rl", "--iterations",
+        out, wall = _python(tree, ["-c", CLI_CODE, "adapt", "--robot", "go2", "--variant", "pure-rl", "--iterations",
                                    "10", "--envs", "8", "--threads", "1", "--out", str(Path(tmp) / "run"), "--json"])
-    d = _json(out)
+    d = json_tail(out)
     return {"s": wall, "check": {k: v for k, v in d["metrics"].items() if k.startswith("val/")}}
 
 

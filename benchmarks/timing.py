@@ -56,6 +56,15 @@ def median_ms(fns: dict[str, Callable[[], object]], repeats: int) -> dict[str, f
     return {k: statistics.median(v) for k, v in times.items()}
 
 
+# `python -c CLI_CODE ARGS...` runs `cenav-cli ARGS...` of whichever checkout is first on PYTHONPATH.
+CLI_CODE = "import sys; from cenav.cli.main import app; sys.argv = ['cenav-cli', *sys.argv[1:]]; app()"
+
+
+def json_tail(out: str) -> dict:
+    """The JSON object a `--json` command printed last on stdout (after any log lines)."""
+    return json.loads(out[out.index("{"):])
+
+
 def machine() -> dict[str, object]:
     """The machine a report was measured on: cores, CPU model, native bf16, torch, platform, Python."""
     return {"cpus": os.cpu_count(), "cpu": cpu_model(), "native_bf16": native_bf16(), "torch": torch.__version__,

@@ -20,15 +20,14 @@ import subprocess
 import sys
 from pathlib import Path
 
-from timing import commit_of, machine  # a sibling module
+from timing import CLI_CODE, commit_of, json_tail, machine  # a sibling module
 
 
 def _bench(tree: Path, args: list[str]) -> dict:
     env = dict(os.environ, PYTHONPATH=str(tree))
-    code = "import sys; from cenav.cli.main import app; sys.argv = ['cenav-cli', *sys.argv[1:]]; app()"
-    out = subprocess.run([sys.executable, "-c", code, "bench", "train", *args, "--json"], cwd=tree, env=env,
+    out = subprocess.run([sys.executable, "-c", CLI_CODE, "bench", "train", *args, "--json"], cwd=tree, env=env,
                          capture_output=True, text=True, check=True).stdout
-    return json.loads(out[out.index("{"):])
+    return json_tail(out)
 
 
 def main() -> None:
