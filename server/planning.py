@@ -199,8 +199,10 @@ class Planner:
             inputs = {"policy_from_job": job.id}
             if job.state in FINAL_STATES and job.state != "succeeded":
                 # a cancelled or failed adapt keeps its last checkpoint: that refiner is evaluated
+                if job.kind != "adapt":
+                    raise RefusedError(("policy",), f"job '{policy}' ended {job.state}; it has no policy")
                 last = None if self.jobs_dir is None else checkpoint_path(self.jobs_dir, job.id)
-                if job.kind != "adapt" or last is None or not last.is_file():
+                if last is None or not last.is_file():
                     raise RefusedError(("policy",), f"job '{policy}' ended {job.state} and left no "
                                                     "checkpoint; it has no policy")
                 inputs["checkpoint"] = "last"
