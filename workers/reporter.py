@@ -34,6 +34,7 @@ class ServiceReporter:
         self._pending_progress: tuple[float, str] | None = None
         self._latest: dict[str, float] = {}
         self._last_metrics = 0.0
+        self._metrics_dirty = False
         self._last_cancel_poll = 0.0
         self._stop = False
 
@@ -50,15 +51,25 @@ class ServiceReporter:
             self.store.set_progress(self.job_id, fraction, message)
             self._pending_progress = None
         self._last_progress = now
+        # the metrics reported since the last write go with the progress they led to: an
+        # adapt reports an iteration's metrics, then its progress, and the dispatcher reads
+        # its time/collect_s and time/update_s to size the cancel grace (server.dispatcher)
+        if self._metrics_dirty:
+            self._flush_metrics(now)
+
+    def _flush_metrics(self, now: float) -> None:
+        self.store.set_metrics(self.job_id, dict(self._latest))
+        self._last_metrics = now
+        self._metrics_dirty = False
 
     def metric(self, name: str, value: float, step: int | None = None) -> None:
         self._latest[name] = float(value)
         if self.run is not None:
             self.run.metric(name, value, step)
+        self._metrics_dirty = True
         now = time.monotonic()
         if now - self._last_metrics >= _METRICS_PERIOD_S:
-            self.store.set_metrics(self.job_id, dict(self._latest))
-            self._last_metrics = now
+            self._flush_metrics(now)
 
     @property
     def reported(self) -> frozenset[str]:

@@ -41,6 +41,21 @@ def test_the_reporter_knows_which_metrics_the_entry_point_logged(tmp_path: Path)
     assert reporter.reported == {"msr"}
 
 
+def test_an_iterations_metrics_are_in_the_database_with_the_progress_they_led_to(tmp_path: Path) -> None:
+    """An adapt reports an iteration's metrics in one burst, then its progress; the dispatcher
+    sizes a cancel's grace from the stored time/collect_s and time/update_s."""
+    url = f"sqlite:///{tmp_path / 'jobs.db'}"
+    upgrade_schema(url)
+    store = Store(url)
+    (job,) = store.create_jobs([JobDraft(kind="adapt", spec={})])
+    reporter = ServiceReporter(job.id, store, None, tmp_path)
+    for name, value in (("loss/ppo", 0.1), ("time/collect_s", 9.0), ("time/update_s", 11.0)):
+        reporter.metric(name, value, step=1)  # the first one is written at once, the rest wait
+    reporter.progress(0.0025, "iteration 1")
+    assert store.get_job(job.id).metrics == {"loss/ppo": 0.1, "time/collect_s": 9.0,  # type: ignore[union-attr]
+                                             "time/update_s": 11.0}
+
+
 @pytest.fixture
 def live(ray_session: None, mlflow_uri: str, tmp_path: Path) -> Iterator[TestClient]:
     from server.app import create_app
