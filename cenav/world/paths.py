@@ -25,7 +25,7 @@ from cenav.errors import ConfigError
 from cenav.world.occupancy import rasterise
 from cenav.world.world import World
 
-__all__ = ["PATH_RESOLUTION", "free_grid_graph", "shortest_path_lengths", "snap_to_free"]
+__all__ = ["PATH_RESOLUTION", "free_grid_graph", "grid_distances", "shortest_path_lengths", "snap_to_free"]
 
 PATH_RESOLUTION = 0.05  # [m] grid resolution of the path search
 # (di, dj, cells crossed by the segment besides its ends), one per undirected move pair.
@@ -41,6 +41,8 @@ _MOVES = (
 )
 # Snapping neighbourhood (cells) for a start/goal whose own cell is inflated-occupied.
 _SNAP = 2
+# First search bound of a pair: factor x its straight distance + margin [m] (`grid_distances`).
+_BOUND_FACTOR, _BOUND_MARGIN = 1.15, 0.5
 
 
 def _shifted(free: np.ndarray, di: int, dj: int) -> np.ndarray:
@@ -54,8 +56,9 @@ def _shifted(free: np.ndarray, di: int, dj: int) -> np.ndarray:
 
 
 def free_grid_graph(free: np.ndarray, resolution: float) -> sp.csr_matrix:
-    """Undirected 16-connected graph over the cells of a (H, W) free grid: (HW, HW) CSR
-    with edge weights res * ||move|| [m] (one triangle; use with directed=False)."""
+    """Undirected 16-connected graph over the cells of a (H, W) free grid: (HW, HW) CSR with
+    edge weights res * ||move|| [m], stored in both directions (symmetric), so that a search
+    uses it as a directed graph and scipy does not symmetrise it again on every call."""
     H, W = free.shape
     ids = np.arange(H * W).reshape(H, W)
     rows, cols, vals = [], [], []
@@ -64,12 +67,43 @@ def free_grid_graph(free: np.ndarray, resolution: float) -> sp.csr_matrix:
         for ci, cj in crossed:
             ok &= _shifted(free, ci, cj)
         src = ids[ok]
-        rows.append(src)
-        cols.append(src + di * W + dj)
-        vals.append(np.full(src.shape, resolution * np.hypot(di, dj)))
+        dst = src + di * W + dj
+        w = np.full(src.shape, resolution * np.hypot(di, dj))
+        rows += [src, dst]
+        cols += [dst, src]
+        vals += [w, w]
     return sp.csr_matrix(
         (np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))), shape=(H * W, H * W)
     )
+
+
+def grid_distances(graph: sp.csr_matrix, src: np.ndarray, dst: np.ndarray, bound: np.ndarray) -> np.ndarray:
+    """Exact graph distance [m] from cell src[k] to cell dst[k] (inf if unreachable): one
+    Dijkstra per distinct source cell, stopped at the largest `bound` [m] of its pairs, and
+    run again unbounded for the pairs whose goal lay beyond it.
+
+    A search stopped at a bound b settles exactly the cells within b (scipy's `limit`), so a
+    finite answer equals the unbounded one, bit for bit; the bound only saves the cells
+    beyond b. With b = 1.15 x the straight distance + 0.5 m (the paper suite's paths are at
+    most 1.07 x it), regenerating the paper suite takes 57 s instead of 107 s on one core
+    (docs/DESIGN.md §2).
+
+    Args:
+        graph: (C, C) symmetric CSR from `free_grid_graph`.
+        src, dst: (M,) flat cell indices; bound: (M,) search bounds [m].
+    Returns:
+        (M,) float64 distances [m].
+    """
+    out = np.empty(len(src))
+    uniq, inv = np.unique(src, return_inverse=True)
+    for u, cell in enumerate(uniq):  # one C search per source; each settles 10^5-10^6 cells
+        sel = np.flatnonzero(inv == u)
+        d = dijkstra(graph, directed=True, indices=int(cell), limit=float(bound[sel].max()))[dst[sel]]
+        far = ~np.isfinite(d)
+        if far.any():
+            d[far] = dijkstra(graph, directed=True, indices=int(cell))[dst[sel[far]]]
+        out[sel] = d
+    return out
 
 
 def snap_to_free(points: np.ndarray, free: np.ndarray, resolution: float) -> np.ndarray:
@@ -120,13 +154,12 @@ def shortest_path_lengths(
     if not ok.any():
         return out
     graph = free_grid_graph(free, resolution)
-    uniq, inv = np.unique(s_cell[ok], return_inverse=True)
-    dist = dijkstra(graph, directed=False, indices=uniq)  # (U, HW): one Dijkstra per start cell
-    grid_len = dist[inv, g_cell[ok]]
 
     def centre(cell: np.ndarray) -> np.ndarray:
         return np.stack([(cell % W + 0.5) * resolution, (cell // W + 0.5) * resolution], 1)
 
+    straight = np.linalg.norm(centre(s_cell[ok]) - centre(g_cell[ok]), axis=1)
+    grid_len = grid_distances(graph, s_cell[ok], g_cell[ok], _BOUND_FACTOR * straight + _BOUND_MARGIN)
     extra = np.linalg.norm(starts[ok] - centre(s_cell[ok]), axis=1) + np.linalg.norm(goals[ok] - centre(g_cell[ok]), axis=1)
     same = s_cell[ok] == g_cell[ok]
     length = np.where(same, np.linalg.norm(starts[ok] - goals[ok], axis=1), grid_len + extra)

@@ -9,7 +9,9 @@ import pytest
 import torch
 
 from cenav.errors import ConfigError
-from cenav.world.paths import shortest_path_lengths
+from cenav.world.forest import obstacle_forest
+from cenav.world.occupancy import rasterise
+from cenav.world.paths import free_grid_graph, grid_distances, shortest_path_lengths
 from cenav.world.sampling import sample_start_goal
 from cenav.world.walls import boundary_walls
 from cenav.world.world import World
@@ -51,6 +53,22 @@ def test_blocked_goal_has_infinite_path_length() -> None:
     world = _world([[5.0, 5.0, 0.1, 5.5, 0.0]])  # a wall cutting the world in two
     length = shortest_path_lengths(world, 0, np.array([[2.0, 5.0], [2.0, 5.0]]), np.array([[8.0, 5.0], [2.0, 8.0]]), 0.2)
     assert math.isinf(length[0]) and length[1] == pytest.approx(3.0, abs=0.1)
+
+
+def test_bounded_searches_equal_full_dijkstra_bit_for_bit_including_pairs_beyond_the_bound() -> None:
+    from scipy.sparse.csgraph import dijkstra
+
+    world = obstacle_forest(1, 12.0, 60, seed=5)
+    free = ~rasterise(world, 0, 0.1, 0.25)
+    graph = free_grid_graph(free, 0.1)
+    assert (graph != graph.T).nnz == 0  # stored in both directions
+    cells = np.flatnonzero(free.ravel())
+    rng = np.random.default_rng(0)
+    src = np.concatenate([rng.choice(cells, 12), np.repeat(cells[:1], 4)])  # 4 pairs share a source
+    dst = rng.choice(cells, len(src))
+    full = dijkstra(graph, directed=True, indices=src)[np.arange(len(src)), dst]
+    for bound in (np.zeros(len(src)), np.full(len(src), 3.0), np.full(len(src), np.inf)):  # 0: all re-run
+        np.testing.assert_array_equal(grid_distances(graph, src, dst, bound), full)
 
 
 def test_sampler_gives_free_connected_distant_pairs_deterministically() -> None:
