@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import asyncio
 import json
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
 from server.api.hub import EventHub
@@ -34,7 +35,10 @@ def test_concurrent_watchers_each_receive_every_new_job_once(tmp_path: Path) -> 
         await hub.close()
         return got, polls
 
-    got, polls = asyncio.run(scenario())
+    # a thread of its own: a session's Playwright (tests/web) keeps an event loop running in
+    # the main thread, where asyncio.run refuses to start another
+    with ThreadPoolExecutor(1) as pool:
+        got, polls = pool.submit(asyncio.run, scenario()).result()
     assert polls == 1
     for ids in got:
         assert len(ids) == 7 and len(set(ids)) == 7
