@@ -106,8 +106,8 @@ def _mlflow_run(stack: dict, job: dict):  # type: ignore[no-untyped-def]
     return MlflowClient(tracking_uri=stack["mlflow_uri"]).get_run(job["mlflow_run_id"])
 
 
-def _evaluate(stack: dict, spec: dict) -> dict:
-    job = stack["finished"](stack["client"], _submit(stack["client"], {"kind": "evaluate", "spec": spec}))
+def _evaluate(stack: dict, spec: dict, timeout: float = 120.0) -> dict:
+    job = stack["finished"](stack["client"], _submit(stack["client"], {"kind": "evaluate", "spec": spec}), timeout)
     assert job["state"] == "succeeded", job.get("error")
     run = _mlflow_run(stack, job)
     assert run.info.status == "FINISHED"
@@ -203,7 +203,9 @@ def test_a_baseline_trained_by_a_pretrain_job_is_evaluated_by_name_and_exported_
     pre = _submit(client, {"kind": "pretrain", "spec": {"preset": "tiny", "baseline": "bc", "robot": "bc-bot"}})
     installed = None
     try:
-        first = _evaluate(stack, {"robot": "bc-bot", "policy": "bc", "suite": "smoke"})
+        # behind its pretrain (a DWA dataset through the plant, then training): 40 s alone,
+        # several times that beside the other test worker
+        first = _evaluate(stack, {"robot": "bc-bot", "policy": "bc", "suite": "smoke"}, timeout=400.0)
         assert first["job"]["depends_on"] == [pre]
         pre_job = client.get(f"/api/jobs/{pre}").json()
         assert pre_job["state"] == "succeeded", pre_job.get("error")
