@@ -19,10 +19,18 @@ setup: $(STAMP)
 up: $(STAMP)
 	$(BIN)/cenav-cli up
 
-## Lint + the whole test suite (what .ci/run calls).
+## Lint + the whole test suite (what .ci/run calls): two xdist workers, one torch thread
+## each, one test file per worker at a time (module fixtures such as a stack stay in one
+## process; files holding a `slow` test first), then the tests marked `serial` (wall-clock
+## bounds) alone. Bytecode caches are written even where PYTHONDONTWRITEBYTECODE is set, so
+## that each worker does not rewrite every test module's asserts again. TEST_WORKERS=0 runs
+## the suite in one process.
+TEST_WORKERS ?= 2
+PYTEST := PYTHONDONTWRITEBYTECODE= OMP_NUM_THREADS=1 $(BIN)/pytest -q --timeout=900
 test: $(STAMP)
 	$(BIN)/ruff check .
-	$(BIN)/pytest -q --timeout=900
+	$(PYTEST) -n $(TEST_WORKERS) --dist loadfile --no-loadscope-reorder -m "not serial"
+	$(PYTEST) -m serial
 
 lint: $(STAMP)
 	$(BIN)/ruff check .

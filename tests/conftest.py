@@ -18,6 +18,15 @@ from typing import Any
 import pytest
 
 
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    """Files that hold a `slow` test run first, each file's tests kept together and in order.
+    `make test`'s xdist workers take one file at a time (`--dist loadfile
+    --no-loadscope-reorder`), so the long files start early and the short ones fill the end
+    on both workers."""
+    slow_files = {item.path for item in items if item.get_closest_marker("slow")}
+    items.sort(key=lambda item: item.path not in slow_files)  # stable
+
+
 def free_port() -> int:
     """A free TCP port on loopback."""
     with socket.socket() as s:

@@ -66,6 +66,7 @@ def _wait(url: str, job_id: str) -> dict:
     raise AssertionError(f"job {job_id} did not finish in {_JOB_TIMEOUT_S} s")
 
 
+@pytest.mark.slow
 def test_a_finished_dwa_evaluation_exports_as_a_results_file(
         server: tuple[str, object], tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     url, app = server

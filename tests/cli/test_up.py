@@ -10,6 +10,7 @@ import time
 from pathlib import Path
 
 import httpx
+import pytest
 
 _UP_TIMEOUT_S = 180.0  # [s] MLflow + Ray + migrations on two loaded cores
 _STOP_TIMEOUT_S = 20.0  # [s] after SIGINT, the whole process tree must be gone
@@ -60,6 +61,7 @@ def _alive(pids: set[int]) -> set[int]:
     return alive
 
 
+@pytest.mark.slow
 def test_up_serves_dashboard_api_mlflow_and_viewer_and_sigint_stops_the_whole_tree(tmp_path: Path) -> None:
     port, mlflow_port, viewer_port = free_port(), free_port(), free_port()
     env = {k: v for k, v in os.environ.items() if k not in ("RAY_ADDRESS", "CENAV_RAY_ADDRESS", "CENAV_API_TOKEN",

@@ -14,6 +14,7 @@ import time
 from pathlib import Path
 
 import httpx
+import pytest
 
 _UP_TIMEOUT_S = 180.0  # [s] MLflow + Ray + migrations on two loaded cores
 
@@ -101,6 +102,7 @@ def _stack_sockets(root: int) -> list[tuple[str, int, str, int]]:
     return rows
 
 
+@pytest.mark.slow
 def test_every_socket_of_the_embedded_stack_listens_on_loopback_only(tmp_path: Path) -> None:
     port, mlflow_port, viewer_port = _free_port(), _free_port(), _free_port()
     env = {k: v for k, v in os.environ.items() if k not in ("RAY_ADDRESS", "CENAV_RAY_ADDRESS", "CENAV_API_TOKEN",

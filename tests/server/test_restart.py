@@ -134,6 +134,7 @@ def restarted(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Any]:
     return seen
 
 
+@pytest.mark.slow
 @needs_adapt
 def test_an_adapt_stopped_with_the_service_resumes_from_its_checkpoint_in_the_same_mlflow_run(
     restarted: dict[str, Any],
@@ -191,6 +192,7 @@ def live(ray_session: None, mlflow_uri: str, tmp_path: Path) -> Iterator[Any]:
         client.app.state.dispatcher.stop(kill_running=True)  # type: ignore[attr-defined]
 
 
+@pytest.mark.slow
 @needs_adapt
 def test_a_killed_adapt_worker_requeues_the_job_which_resumes_from_its_checkpoint(
     live: Any, mlflow_uri: str

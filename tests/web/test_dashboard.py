@@ -36,6 +36,7 @@ def test_an_evaluate_job_submitted_from_the_form_goes_to_succeeded(live_server, 
     assert page.console_log.errors == []
 
 
+@pytest.mark.slow
 def test_a_pretrain_job_page_draws_its_loss_curve(live_server, page, screenshots) -> None:
     job = httpx.post(f"{live_server.url}/api/jobs", timeout=30,
                      json={"kind": "pretrain", "spec": {"preset": "tiny", "expert": "velflow", "seed": 0}})
@@ -123,6 +124,7 @@ def _start_idle(tmp_path_factory):
     return server, thread, f"http://127.0.0.1:{port}"
 
 
+@pytest.mark.serial  # a wall-clock bound: run alone, not beside the other xdist worker
 def test_first_paint_with_500_jobs_is_under_a_second(chromium_path, browser, tmp_path_factory) -> None:
     server, thread, url = _start_idle(tmp_path_factory)
     try:

@@ -25,6 +25,7 @@ class TwoModeSampler:
         return v + 0.05 * torch.randn_like(v)
 
 
+@pytest.mark.slow
 def test_viewer_page_connects_and_receives_the_decision_point_scene(browser, screenshots) -> None:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))

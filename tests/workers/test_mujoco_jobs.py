@@ -30,6 +30,7 @@ def _submitted(client: TestClient, spec: dict, kind: str = "sysid") -> str:
     return resp.json()["id"]
 
 
+@pytest.mark.slow
 def test_a_sysid_job_identifies_the_mujoco_hummingbird_and_registers_it_as_a_robot(
     live: TestClient, finished_job: Callable[..., dict]
 ) -> None:

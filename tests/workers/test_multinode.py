@@ -123,6 +123,7 @@ def cluster(tmp_path: Path) -> Iterator[tuple[str, str]]:
         shutil.rmtree(temp_dir, ignore_errors=True)
 
 
+@pytest.mark.slow
 def test_a_job_submitted_to_the_service_runs_on_the_second_ray_node(cluster: tuple[str, str], tmp_path: Path) -> None:
     from mlflow import MlflowClient
 
