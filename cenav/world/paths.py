@@ -86,7 +86,7 @@ def grid_distances(graph: sp.csr_matrix, src: np.ndarray, dst: np.ndarray, bound
     finite answer equals the unbounded one, bit for bit; the bound only saves the cells
     beyond b. With b = 1.15 x the straight distance + 0.5 m (the paper suite's paths are at
     most 1.07 x it), regenerating the paper suite takes 57 s instead of 107 s on one core
-    (docs/DESIGN.md §2).
+    (docs/DESIGN.md §5, "Bounded path searches").
 
     Args:
         graph: (C, C) symmetric CSR from `free_grid_graph`.

@@ -41,11 +41,23 @@ needs_adapt = pytest.mark.skipif(not _adapt_ready(), reason="cenav.rl.adapt (and
 
 
 def free_port() -> int:
+    """A free loopback port in 20000-32767: above Ray's worker ports (10002-19999) and below
+    the kernel's ephemeral range (32768-60999 on Linux). The stack restarts on the same
+    ports. A port from bind(0) lies in the ephemeral range, and while the first stack was
+    down, the kernel gave it to an outgoing connection (the other test worker's): the second
+    `up` failed with "address already in use"."""
+    import random
     import socket
 
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
+    for _ in range(200):
+        port = random.randrange(20000, 32768)
+        with socket.socket() as s:
+            try:
+                s.bind(("127.0.0.1", port))
+            except OSError:
+                continue
+        return port
+    raise RuntimeError("no free loopback port in 20000-32767")
 
 
 @contextmanager
