@@ -87,11 +87,13 @@ MAX_CANCEL_GRACE_S = 300.0  # [s] a worker still running this long after a cance
 def cancel_grace(job: Job, base_s: float) -> float:
     """Seconds a running `job` has to honour a cancel before its worker is killed.
 
-    An adapt checks for a cancel once per PPO iteration and then saves `last.pt`; killed
-    inside an iteration it would keep only its last periodic checkpoint (every 10
-    iterations), or none. Its grace is therefore 1.5 x its last iteration's collect +
-    update time (the job's latest `time/collect_s`, `time/update_s` metrics) + 2 s, at
-    least `base_s` and at most `MAX_CANCEL_GRACE_S`; any other job gets `base_s`.
+    An adapt polls for a cancel before every env step and minibatch step, abandons the
+    iteration it is in and saves `last.pt` (`TrainingRun.train_iteration`); killed before
+    that it would keep only its last periodic checkpoint (every 10 iterations), or none.
+    Its grace stays a whole iteration's worth, a generous bound on the time between two
+    polls plus the save: 1.5 x its last iteration's collect + update time
+    (the job's latest `time/collect_s`, `time/update_s` metrics) + 2 s, at least `base_s`
+    and at most `MAX_CANCEL_GRACE_S`; any other job gets `base_s`.
     """
     if job.kind != "adapt":
         return base_s

@@ -175,7 +175,7 @@ class JobActorImpl:
                     return self._suspend_job(job_id, job.kind, store, run, ckpt, entered, time.monotonic() - t0)
                 log.info("job %s cancelled: %s", job_id, exc)
                 run.end("KILLED")
-                store.finish(job_id, "cancelled", message=f"cancelled after {time.monotonic() - t0:.1f} s")
+                store.finish(job_id, "cancelled", message=f"cancelled after {time.monotonic() - t0:.1f} s ({exc})")
                 return "cancelled"
             except Exception as exc:
                 log.error("job %s failed:\n%s", job_id, traceback.format_exc())

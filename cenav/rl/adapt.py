@@ -18,11 +18,13 @@ Budget rules (stated here because the paper is silent):
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import logging
 import math
 import shutil
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -37,7 +39,7 @@ from cenav.rl.env import EnvParams, NavEnv, cenav_reward_fn
 from cenav.rl.guidance import LambdaSchedule, guidance_scale
 from cenav.rl.navrl import navrl_reward_fn
 from cenav.rl.policy import RefinerPolicy, bf16_linear_copy, sample_reference
-from cenav.rl.ppo import PPO, PPOConfig
+from cenav.rl.ppo import PPO, PPOConfig, StopRequested
 from cenav.rl.refiner import ActorCritic, RefinerParams
 from cenav.rl.variants import Variant, get_variant
 
@@ -206,8 +208,7 @@ class TrainingRun:
             "iteration": self.iteration, "planned_iterations": self.planned,
             "schedule": dataclasses.asdict(self.schedule) if self.schedule else None,
             "elapsed_s": self.elapsed_s, "history": self.history,
-            "rng": {"torch": torch.get_rng_state(), "env": self.env.generator.get_state(),
-                    "ppo": self.ppo.generator.get_state(), "ref": self.ref_generator.get_state()},
+            "rng": self._rng_state(),
             "world_seed": self.env._world_seed,
             "expert_file": "expert.pt" if has_file else None,
             "expert_kind": self.variant.expert_kind,
@@ -234,12 +235,21 @@ class TrainingRun:
         self.iteration, self.elapsed_s = int(p["iteration"]), float(p["elapsed_s"])
         self.planned, self.history = p["planned_iterations"], list(p["history"])
         self.schedule = LambdaSchedule(**p["schedule"]) if p["schedule"] else None
-        torch.set_rng_state(p["rng"]["torch"])
-        self.env.generator.set_state(p["rng"]["env"])
-        self.ppo.generator.set_state(p["rng"]["ppo"])
-        self.ref_generator.set_state(p["rng"]["ref"])
+        self._set_rng_state(p["rng"])
         self.env._world_seed = int(p["world_seed"])
         return True
+
+    def _rng_state(self) -> dict[str, torch.Tensor]:
+        """Every RNG an iteration draws from (torch's global one, the env's, PPO's minibatch
+        order, the expert's v_ref samples)."""
+        return {"torch": torch.get_rng_state(), "env": self.env.generator.get_state(),
+                "ppo": self.ppo.generator.get_state(), "ref": self.ref_generator.get_state()}
+
+    def _set_rng_state(self, rng: dict[str, torch.Tensor]) -> None:
+        torch.set_rng_state(rng["torch"])
+        self.env.generator.set_state(rng["env"])
+        self.ppo.generator.set_state(rng["ppo"])
+        self.ref_generator.set_state(rng["ref"])
 
     # ------------------------------------------------------------- training
     def guide_weight(self) -> float:
@@ -261,14 +271,17 @@ class TrainingRun:
         bf16 only: `cenav.models.precision.uses_bf16`)."""
         return torch.device(self.config.device).type == "cpu" and uses_bf16(self.config.expert_bf16, "cpu")
 
-    def collect(self) -> dict[str, float]:
-        """One rollout of T steps x E envs; returns mean reward terms and episode stats."""
+    def collect(self, stop: Callable[[], bool] | None = None) -> dict[str, float]:
+        """One rollout of T steps x E envs; returns mean reward terms and episode stats.
+        `stop` (optional) is polled before every step (`StopRequested` once true)."""
         env, ppo, cfg = self.env, self.ppo, self.config
         scan, state = env.observe()
         sums: dict[str, float] = {}
         ended = successes = collisions = 0
         ep_return = 0.0
         for _ in range(cfg.steps_per_iteration):  # loop over time; envs are batched
+            if stop is not None and stop():
+                raise StopRequested
             v_ref = self.reference(scan, state)
             command = ppo.act(scan, state, v_ref)
             out = env.step(command)
@@ -294,13 +307,37 @@ class TrainingRun:
             stats["train/episode_return"] = ep_return / ended
         return stats
 
-    def train_iteration(self) -> dict[str, float]:
-        """Rollout + PPO update; returns the iteration's metrics."""
+    def train_iteration(self, stop: Callable[[], bool] | None = None) -> dict[str, float]:
+        """Rollout + PPO update; returns the iteration's metrics.
+
+        `stop` (optional, e.g. `Reporter.should_stop`) is polled before every env step and
+        every minibatch step, so a cancel is honoured within one of them rather than after
+        the whole iteration (one thread, 1024 envs: about 10 s). Once it is true the
+        iteration is abandoned: the model, the optimiser and the RNGs return to their state
+        at its start, its time is not counted, last.pt is written (so it equals a checkpoint
+        taken after the previous iteration) and `Cancelled` is raised.
+        """
         t0 = time.perf_counter()
-        lam = self.guide_weight()
-        metrics = self.collect()
-        t1 = time.perf_counter()
-        metrics.update(self.ppo.update(lam))
+        rng = self._rng_state() if stop is not None else None
+        weights = None
+        try:
+            lam = self.guide_weight()
+            metrics = self.collect(stop)
+            t1 = time.perf_counter()
+            if stop is not None:  # only the update changes them; the copy takes ~15 ms here
+                weights = ({k: v.detach().clone() for k, v in self.model.state_dict().items()},
+                           copy.deepcopy(self.ppo.optimizer.state_dict()))
+            metrics.update(self.ppo.update(lam, stop))
+        except StopRequested:
+            assert rng is not None
+            self._set_rng_state(rng)
+            if weights is not None:
+                self.model.load_state_dict(weights[0])
+                self.ppo.optimizer.load_state_dict(weights[1])
+            self.ppo.storage.clear()
+            self.save()
+            raise Cancelled(f"adapt cancelled during iteration {self.iteration + 1}, which was abandoned; "
+                            f"the checkpoint holds iteration {self.iteration}") from None
         t2 = time.perf_counter()
         if (self.iteration + 1) % self.config.world_refresh_every == 0:
             self.env.refresh_worlds()
@@ -387,7 +424,7 @@ def adapt(config: AdaptConfig, out_dir: Path | str, reporter: Reporter | None = 
         reporter.metric("resumed_at", float(run.iteration), step=run.iteration)
     val_on = bool(config.validation_suite)
     while not run.finished():
-        metrics = run.train_iteration()
+        metrics = run.train_iteration(reporter.should_stop)
         it = run.iteration
         for name, value in metrics.items():
             reporter.metric(name, value, step=it)

@@ -7,6 +7,7 @@ and `update`. References: Schulman et al. 2017 (clipped surrogate); CE-Nav §3.4
 from __future__ import annotations
 
 import contextlib
+from collections.abc import Callable
 
 import torch
 from torch import Tensor, nn
@@ -18,7 +19,12 @@ from cenav.rl.ppo_config import PPOConfig
 from cenav.rl.refiner import ACTION_EPS, ActorCritic, scale_action
 from cenav.rl.storage import RolloutStorage
 
-__all__ = ["PPO", "PPOConfig"]
+__all__ = ["PPO", "PPOConfig", "StopRequested"]
+
+
+class StopRequested(Exception):
+    """Raised inside a rollout or an update when its `stop` poll turned true; the caller
+    (`TrainingRun.train_iteration`) abandons the iteration."""
 
 
 class PPO:
@@ -71,9 +77,11 @@ class PPO:
             s.reward, s.value, s.done, last_value, self.config.gamma, self.config.gae_lambda
         )
 
-    def update(self, guide_weight: float) -> dict[str, float]:
+    def update(self, guide_weight: float, stop: Callable[[], bool] | None = None) -> dict[str, float]:
         """PPO epochs over the rollout with L_total = L_PPO + λ L_guide; clears storage.
 
+        `stop` (optional) is polled before every minibatch step; once it is true the update
+        raises `StopRequested`, leaving the model partly updated (the caller restores it).
         Returns mean losses: "loss/ppo" (surrogate + value + entropy), "loss/surrogate",
         "loss/value", "loss/entropy", "loss/guide", "loss/total", "policy/kl".
         """
@@ -84,6 +92,8 @@ class PPO:
         count = 0
         for _ in range(cfg.num_epochs):
             for mb in s.minibatches(cfg.num_minibatches, self.generator):
+                if stop is not None and stop():
+                    raise StopRequested
                 with self._autocast():
                     guided = self.model.guided_state(mb.scan, mb.state, mb.v_ref)
                     dist = self.model.distribution_from(guided)

@@ -8,12 +8,13 @@ training wall-clock already spent against a minutes budget, and the validation c
 import dataclasses
 
 import pytest
+import torch
 
 from cenav.models.checkpoint import build_expert, save_expert
 from cenav.models.encoder import EncoderParams
 from cenav.models.velflow import VelFlowParams
 from cenav.reporting import Cancelled, NullReporter
-from cenav.rl.adapt import AdaptConfig, adapt
+from cenav.rl.adapt import AdaptConfig, TrainingRun, adapt
 from cenav.rl.checkpoint import load_checkpoint, resume_point
 from cenav.rl.env import EnvParams
 from cenav.rl.guidance import LambdaSchedule
@@ -118,3 +119,40 @@ def test_a_minutes_budget_counts_the_training_time_spent_before_the_stop(tmp_pat
     per_iteration = before["elapsed_s"] / before["iteration"]
     assert res.ett_s - before["elapsed_s"] < budget_s - before["elapsed_s"] + 3 * per_iteration + 0.5
     assert after["planned_iterations"] == before["planned_iterations"]  # the frozen N of the λ schedule
+
+
+def _run(cfg: AdaptConfig, out) -> TrainingRun:
+    return TrainingRun(cfg, cfg.validate(), out)
+
+
+@pytest.mark.parametrize("where", ["rollout", "update"])
+def test_a_stop_inside_an_iteration_abandons_it_and_checkpoints_the_iteration_before(tmp_path, flow, where):
+    cfg = dataclasses.replace(TINY, expert=str(flow), ppo=PPOConfig(num_epochs=2, num_minibatches=2))
+    per_iteration = 2 * 2  # minibatch steps: epochs x minibatches
+    ref = _run(cfg, tmp_path / "ref")
+    ref.train_iteration()
+    ref.train_iteration()
+    run = _run(cfg, tmp_path / "run")
+    run.train_iteration()
+    run.train_iteration()
+    elapsed = run.elapsed_s
+
+    def stop() -> bool:  # two env steps, or two minibatch steps, into iteration 3
+        if where == "rollout":
+            return run.ppo.storage.step >= 2
+        return min(int(st["step"]) for st in run.ppo.optimizer.state.values()) >= 2 * per_iteration + 2
+
+    with pytest.raises(Cancelled, match="adapt cancelled during iteration 3, which was abandoned; the checkpoint holds iteration 2"):
+        run.train_iteration(stop)
+    assert run.iteration == 2 and run.elapsed_s == elapsed  # the partial iteration's time is not counted
+    saved = load_checkpoint(run.last)
+    assert saved["iteration"] == 2 and _adam_steps(saved) == {2 * per_iteration}
+    # the checkpoint is the one a run stopped after iteration 2 would write: weights and RNGs
+    for name, value in ref.model.state_dict().items():
+        assert torch.equal(saved["model"][name], value), name
+    for name, value in ref._rng_state().items():
+        assert torch.equal(saved["rng"][name], value), name
+    resumed = _run(cfg, tmp_path / "run")
+    assert resumed.resume() and resumed.iteration == 2
+    resumed.train_iteration()
+    assert resumed.iteration == 3

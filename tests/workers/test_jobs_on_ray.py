@@ -87,6 +87,30 @@ def test_cancel_of_a_running_job_ends_it_cancelled_within_10_s_keeping_its_logs(
 
 
 @needs_adapt
+def test_a_cancel_inside_an_iteration_abandons_it_and_keeps_the_checkpoint_of_the_one_before(
+    live: TestClient,
+) -> None:
+    from cenav.rl.checkpoint import resume_point
+
+    body = {"kind": "adapt", "spec": {"robot": "go2", "variant": "pure-rl", "iterations": 1000, "num_envs": 128}}
+    resp = live.post("/api/jobs", json=body)
+    assert resp.status_code == 201, resp.text
+    job_id = resp.json()["id"]
+    deadline = time.monotonic() + 180
+    job = live.get(f"/api/jobs/{job_id}").json()
+    while not job["message"].startswith("iteration 1 ") and time.monotonic() < deadline:
+        assert job["state"] in ("queued", "running"), job
+        time.sleep(0.1)
+        job = live.get(f"/api/jobs/{job_id}").json()
+    live.post(f"/api/jobs/{job_id}/cancel")  # iteration 2 (128 envs x 24 steps, about 2 s) has begun
+    done = _wait_state(live, job_id, {"cancelled", "failed", "succeeded"}, 60)
+    assert done["state"] == "cancelled", done
+    assert "adapt cancelled during iteration 2, which was abandoned; the checkpoint holds iteration 1" in done["message"]
+    ckpt = Path(live.app.state.settings.jobs_dir) / job_id / "out" / "checkpoints" / "last.pt"  # type: ignore[attr-defined]
+    assert resume_point(ckpt).iteration == 1
+
+
+@needs_adapt
 def test_killing_the_worker_process_fails_the_job_with_the_reason(live: TestClient) -> None:
     import ray
 
