@@ -14,7 +14,6 @@ field, by design).
 
 from __future__ import annotations
 
-import tempfile
 import threading
 import time
 from collections.abc import Iterator
@@ -41,41 +40,48 @@ def _free_port() -> int:
         return int(s.getsockname()[1])
 
 
-def _start_live_api() -> tuple[str, object, threading.Thread, object]:
+def _settings(data: Path, port: int = 0, viewer_port: int = 0) -> Settings:
+    return Settings(data_dir=data, dispatch=False, api_token=_TOKEN, port=port,
+                    mlflow_uri="http://127.0.0.1:9", viewer_port=viewer_port)
+
+
+# The document at collection (schemathesis generates the cases from it), from an app that is
+# built but not served: building one touches nothing. The served app must publish the same
+# document (checked below). Serving starts only in the fixture, in the process that runs
+# this file: at collection every test worker imports it.
+_DOCUMENT = create_app(_settings(Path("unused"))).openapi()
+schema = schemathesis.openapi.from_dict(_DOCUMENT).exclude(path_regex=r".*/events$")
+
+
+@pytest.fixture(scope="module")
+def live_url(tmp_path_factory: pytest.TempPathFactory) -> Iterator[str]:
     """The API under uvicorn on 127.0.0.1 (no dispatcher) with a viser viewer, its data in a
-    temp folder."""
+    pytest temp folder; stopped after the module."""
     import uvicorn
 
     from cenav.viz.viewer import start_viewer
 
-    port = _free_port()
-    data = Path(tempfile.mkdtemp(prefix="cenav-fuzz-")) / "data"
-    settings = Settings(data_dir=data, dispatch=False, api_token=_TOKEN, port=port,
-                        mlflow_uri="http://127.0.0.1:9", viewer_port=_free_port())
+    settings = _settings(tmp_path_factory.mktemp("fuzz") / "data", _free_port(), _free_port())
     viewer = start_viewer(port=settings.viewer_port, runs_root=settings.jobs_dir)
     app = create_app(settings, viewer=viewer)
-    server = uvicorn.Server(uvicorn.Config(app, host="127.0.0.1", port=port, log_level="warning"))
+    server = uvicorn.Server(uvicorn.Config(app, host="127.0.0.1", port=settings.port, log_level="warning"))
     thread = threading.Thread(target=server.run, name="uvicorn-fuzz", daemon=True)
     thread.start()
-    deadline = time.monotonic() + 60
-    while not server.started:
-        if time.monotonic() > deadline or not thread.is_alive():
-            raise RuntimeError("the API did not start")
-        time.sleep(0.05)
-    return f"http://127.0.0.1:{port}", server, thread, viewer
+    try:
+        deadline = time.monotonic() + 60
+        while not server.started:
+            if time.monotonic() > deadline or not thread.is_alive():
+                raise RuntimeError("the API did not start")
+            time.sleep(0.05)
+        yield f"http://127.0.0.1:{settings.port}"
+    finally:
+        server.should_exit = True
+        thread.join(timeout=20)
+        viewer.stop()
 
 
-# started at collection: schemathesis needs the document to generate the test cases
-LIVE_URL, _server, _thread, _viewer = _start_live_api()
-schema = schemathesis.openapi.from_url(f"{LIVE_URL}/openapi.json").exclude(path_regex=r".*/events$")
-
-
-@pytest.fixture(scope="module", autouse=True)
-def _stop_the_live_api() -> Iterator[None]:
-    yield
-    _server.should_exit = True  # type: ignore[attr-defined]
-    _thread.join(timeout=20)
-    _viewer.stop()  # type: ignore[attr-defined]
+def test_the_served_document_is_the_one_the_cases_came_from(live_url: str) -> None:
+    assert httpx.get(f"{live_url}/openapi.json", timeout=10).json() == _DOCUMENT
 
 
 def _all_checks() -> list:  # type: ignore[type-arg]
@@ -88,7 +94,7 @@ def _all_checks() -> list:  # type: ignore[type-arg]
 @pytest.mark.timeout(_TIMEOUT_S)
 @schema.parametrize()
 @settings(max_examples=_EXAMPLES, deadline=None, suppress_health_check=list(HealthCheck))
-def test_the_api_passes_every_schemathesis_check(case: schemathesis.Case) -> None:
+def test_the_api_passes_every_schemathesis_check(case: schemathesis.Case, live_url: str) -> None:
     from schemathesis.checks import positive_data_acceptance
 
     checks = _all_checks()
@@ -96,8 +102,8 @@ def test_the_api_passes_every_schemathesis_check(case: schemathesis.Case) -> Non
         # a schema-valid spec may still name a robot, expert or policy that does not exist
         # (or give both budgets): that is a 422 naming the field, by design (docs/API.md)
         checks.remove(positive_data_acceptance)
-    case.call_and_validate(checks=checks, headers={"Authorization": f"Bearer {_TOKEN}"})
+    case.call_and_validate(base_url=live_url, checks=checks, headers={"Authorization": f"Bearer {_TOKEN}"})
 
 
-def test_the_fuzzed_api_is_still_up() -> None:
-    assert httpx.get(f"{LIVE_URL}/api/health", timeout=10).status_code == 200
+def test_the_fuzzed_api_is_still_up(live_url: str) -> None:
+    assert httpx.get(f"{live_url}/api/health", timeout=10).status_code == 200
