@@ -454,7 +454,8 @@ def adapt(config: AdaptConfig, out_dir: Path | str, reporter: Reporter | None = 
         from cenav.rl.validation import evaluate_final
 
         final.update(evaluate_final(run.policy(), config.robot, config.final_suite, reporter, config.device))
-    for name, value in final.items():
-        reporter.metric(name, value, step=run.iteration)
+    for name, value in final.items():  # val/* was logged at this step by `validate` already
+        if not name.startswith("val/"):
+            reporter.metric(name, value, step=run.iteration)
     reporter.progress(1.0, f"done: {run.iteration} iterations, ETT {run.elapsed_s:.0f} s")
     return AdaptResult(ckpt, run.elapsed_s, t90, run.iteration, final, run.history)

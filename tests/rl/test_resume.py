@@ -94,6 +94,14 @@ def test_an_interrupted_run_resumes_optimiser_iteration_lambda_and_validation_cu
     assert second.series("resumed_at") == [(3, 3.0)]
 
 
+def test_a_run_logs_each_metric_once_per_step(tmp_path, flow):
+    rec = Recorder()
+    adapt(dataclasses.replace(TINY, expert=str(flow)), tmp_path, rec)
+    logged = [(name, step) for name, _, step in rec.metrics]
+    assert len(logged) == len(set(logged)), sorted(k for k in logged if logged.count(k) > 1)
+    assert [s for s, _ in rec.series("val/sr")] == [2, 4, 6]  # the final validation once
+
+
 def test_resuming_logs_the_same_params_so_one_mlflow_run_can_continue(tmp_path):
     cfg = dataclasses.replace(TINY, variant="pure-rl", validation_suite="", iterations=3)
     first = Recorder(stop_at=1)
