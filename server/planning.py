@@ -231,6 +231,7 @@ class Planner:
         parent_id = new_id()
         children: list[str] = []
         layout: list[dict[str, Any]] = []
+        first = len(plan.drafts)
         for row in expand_experiment(spec):  # plain specs; the jobs are planned here
             cover = covered.get((row.method, row.seed))
             if cover is not None:
@@ -244,6 +245,10 @@ class Planner:
             eval_id = self._child_evaluate(plan, row.evaluate, parent_id, submitted_by, policy_job=adapt_id)
             children.append(eval_id)
             layout.append({"method": row.method, "seed": row.seed, "adapt_job": adapt_id, "eval_job": eval_id})
+        # the pretrains chained for its rows (experts, BC/DP baselines) are its work too: its
+        # children, so that cancelling it cancels them (`Store.request_cancel`)
+        plan.drafts[first:] = [_with(d, parent_id=parent_id) if d.kind == "pretrain" and d.parent_id is None else d
+                               for d in plan.drafts[first:]]
         return JobDraft(kind="experiment", spec=spec.model_dump(), id=parent_id, robot=spec.robot,
                         submitted_by=submitted_by, depends_on=tuple(children),
                         inputs={"layout": layout})

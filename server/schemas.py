@@ -187,6 +187,9 @@ class EvaluateSpec(_Spec):
     def _world_with_pairs(self) -> EvaluateSpec:
         if (self.world is None) != (self.pairs is None):
             raise ValueError("'world' and 'pairs' go together: give both or neither")
+        if self.world is not None and self.suite != "paper":  # "paper": the default, in every stored spec
+            raise ValueError(f"give either 'suite' or 'world' (with 'pairs'), not both; got suite "
+                             f"'{self.suite}' with a world")
         if self.world is not None and (self.engine != "fast" or self.pairs_per_level is not None):
             raise ValueError("a user 'world' runs on engine 'fast' with all its 'pairs' (no 'pairs_per_level')")
         if self.engine == "mujoco" and self.robot not in vocabulary.MUJOCO_ROBOTS:
@@ -244,6 +247,19 @@ class ExperimentSpec(_Spec):
     rows: list[str] | None = Field(default=None, min_length=1, max_length=16,
                                    description="the table's row labels to run (default: all)")
     num_envs: NumEnvs = 1024  # of each adapt child, as AdaptSpec.num_envs
+
+    @field_validator("robot")
+    @classmethod
+    def _robot_of_table(cls, value: str, info: ValidationInfo) -> str:
+        """The paper's rows and values of Tables 1 and 2 are Go2's, and Table 3's rows name
+        their own robots: another robot would fill a table that is not its own."""
+        table = info.data.get("table")
+        if table is None or value == "go2":
+            return value
+        if table == "cross":
+            raise ValueError(f"table 'cross' runs each row on the robot it names; leave robot out (got {value!r})")
+        raise ValueError(f"table {table!r} is the paper's Go2 table (its rows and paper values are Go2's); "
+                         f"robot must be 'go2', got {value!r}; for another robot submit adapt and evaluate jobs")
 
     @field_validator("results_dir")
     @classmethod

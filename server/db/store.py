@@ -239,18 +239,26 @@ class Store:
     def request_cancel(self, job_id: str) -> Job | None:
         """Flag a cancel; a queued job that no worker has started is cancelled at once.
 
-        The cancel reaches the job's unfinished children too (an experiment's runs), and
-        theirs: cancelling an experiment stops the work it queued, not only its own wait."""
+        The cancel reaches the job's unfinished children too (an experiment's runs and the
+        pretrains chained for them), and theirs: cancelling an experiment stops the work it
+        queued, not only its own wait. A child that an unfinished job outside that tree
+        depends on (a pretrain another submission reuses) is left running."""
         with self.session.begin() as s:
             job = s.get(Job, job_id, with_for_update=True)
             if job is None or job.state in FINAL_STATES:
                 return job
-            pending = [job]  # a job has one parent, so the walk meets each child once
+            tree, pending = [job], [job]  # a job has one parent, so the walk meets each child once
             while pending:
-                current = pending.pop()
-                self._flag_cancel(s, current)
-                pending.extend(s.scalars(select(Job).where(Job.parent_id == current.id,
-                                                           Job.state.not_in(FINAL_STATES)).with_for_update()))
+                children = s.scalars(select(Job).where(Job.parent_id == pending.pop().id,
+                                                       Job.state.not_in(FINAL_STATES)).with_for_update()).all()
+                tree += children
+                pending += children
+            ids = {j.id for j in tree}
+            needed = {dep for other in s.scalars(select(Job).where(Job.state.not_in(FINAL_STATES)))
+                      if other.id not in ids for dep in other.depends_on or ()}
+            for current in tree:
+                if current is job or current.id not in needed:
+                    self._flag_cancel(s, current)
         return self.get_job(job_id)
 
     @staticmethod

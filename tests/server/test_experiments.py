@@ -100,6 +100,8 @@ def test_the_row_labels_of_expansion_and_of_the_paper_tables_are_the_same() -> N
         ({"table": "main", "num_envs": 0}, "num_envs", "greater than or equal to 1"),
         ({"table": "main", "num_envs": 5000}, "num_envs", "less than or equal to 4096"),
         ({"table": "main", "threads": 1}, "threads", "Extra inputs"),
+        ({"table": "main", "robot": "spot"}, "robot", "robot must be 'go2', got 'spot'"),
+        ({"table": "cross", "robot": "h1"}, "robot", "table 'cross' runs each row on the robot it names"),
     ],
 )
 def test_bad_experiment_specs_are_a_422_naming_the_field_and_nothing_is_written(
@@ -110,6 +112,18 @@ def test_bad_experiment_specs_are_a_422_naming_the_field_and_nothing_is_written(
     hits = [d for d in resp.json()["detail"] if field in [str(p) for p in d["loc"]]]
     assert hits and any(text in d["msg"] for d in hits), resp.json()["detail"]
     assert _total(client) == 0
+
+
+def test_the_pretrains_chained_for_an_experiment_are_its_children_and_cancel_with_it(client: TestClient) -> None:
+    resp = _post(client, table="main", rows=["BC", "DP"])  # no BC/DP checkpoint installed: each chains a pretrain
+    assert resp.status_code == 201, resp.text
+    exp = resp.json()["id"]
+    children = client.get("/api/jobs", params={"parent_id": exp}).json()["items"]
+    pretrains = [j for j in children if j["kind"] == "pretrain"]
+    assert sorted(j["spec"]["baseline"] for j in pretrains) == ["bc", "dp"]
+    assert client.post(f"/api/jobs/{exp}/cancel").json()["state"] == "cancelled"
+    states = {j["id"]: j["state"] for j in client.get("/api/jobs", params={"parent_id": exp}).json()["items"]}
+    assert set(states.values()) == {"cancelled"} and len(states) == len(children) == 4
 
 
 # ---- cells covered by results files ------------------------------------------------------

@@ -37,6 +37,8 @@ def test_a_mujoco_evaluate_job_is_queued_with_its_engine_and_pairs(client: TestC
     ({"robot": "go2", "pairs_per_level": "5"}, "pairs_per_level"),
     ({"robot": "go2", "engine": "mujoco", "world": {"extent": [8.0, 6.0], "boxes": [[4.0, 3.0, 0.5, 0.5, 0.0]]},
       "pairs": [{"start": [1.0, 3.0], "goal": [7.0, 3.0]}]}, "a user 'world' runs on engine 'fast'"),
+    ({"robot": "go2", "suite": "quick", "world": {"extent": [8.0, 6.0], "boxes": [[4.0, 3.0, 0.5, 0.5, 0.0]]},
+      "pairs": [{"start": [1.0, 3.0], "goal": [7.0, 3.0]}]}, "give either 'suite' or 'world' (with 'pairs'), not both"),
 ])
 def test_a_bad_evaluate_engine_or_pair_count_is_refused(client: TestClient, spec: dict, field: str) -> None:
     resp = _post(client, "evaluate", spec)

@@ -114,6 +114,27 @@ def test_cancelling_an_experiment_cancels_its_unfinished_runs_and_keeps_finished
     assert store.get_job("j-other").state == "queued" and not store.cancel_requested("j-other")  # type: ignore[union-attr]
 
 
+def test_cancelling_an_experiment_cancels_its_chained_pretrains_unless_another_job_waits_on_one(
+    store: Store,
+) -> None:
+    drafts = [JobDraft(kind="pretrain", spec={}, id="j-bc", parent_id="j-exp"),
+              JobDraft(kind="pretrain", spec={}, id="j-dp", parent_id="j-exp"),
+              JobDraft(kind="evaluate", spec={}, id="j-eval-bc", parent_id="j-exp", depends_on=("j-bc",)),
+              JobDraft(kind="evaluate", spec={}, id="j-eval-dp", parent_id="j-exp", depends_on=("j-dp",)),
+              JobDraft(kind="experiment", spec={}, id="j-exp", depends_on=("j-eval-bc", "j-eval-dp")),
+              JobDraft(kind="evaluate", spec={}, id="j-reuses-dp", depends_on=("j-dp",))]  # another submission's
+    store.create_jobs(drafts)
+    store.mark_dispatched("j-bc", "actor-bc")
+    store.mark_running("j-bc", None)
+    store.mark_dispatched("j-dp", "actor-dp")
+    store.mark_running("j-dp", None)
+    assert store.request_cancel("j-exp").state == "cancelled"  # type: ignore[union-attr]
+    assert store.cancel_requested("j-bc")  # running: flagged, its worker stops itself
+    assert not store.cancel_requested("j-dp")  # j-reuses-dp still waits on it
+    assert store.get_job("j-dp").state == "running"  # type: ignore[union-attr]
+    assert [store.get_job(j).state for j in ("j-eval-bc", "j-eval-dp")] == ["cancelled", "cancelled"]  # type: ignore[union-attr]
+
+
 def test_an_experiment_parent_and_its_children_insert_together(store: Store) -> None:
     child = JobDraft(kind="evaluate", spec={}, id="j-child", parent_id="j-parent")
     parent = JobDraft(kind="experiment", spec={}, id="j-parent", depends_on=("j-child",))
