@@ -87,11 +87,26 @@ def test_good_token_submits_and_repeated_idempotency_key_returns_the_same_job(
 ) -> None:
     headers = {"Authorization": "Bearer s3cret", "Idempotency-Key": "abc-1"}
     first = token_client.post("/api/jobs", json=_adapt(), headers=headers)
-    again = token_client.post("/api/jobs", json=_adapt(seed=3), headers=headers)
+    again = token_client.post("/api/jobs", json=_adapt(), headers=headers)
     assert first.status_code == 201, first.text
     assert again.status_code == 200
     assert again.json()["id"] == first.json()["id"]
     assert first.json()["state"] == "queued"
+    assert _total(token_client) == 1
+
+
+@needs_adapt
+def test_an_idempotency_key_reused_for_another_request_is_a_422_on_the_header_and_nothing_is_written(
+    token_client: TestClient,
+) -> None:
+    headers = {"Authorization": "Bearer s3cret", "Idempotency-Key": "abc-2"}
+    first = token_client.post("/api/jobs", json=_adapt(), headers=headers)
+    other = token_client.post("/api/jobs", json=_adapt(seed=3), headers=headers)
+    assert first.status_code == 201, first.text
+    assert other.status_code == 422, other.text
+    (detail,) = other.json()["detail"]
+    assert detail["loc"] == ["header", "idempotency-key"]
+    assert f"was used for job {first.json()['id']} with another request" in detail["msg"]
     assert _total(token_client) == 1
 
 

@@ -46,7 +46,7 @@ def _refused(exc: RefusedError) -> JSONResponse:
 
 
 @router.post("", status_code=201, response_model=JobPublic, dependencies=[TokenDep],
-             responses={200: {"model": JobPublic, "description": "repeated Idempotency-Key"},
+             responses={200: {"model": JobPublic, "description": "repeated Idempotency-Key, same request"},
                         401: {"description": "missing or wrong token"}})
 async def submit_job(
     request: Request,
@@ -59,11 +59,22 @@ async def submit_job(
 ) -> Response | JobPublic:
     """Submit a job; chains a pretrain or expands an experiment into child jobs."""
 
+    def repeated(existing: Job) -> Response:
+        """The job of an earlier submission with this key: 200 when the request is the same,
+        422 on the header when it is another (a reused key must not drop a submission)."""
+        same = existing.kind == create.kind and existing.spec == json.loads(create.spec.model_dump_json())
+        if same:
+            return _json(job_public(existing, settings), 200)
+        return JSONResponse(status_code=422, content={"detail": [{
+            "loc": ["header", "idempotency-key"], "type": "value_error",
+            "msg": f"Idempotency-Key {idempotency_key!r} was used for job {existing.id} with another "
+                   f"request ({existing.kind} {json.dumps(existing.spec, sort_keys=True)}); use a new key"}]})
+
     def work() -> Response:
         if idempotency_key:
             existing = store.find_idempotent(idempotency_key)
             if existing is not None:
-                return _json(job_public(existing, settings), 200)
+                return repeated(existing)
         try:
             plan = planner.plan(create.kind, create.spec, create.submitted_by, idempotency_key)
         except RefusedError as exc:
@@ -74,7 +85,7 @@ async def submit_job(
             existing = store.find_idempotent(idempotency_key or "")
             if existing is None:
                 raise
-            return _json(job_public(existing, settings), 200)
+            return repeated(existing)
         if dispatcher is not None:
             dispatcher.wake()
         return _json(job_public(rows[-1], settings), 201)
