@@ -178,7 +178,12 @@ class JobActorImpl:
                 store.finish(job_id, "cancelled", message=f"cancelled after {time.monotonic() - t0:.1f} s ({exc})")
                 return "cancelled"
             except Exception as exc:
-                log.error("job %s failed:\n%s", job_id, traceback.format_exc())
+                from cenav.errors import ConfigError
+
+                if isinstance(exc, ConfigError):  # the user's input: the reason, not our stack
+                    log.error("job %s failed: %s", job_id, exc)
+                else:
+                    log.error("job %s failed:\n%s", job_id, traceback.format_exc())
                 reporter.close()
                 run.end("FAILED")
                 store.finish(job_id, "failed", error=f"{type(exc).__name__}: {exc}")

@@ -63,6 +63,9 @@ def test_an_uploaded_malformed_csv_fails_the_job_naming_row_and_column(
     job = finished_job(live, _submitted(live, {"name": "real-bot", "csv": csv, "like": "go2"}), timeout=240.0)
     assert job["state"] == "failed"
     assert "row 2, column 'cmd_vyaw': not a finite number ('nan')" in job["error"]
+    lines = live.get(f"/api/jobs/{job['id']}/logs").json()["lines"]
+    assert any("not a finite number" in ln for ln in lines), lines
+    assert not any("Traceback" in ln for ln in lines), lines  # the user's input error, not our stack
 
 
 def test_an_evaluate_job_on_the_mujoco_engine_reports_the_levels_it_ran(
