@@ -50,6 +50,30 @@ def _announce_when_up(server: Any, settings: Settings, viewer_up: bool) -> None:
               settings.data_dir.resolve())
 
 
+class PortInUse(RuntimeError):
+    """A port the stack needs is taken (another `cenav-cli up`, most likely)."""
+
+
+def check_ports(settings: Settings) -> None:
+    """Raise `PortInUse` naming the first of the API, MLflow and viewer ports that cannot be
+    bound, before anything starts (a second `up` on the same ports used to start MLflow,
+    move the viewer and start Ray before the API's bind failed)."""
+    import socket
+
+    wanted = [("CENAV_PORT", settings.host, settings.port)]
+    if not settings.mlflow_uri:
+        wanted.append(("CENAV_MLFLOW_PORT", "127.0.0.1", settings.mlflow_port))
+    wanted.append(("CENAV_VIEWER_PORT", settings.host, settings.viewer_port))
+    for name, host, port in wanted:
+        with socket.socket(socket.AF_INET6 if ":" in host else socket.AF_INET) as s:
+            s.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)  # as uvicorn binds: TIME_WAIT is free
+            try:
+                s.bind((host, port))
+            except OSError as exc:
+                raise PortInUse(f"port {port} on {host} ({name}) is in use ({exc.strerror}): is another "
+                                f"`cenav-cli up` running? Stop it, or set {name} to a free port") from None
+
+
 def run_stack(settings: Settings) -> None:
     """Run MLflow, viewer, Ray and the API until interrupted, then stop each cleanly."""
     import uvicorn
@@ -57,6 +81,7 @@ def run_stack(settings: Settings) -> None:
     from server.app import create_app
     from server.mlflow_server import start_mlflow_server, stop_process, wait_healthy
 
+    check_ports(settings)
     settings.data_dir.mkdir(parents=True, exist_ok=True)
     mlflow_proc = None
     viewer = None
@@ -106,6 +131,9 @@ def main(argv: list[str] | None = None) -> int:
         run_stack(Settings())
     except KeyboardInterrupt:
         pass
+    except PortInUse as exc:
+        _log.error("error: %s", exc)
+        return 2
     except RuntimeError as exc:
         _log.error("error: %s", exc)
         return 1

@@ -113,3 +113,24 @@ def test_up_serves_dashboard_api_mlflow_and_viewer_and_sigint_stops_the_whole_tr
             except ProcessLookupError:
                 pass
         proc.wait(timeout=10)
+
+
+@pytest.mark.parametrize("taken", ["CENAV_PORT", "CENAV_VIEWER_PORT"])
+def test_up_on_a_port_in_use_is_one_error_line_and_status_2_before_anything_starts(
+    tmp_path: Path, taken: str
+) -> None:
+    import socket
+
+    ports = {name: free_port() for name in ("CENAV_PORT", "CENAV_MLFLOW_PORT", "CENAV_VIEWER_PORT")}
+    env = {k: v for k, v in os.environ.items() if k not in ("RAY_ADDRESS", "CENAV_RAY_ADDRESS", "CENAV_MLFLOW_URI")}
+    env.update({k: str(v) for k, v in ports.items()}, CENAV_DATA_DIR=str(tmp_path / "data"))
+    cli = Path(sys.executable).parent / "cenav-cli"
+    with socket.socket() as other:  # another stack's listener
+        other.bind(("127.0.0.1", ports[taken]))
+        other.listen()
+        proc = subprocess.run([str(cli), "up"], env=env, capture_output=True, text=True, timeout=120)
+    errors = [ln for ln in (proc.stdout + proc.stderr).splitlines() if ln.strip()]
+    assert proc.returncode == 2, errors
+    assert errors == [f"error: port {ports[taken]} on 127.0.0.1 ({taken}) is in use (Address already in use): "
+                      f"is another `cenav-cli up` running? Stop it, or set {taken} to a free port"]
+    assert not (tmp_path / "data").exists()  # nothing started, nothing written
