@@ -297,18 +297,17 @@ class Store:
             return list(s.scalars(q.order_by(JobEvent.id).limit(limit)))
 
     # ---- robots -----------------------------------------------------------------------
-    def add_robot(self, name: str, document: dict[str, Any]) -> RobotProfileRow:
+    def add_robot(self, name: str, document: dict[str, Any]) -> bool:
         """Store (or replace) a validated user robot profile document; its tracking error
-        is unknown (None) until `set_robot_tracking_error`."""
+        is unknown (None) until `set_robot_tracking_error`. True when it replaced one."""
         with self.session.begin() as s:
             row = s.get(RobotProfileRow, name)
             if row is None:
-                row = RobotProfileRow(name=name, document=document, created_at=utcnow())
-                s.add(row)
-            else:
-                row.document = document
-                row.tracking_error_m = None
-        return row
+                s.add(RobotProfileRow(name=name, document=document, created_at=utcnow()))
+                return False
+            row.document = document
+            row.tracking_error_m = None
+            return True
 
     def set_robot_tracking_error(self, name: str, document: dict[str, Any], error_m: float) -> bool:
         """Record the tracking error measured for `document`; False (nothing written) when

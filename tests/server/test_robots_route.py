@@ -103,7 +103,8 @@ def test_replacing_a_profile_measures_the_new_one(client: TestClient) -> None:
     client.app.state.tracking.wait(timeout_s=60)  # type: ignore[attr-defined]
     first = {r["name"]: r for r in client.get("/api/robots").json()["items"]}["wheelie"]["tracking_error_m"]
     laggy = _doc("wheelie", latency=0.5, time_constant={"vx": 1.5, "vy": 1.5, "vyaw": 1.5})
-    assert client.post("/api/robots", json=laggy).status_code == 201
+    replaced = client.post("/api/robots", json=laggy)
+    assert replaced.status_code == 200 and replaced.json()["name"] == "wheelie"  # 200: replaced, not added
     client.app.state.tracking.wait(timeout_s=60)  # type: ignore[attr-defined]
     second = {r["name"]: r for r in client.get("/api/robots").json()["items"]}["wheelie"]["tracking_error_m"]
     assert second is not None and first is not None and second > first
@@ -114,8 +115,7 @@ def test_a_burst_of_posts_of_one_robot_ends_with_its_last_profile_measured(clien
     from cenav.embodiments.tracking import tracking_error
 
     docs = [_doc("wheelie", latency=0.02 * i) for i in range(12)]
-    for doc in docs:
-        assert client.post("/api/robots", json=doc).status_code == 201
+    assert [client.post("/api/robots", json=doc).status_code for doc in docs] == [201] + [200] * 11
     client.app.state.tracking.wait(timeout_s=60)  # type: ignore[attr-defined]
     (row,) = client.app.state.store.list_robots()  # type: ignore[attr-defined]
     assert row.document == docs[-1]

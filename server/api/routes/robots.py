@@ -81,13 +81,15 @@ def list_robots(store: StoreDep, tracking: TrackingDep) -> RobotList:
 
 
 @router.post("", response_model=RobotPublic, status_code=201, dependencies=[TokenDep],
-             responses={409: {"description": "name of a built-in robot"},
+             responses={200: {"model": RobotPublic, "description": "replaced the user robot of that name"},
+                        409: {"description": "name of a built-in robot"},
                         401: {"description": "missing or wrong token"}},
              openapi_extra={"requestBody": {"required": True, "content": {
                  "application/json": {"schema": profile_json_schema()}}}})
 async def add_robot(request: Request, document: Annotated[dict[str, Any], Body()], store: StoreDep,
                     tracking: TrackingDep) -> RobotPublic | JSONResponse:
-    """Add (or replace) a robot from a profile document (the YAML profile schema).
+    """Add (201) or replace (200) a user robot from a profile document (the YAML profile
+    schema).
 
     422 names a bad field: unknown, missing, of the wrong type, or outside its physical
     range (cenav/embodiments/ranges.py); the name must match `^[a-z0-9_-]{1,64}$`. The
@@ -102,7 +104,10 @@ async def add_robot(request: Request, document: Annotated[dict[str, Any], Body()
         return _refused(str(exc))
     if profile.name in builtin_profiles():
         raise HTTPException(status_code=409, detail=f"robot '{profile.name}' is built in")
-    await anyio.to_thread.run_sync(store.add_robot, profile.name, document,
-                                   limiter=request.app.state.write_limiter)
+    replaced = await anyio.to_thread.run_sync(store.add_robot, profile.name, document,
+                                              limiter=request.app.state.write_limiter)
     tracking.measure_user(profile.name, document)
-    return _public(profile, False, None)
+    public = _public(profile, False, None)
+    if replaced:
+        return JSONResponse(status_code=200, content=public.model_dump(mode="json"))
+    return public
