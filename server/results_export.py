@@ -106,7 +106,8 @@ def export_source(store: Store, jobs_dir: Path, job_id: str, tracking_uri: str |
     if job is None:
         raise ExportRefused(404, f"no job '{job_id}'")
     if job.kind not in ("evaluate", "adapt"):
-        raise ExportRefused(422, f"job {job_id} is a {job.kind} job; export an evaluate or adapt job")
+        article = "an" if job.kind[0] in "aeiou" else "a"
+        raise ExportRefused(422, f"job {job_id} is {article} {job.kind} job; export an evaluate or adapt job")
     if job.state != "succeeded":
         raise ExportRefused(409, f"job {job_id} is {job.state}; only a succeeded job can be exported")
     ev = _evaluation_of(store, job) if job.kind == "adapt" else job

@@ -8,6 +8,7 @@ into a 500. This handler writes non-finite numbers as the strings "NaN", "Infini
 
 from __future__ import annotations
 
+import json
 import math
 from typing import Any
 
@@ -33,10 +34,32 @@ def finite_json(value: Any) -> Any:
     return value
 
 
+_ECHO_LIMIT = 1000  # [chars] of JSON: a larger refused input is summarised, not echoed back
+
+
+def _echo(value: Any) -> Any:
+    """The refused input as the error shows it: itself, or a short summary when large (a
+    20,000-box world gave a 320 KB error body)."""
+    size = len(json.dumps(value, default=str))
+    if size <= _ECHO_LIMIT:
+        return value
+    what = f"a list of {len(value)} items" if isinstance(value, list) else (
+        f"an object with {len(value)} keys" if isinstance(value, dict) else f"a {type(value).__name__}")
+    return f"<{what}, {size} characters of JSON: not echoed>"
+
+
 async def validation_error_handler(request: Request, exc: Exception) -> JSONResponse:
-    """422 with FastAPI's usual `{"detail": [{loc, msg, type, input}, ...]}`, JSON-safe."""
-    errors = exc.errors() if isinstance(exc, RequestValidationError) else []
-    return JSONResponse(status_code=422, content={"detail": finite_json(jsonable_encoder(errors))})
+    """422 with FastAPI's usual `{"detail": [{loc, msg, type, input}, ...]}`, JSON-safe; a
+    large input is summarised, and a body that is not JSON says so."""
+    errors = finite_json(jsonable_encoder(exc.errors() if isinstance(exc, RequestValidationError) else []))
+    json_body = request.headers.get("content-type", "").split(";")[0].strip().endswith("json")
+    for e in errors:
+        if "input" in e:
+            e["input"] = _echo(e["input"])
+        if not json_body and list(e.get("loc", [])) == ["body"] and request.method in ("POST", "PUT", "PATCH"):
+            e["msg"] += f" (the body must be JSON, sent as Content-Type: application/json; got " \
+                        f"{request.headers.get('content-type') or 'none'!r})"
+    return JSONResponse(status_code=422, content={"detail": errors})
 
 
 _UNPARSABLE = "There was an error parsing the body"  # FastAPI's 400 for a body it cannot decode

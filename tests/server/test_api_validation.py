@@ -234,3 +234,23 @@ def test_an_adapt_job_holds_as_many_ray_cpus_as_its_threads(client: TestClient) 
     assert job_resources(store.get_job(two["id"]))["num_cpus"] == 2.0
     resp = client.post("/api/jobs", json={"kind": "adapt", "spec": {"robot": "go2", "iterations": 1, "threads": 0}})
     assert resp.status_code == 422 and "threads" in resp.text
+
+
+def test_a_large_refused_input_is_summarised_not_echoed(client: TestClient) -> None:
+    boxes = [[1.0, 1.0, 0.2, 0.2, 0.0]] * 20_000  # over the world's box limit
+    spec = {"robot": "go2", "world": {"extent": [10.0, 10.0], "boxes": boxes},
+            "pairs": [{"start": [0.5, 0.5], "goal": [9.5, 9.5]}]}
+    resp = client.post("/api/jobs", json={"kind": "evaluate", "spec": spec})
+    assert resp.status_code == 422
+    assert len(resp.content) < 5_000, len(resp.content)  # was 320 KB: the whole list echoed back
+    inputs = [d.get("input") for d in resp.json()["detail"]]
+    assert any(isinstance(i, str) and i.startswith("<a list of 20000 items") for i in inputs), inputs
+    assert _total(client) == 0
+
+
+def test_a_form_encoded_body_is_a_422_that_says_the_body_must_be_json(client: TestClient) -> None:
+    resp = client.post("/api/jobs", data={"kind": "evaluate"})  # curl -d's default encoding
+    assert resp.status_code == 422
+    (detail,) = resp.json()["detail"]
+    assert "the body must be JSON, sent as Content-Type: application/json" in detail["msg"]
+    assert "application/x-www-form-urlencoded" in detail["msg"]

@@ -79,7 +79,10 @@ def test_jobs_without_results_are_refused_with_the_reason(client: TestClient) ->
     assert client.get("/api/results/records/nope").status_code == 404
     resp = client.get(f"/api/results/records/{queued.id}")
     assert resp.status_code == 409 and "is queued" in resp.json()["detail"]
-    assert client.get(f"/api/results/records/{pretrain.id}").status_code == 422
+    refused = client.get(f"/api/results/records/{pretrain.id}")
+    assert refused.status_code == 422 and f"job {pretrain.id} is a pretrain job" in refused.json()["detail"]
+    (exp,) = store.create_jobs([JobDraft(kind="experiment", spec={"table": "main"})])
+    assert f"job {exp.id} is an experiment job" in client.get(f"/api/results/records/{exp.id}").json()["detail"]
     adapt_id, _ = _adapt_and_eval(client)
     assert client.get(f"/api/results/records/{adapt_id}", params={"method": "magic"}).status_code == 422
 
