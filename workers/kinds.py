@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import logging
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -216,6 +217,26 @@ def _install_baseline(checkpoint: Path, baseline: str, robot: str) -> Path:
     return target
 
 
+def _continue_from(job: Job, out_dir: Path) -> None:
+    """A retry of an adapt (input "resume_from_job") starts from the checkpoints that job
+    left: they are copied into this job's folder, where `adapt` resumes from `last.pt` as
+    after a service stop. A job that has its own checkpoint already (it was itself resumed)
+    keeps it."""
+    import shutil
+
+    from server.dispatcher import checkpoint_path
+
+    source = (job.inputs or {}).get("resume_from_job")
+    own = out_dir / "checkpoints"
+    if not source or (own / "last.pt").is_file():
+        return
+    last = checkpoint_path(out_dir.parent.parent, source)
+    if not last.is_file():
+        raise RuntimeError(f"adapt job {source} left no checkpoint to continue from ({last})")
+    shutil.copytree(last.parent, own, dirs_exist_ok=True)
+    logging.getLogger("workers.job").info("job %s continues adapt job %s from its checkpoint %s", job.id, source, last)
+
+
 def run_adapt(job: Job, store: Store, reporter: Reporter, out_dir: Path) -> JobOutcome:
     """`cenav.rl.adapt.adapt(AdaptConfig(robot, variant, expert, minutes, iterations, seed, num_envs), out_dir, reporter)`
     on `spec.threads` torch threads."""
@@ -225,6 +246,7 @@ def run_adapt(job: Job, store: Store, reporter: Reporter, out_dir: Path) -> JobO
 
     spec = job.spec
     torch.set_num_threads(int(spec.get("threads") or 1))  # the job's own process; Ray holds as many CPUs
+    _continue_from(job, out_dir)
     cfg = AdaptConfig(robot=_robot_arg(store, spec["robot"], out_dir), variant=spec["variant"],
                       expert=_expert_path(store, job), minutes=float(spec["minutes"] or 0.0),
                       iterations=int(spec["iterations"] or 0), seed=spec["seed"], num_envs=spec["num_envs"])

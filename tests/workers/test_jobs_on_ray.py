@@ -111,6 +111,35 @@ def test_a_cancel_inside_an_iteration_abandons_it_and_keeps_the_checkpoint_of_th
 
 
 @needs_adapt
+def test_a_retried_cancelled_adapt_continues_from_its_checkpoint_and_fresh_starts_over(live: TestClient) -> None:
+    from cenav.rl.checkpoint import resume_point
+
+    spec = {"robot": "go2", "variant": "pure-rl", "iterations": 40, "num_envs": 8}
+    first = live.post("/api/jobs", json={"kind": "adapt", "spec": spec}).json()["id"]
+    deadline = time.monotonic() + 180
+    while not live.get(f"/api/jobs/{first}").json()["message"].startswith("iteration 2 "):
+        assert time.monotonic() < deadline, live.get(f"/api/jobs/{first}").json()
+        time.sleep(0.1)
+    live.post(f"/api/jobs/{first}/cancel")
+    assert _wait_state(live, first, {"cancelled", "failed", "succeeded"}, 60)["state"] == "cancelled"
+    jobs_dir = Path(live.app.state.settings.jobs_dir)  # type: ignore[attr-defined]
+    kept = resume_point(jobs_dir / first / "out" / "checkpoints" / "last.pt").iteration
+    assert 2 <= kept < 40
+
+    retry = live.post(f"/api/jobs/{first}/retry").json()["id"]
+    done = _wait_state(live, retry, {"cancelled", "failed", "succeeded"}, 240)
+    assert done["state"] == "succeeded", done
+    steps = sorted(p["step"] for p in live.get(f"/api/jobs/{retry}/metrics").json()["metrics"]["loss/ppo"])
+    assert steps == list(range(kept + 1, 41)), steps  # the iterations after the checkpoint, once each
+    assert any(f"continues adapt job {first}" in ln for ln in live.get(f"/api/jobs/{retry}/logs").json()["lines"])
+
+    fresh = live.post(f"/api/jobs/{first}/retry", params={"fresh": "true"}).json()["id"]
+    store: Store = live.app.state.store  # type: ignore[attr-defined]
+    assert "resume_from_job" not in (store.get_job(fresh).inputs or {})  # type: ignore[union-attr]
+    live.post(f"/api/jobs/{fresh}/cancel")
+
+
+@needs_adapt
 def test_killing_the_worker_process_fails_the_job_with_the_reason(live: TestClient) -> None:
     import ray
 

@@ -135,8 +135,16 @@ def cancel_job(job_id: str, store: StoreDep, settings: SettingsDep, dispatcher: 
 @router.post("/{job_id}/retry", response_model=JobPublic, status_code=201, dependencies=[TokenDep],
              responses={404: {"description": "no such job"}, 409: {"description": "job not failed/cancelled"},
                         401: {"description": "missing or wrong token"}})
-def retry_job(job_id: str, store: StoreDep, settings: SettingsDep, dispatcher: DispatcherDep) -> JobPublic:
-    """A new job with the same kind, spec and inputs as a failed or cancelled one."""
+def retry_job(
+    job_id: str, store: StoreDep, settings: SettingsDep, dispatcher: DispatcherDep,
+    fresh: Annotated[bool, Query(description="an adapt starts over instead of continuing from the "
+                                             "checkpoint the job left")] = False,
+) -> JobPublic:
+    """A new job with the same kind, spec and inputs as a failed or cancelled one. An adapt
+    that left `last.pt` is continued from it (iteration, optimiser, λ schedule, training
+    time), unless `fresh`."""
+    from server.dispatcher import checkpoint_path
+
     job = _get(store, job_id)
     if job.state not in ("failed", "cancelled"):
         raise HTTPException(status_code=409, detail=f"job '{job_id}' is {job.state}; only failed or "
@@ -146,9 +154,15 @@ def retry_job(job_id: str, store: StoreDep, settings: SettingsDep, dispatcher: D
     bad = [d for d in deps if d not in dep_rows or dep_rows[d].state in ("failed", "cancelled")]
     if bad and job.kind != "experiment":
         raise HTTPException(status_code=409, detail=f"dependency {bad[0]} did not succeed; retry it first")
+    inputs = dict(job.inputs or {})
+    if job.kind == "adapt":
+        if fresh:
+            inputs.pop("resume_from_job", None)
+        elif checkpoint_path(settings.jobs_dir, job.id).is_file():
+            inputs["resume_from_job"] = job.id  # else the one this job continued, if any
     draft = JobDraft(kind=job.kind, spec=job.spec, id=new_id(), robot=job.robot,
                      submitted_by=job.submitted_by, depends_on=tuple(deps), parent_id=job.parent_id,
-                     retry_of=job.id, inputs=job.inputs)
+                     retry_of=job.id, inputs=inputs)
     (row,) = store.create_jobs([draft])
     if dispatcher is not None:
         dispatcher.wake()
