@@ -11,6 +11,7 @@ import typer
 
 from cenav import vocabulary as vocab
 from cenav.cli.bench import bench_app
+from cenav.cli.checks import check_device, check_seed
 from cenav.cli.output import emit_json
 from cenav.rl.ppo_config import PPOConfig
 
@@ -32,13 +33,14 @@ def _adapt(
     robot: Annotated[str, typer.Option(help="robot profile name or profile file")] = "go2",
     expert: Annotated[str | None, typer.Option(help="stage-1 expert checkpoint (guided variants)")] = None,
     variant: Annotated[str, typer.Option(help=vocab.choices(vocab.VARIANTS))] = "cenav",
-    minutes: Annotated[float, typer.Option(help="training budget [min] of training wall-clock")] = 0.0,
-    iterations: Annotated[int, typer.Option(help="training budget [PPO iterations]")] = 0,
+    minutes: Annotated[float, typer.Option(help="training budget in minutes of training wall-clock "
+                                                "(or --iterations)")] = 0.0,
+    iterations: Annotated[int, typer.Option(help="training budget in PPO iterations (or --minutes)")] = 0,
     out: Annotated[Path, typer.Option(help="run folder; an existing run there is resumed")] = Path("runs/adapt"),
     envs: Annotated[int, typer.Option(help="parallel environments")] = 1024,
     steps: Annotated[int, typer.Option(help="rollout steps per env per iteration")] = 24,
-    seed: Annotated[int, typer.Option()] = 0,
-    device: Annotated[str, typer.Option()] = "cpu",
+    seed: Annotated[int, typer.Option(help="seed of worlds, starts, policy init and sampling")] = 0,
+    device: Annotated[str, typer.Option(help="torch device")] = "cpu",
     validation_suite: Annotated[str, typer.Option(help="periodic validation suite ('' = none)")] = "quick",
     validation_every: Annotated[int, typer.Option(help="validate every N iterations")] = 50,
     final_suite: Annotated[str, typer.Option(help="final evaluation suite ('' = none)")] = "",
@@ -47,6 +49,8 @@ def _adapt(
     json_out: Annotated[bool, typer.Option("--json", help="print the result as JSON")] = False,
 ) -> None:
     """Adapt a refiner to ROBOT with guided PPO (stage 2); resumable from --out."""
+    check_seed(seed)
+    check_device(device)
     _set_threads(threads)
     from cenav.cli.progress import ProgressReporter
     from cenav.rl.adapt import AdaptConfig, adapt
@@ -82,7 +86,7 @@ def _bench_train(
     threads: Annotated[int, typer.Option(help="torch CPU threads (0 = torch default)")] = 0,
     json_out: Annotated[bool, typer.Option("--json")] = False,
 ) -> None:
-    """Training throughput [env-steps/s] incl. expert sampling and the PPO update."""
+    """Training throughput in env-steps/s, incl. expert sampling and the PPO update."""
     _set_threads(threads)
     from cenav.rl.adapt import AdaptConfig, TrainingRun
     from cenav.rl.variants import get_variant
@@ -93,7 +97,7 @@ def _bench_train(
         from cenav.models.checkpoint import build_expert
 
         guide = build_expert(v.expert_kind).eval()
-        expert = "untrained"
+        expert = "<in-memory>"  # the label `adapt` gives an in-memory guide: validate() loads no file
     config = AdaptConfig(robot=robot, variant=variant, expert=expert, iterations=iterations + 1,
                          num_envs=envs, steps_per_iteration=steps, validation_suite="",
                          ppo=PPOConfig(num_epochs=epochs))

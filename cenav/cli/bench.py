@@ -22,7 +22,7 @@ def register(app: typer.Typer) -> None:
 def bench_sim(
     envs: int = typer.Option(1024, help="Parallel environments."),
     obstacles: int = typer.Option(500, help="Boxes per world (N_o)."),
-    size: float = typer.Option(40.0, help="World side length l [m]."),
+    size: float = typer.Option(40.0, help="World side length l \\[m]."),
     steps: int = typer.Option(100, help="Timed steps."),
     warmup: int = typer.Option(20, help="Untimed warm-up steps before them (compilation)."),
     seed: int = typer.Option(0, help="World and command seed."),
@@ -37,10 +37,12 @@ def bench_sim(
     """Full NavSim step throughput (plant + kinematics + collision + scan + resets)."""
     import torch
 
+    from cenav.cli.checks import check_seed
     from cenav.cli.output import emit_json
     from cenav.errors import ConfigError
     from cenav.sim.benchmark import SimBenchConfig, run_engine_benchmark, run_sim_benchmark
 
+    check_seed(seed)
     if engine not in ("fast", "mujoco"):
         raise ConfigError(f"--engine must be 'fast' or 'mujoco', got {engine!r}")
     cfg = SimBenchConfig(envs=envs, obstacles=obstacles, size=size, steps=steps, warmup=warmup, seed=seed, robot=robot)

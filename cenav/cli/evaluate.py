@@ -17,6 +17,7 @@ from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
 from cenav import vocabulary as vocab
+from cenav.cli.checks import check_device, check_seed
 from cenav.cli.output import emit_json
 from cenav.errors import ConfigError
 from cenav.reporting import NullReporter
@@ -63,7 +64,7 @@ def evaluate_command(
     suite: Annotated[str | None, typer.Option(help=f"suite: {vocab.choices(vocab.SUITES)}, or a suite JSON (default paper; not with --world)")] = None,
     world: Annotated[Path | None, typer.Option(help="your own world: a .json box file or a .png / .npy occupancy grid")] = None,
     resolution: Annotated[float | None, typer.Option(help="metres per cell of an occupancy-grid --world")] = None,
-    pairs: Annotated[Path | None, typer.Option(help='start-goal pairs of --world: JSON [{"start": [x, y], "goal": [x, y]}, ...]')] = None,
+    pairs: Annotated[Path | None, typer.Option(help='start-goal pairs of --world: JSON [{"start": \\[x, y], "goal": \\[x, y]}, ...]')] = None,
     seed: Annotated[int, typer.Option(help="seed of the plant noise")] = 0,
     out: Annotated[Path | None, typer.Option(help="folder for report.json + trajectories.npz")] = None,
     num_envs: Annotated[int | None, typer.Option(help="cap on envs simulated at once (mujoco: per process)")] = None,
@@ -88,10 +89,14 @@ def evaluate_command(
 
     from cenav.eval.runner import EvalRequest, run_evaluation
 
+    check_seed(seed)
+    check_device(device)
     if world is not None and suite is not None:
         raise ConfigError("give either --suite or --world (with --pairs), not both")
     if world is None and (pairs is not None or resolution is not None):
         raise ConfigError("--pairs and --resolution need --world FILE")
+    if world is not None and resolution is not None and world.suffix.lower() == ".json":
+        raise ConfigError(f"world file {world}: a box world has no --resolution (that is for .png / .npy grids)")
     request = EvalRequest(robot=robot, policy=policy, suite=suite or "paper", seed=seed, num_envs=num_envs,
                           device=device, world=None if world is None else str(world), resolution=resolution,
                           pairs=None if pairs is None else str(pairs), engine=engine,

@@ -11,6 +11,7 @@ import typer
 
 from cenav import vocabulary as vocab
 from cenav.cli.bench import bench_app
+from cenav.cli.checks import check_device, check_seed
 from cenav.cli.output import emit_json
 from cenav.cli.progress import ProgressReporter
 from cenav.errors import ConfigError
@@ -74,6 +75,8 @@ def pretrain_cmd(
     from cenav.expert.pretrain import PretrainConfig, pretrain  # heavy: world + DWA
     from cenav.models.baselines import BASELINES
 
+    check_seed(seed)
+    check_device(device)
     if baseline is not None and baseline not in BASELINES:
         raise ConfigError(f"--baseline must be one of {list(BASELINES)}, got {baseline!r}")
     kind = expert or (BASELINES[baseline] if baseline else "velflow")
@@ -107,6 +110,7 @@ def modes_cmd(
     """Sample the expert at a decision point (box 1.5 m ahead, goal behind it): two modes?"""
     from cenav.expert.modes import decision_point_modes
 
+    check_seed(seed)
     model = _load_any(str(expert))
     reg = _load_any(str(regression), "regression") if regression else None
     report = decision_point_modes(model, n=n, seed=seed, regression=reg)
@@ -133,7 +137,7 @@ def diagnose_cmd(
     states: Annotated[int, typer.Option(help="Held-out states to measure.")] = 2000,
     samples: Annotated[int, typer.Option(help="Expert samples per state.")] = 16,
     temperatures: Annotated[str, typer.Option(help="VelFlow base-noise temperatures, comma-separated.")] = "1.0,0.5,0.0",
-    near: Annotated[float, typer.Option(help="'Near an obstacle': nearest scan return closer than this [m].")] = 1.0,
+    near: Annotated[float, typer.Option(help="'Near an obstacle': nearest scan return closer than this \\[m].")] = 1.0,
     seed: Annotated[int, typer.Option(help="State selection and sampling seed.")] = 0,
     json_out: Annotated[bool, typer.Option("--json", help="Print the report as JSON.")] = False,
 ) -> None:
@@ -143,6 +147,7 @@ def diagnose_cmd(
     from cenav.expert.dataset import ShardedDataset
     from cenav.expert.diagnostics import expert_diagnostics
 
+    check_seed(seed)
     try:
         temps = tuple(float(t) for t in temperatures.split(","))
     except ValueError as exc:

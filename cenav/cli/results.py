@@ -1,7 +1,8 @@
 """`cenav-cli results`: the paper's tables and claims, from the service or from results files.
 
 - `results --table main` (service mode): the newest experiment of the table, filled live
-  from the service (`GET /api/results`), paper values in brackets.
+  from the service (`GET /api/results`), paper values in brackets; `--json` (or
+  `--format json`) prints the response.
 - `results export JOB_ID --out results/...`: the results record of a finished evaluate (or
   adapt) job, read over REST (`GET /api/results/records/{id}`), written as one JSON file.
 - `results --from results/ --table ablation|main|cross --format md|json`: a table built from
@@ -34,7 +35,8 @@ def results(
     ctx: typer.Context,
     table: Annotated[str | None, typer.Option("--table", help=vocab.choices(vocab.TABLES))] = None,
     from_: Annotated[Path | None, typer.Option("--from", help="a folder of results files (no service needed)")] = None,
-    format_: Annotated[str | None, typer.Option("--format", help="with --from: md (default) | json")] = None,
+    format_: Annotated[str | None, typer.Option("--format", help="with --from: md (default) | json; without "
+                                                                  "--from only json (as --json)")] = None,
     claims: Annotated[bool, typer.Option("--claims", help="with --from: check the paper's claims")] = False,
     server: ServerOpt = None, json_: JsonOpt = False,
 ) -> None:
@@ -46,8 +48,10 @@ def results(
     if format_ is not None and format_ not in _FORMATS:
         raise ConfigError(f"--format must be md | json, got {format_!r}")
     if from_ is None:
-        if claims or format_ == "md":
-            raise ConfigError("--claims and --format md read results files: give --from results/")
+        given = [opt for opt, on in (("--claims", claims), ("--format md", format_ == "md")) if on]
+        if given:
+            reads = "read" if len(given) > 1 else "reads"
+            raise ConfigError(f"{' and '.join(given)} {reads} results files: give --from results/")
         _service_table(table or "main", server, json_ or format_ == "json")
         return
     _from_files(from_, table, "json" if json_ else (format_ or "md"), claims)

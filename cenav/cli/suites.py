@@ -103,9 +103,9 @@ def dwa_tune(
     robot: Annotated[str, typer.Option(help="robot profile name or profile file")],
     out: Annotated[Path | None, typer.Option(help="JSON file for the search (results/dwa_tuning/ROBOT.json)")] = None,
     pairs: Annotated[int, typer.Option(help="tuning pairs per level")] = 25,
-    margins: Annotated[str, typer.Option(help="safety margins to search [m], comma-separated")] = "0.05,0.1,0.15",
+    margins: Annotated[str, typer.Option(help="safety margins to search \\[m], comma-separated")] = "0.05,0.1,0.15",
     caps: Annotated[str, typer.Option(
-        help="speed caps to search [m/s], comma-separated; 'none' = the robot's own limits")] = "none,1.0",
+        help="speed caps to search \\[m/s], comma-separated; 'none' = the robot's own limits")] = "none,1.0",
     json_out: JsonFlag = False,
 ) -> None:
     """Search DWA's safety margin, speed cap, motion model and window for a robot on the

@@ -16,6 +16,7 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
+from cenav.cli.checks import check_seed
 from cenav.cli.output import emit_json
 from cenav.errors import ConfigError
 
@@ -43,6 +44,7 @@ def sysid_cmd(
     of the identified plant next to the source robot's."""
     if (csv is None) == (mujoco is None):
         raise ConfigError("give exactly one of --csv FILE or --mujoco ROBOT")
+    check_seed(seed)
     # the embodiments import torch: loaded when the command runs, not with the CLI
     from cenav.embodiments.mujoco_plant import mujoco_plant_type
     from cenav.embodiments.plant import AXIS_NAMES

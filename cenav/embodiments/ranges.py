@@ -64,12 +64,14 @@ def _fail(path: str, message: str) -> ConfigError:
 
 
 def _limit_values(limits: object) -> Iterator[tuple[str, float]]:
-    """(path, value) of every velocity-limit bound: lo and hi of a (min, max) range per axis,
-    or the one symmetric magnitude."""
+    """(path, value) of every velocity-limit bound: hi, then lo of each axis's range, or
+    the one symmetric magnitude. hi first: a symmetric limit s, the range (-s, s), out of
+    range is reported as the s the profile wrote (1500, not -1500)."""
     for axis in ("vx", "vy", "vyaw"):
         rng = getattr(limits, "range", None)
         if callable(rng):
-            for bound in rng(axis):
+            lo, hi = rng(axis)
+            for bound in (hi, lo):
                 yield f"limits.{axis}", float(bound)
         else:
             yield f"limits.{axis}", float(getattr(limits, axis))

@@ -99,8 +99,32 @@ class AdaptConfig:
     refiner: RefinerParams = field(default_factory=RefinerParams)
 
     def validate(self) -> Variant:
-        """Check the user-facing fields; returns the variant. Raises ConfigError."""
+        """Check the user-facing fields before any training starts, in this order: robot,
+        variant, expert (a shipped name or an existing file, of the variant's kind), the
+        suites (known names or existing .json files), budgets and counts. Cheap: reads a
+        profile file and the shipped manifest at most, never a checkpoint or a suite.
+        Returns the variant. Raises ConfigError."""
+        from cenav.embodiments.profiles import resolve_profile
+        from cenav.eval.suite import SUITES
+        from cenav.models.shipped import find_shipped, shipped_experts
+
+        resolve_profile(self.robot)  # "unknown robot 'x'; known: ..." or the profile file's error
         variant = get_variant(self.variant)
+        if variant.uses_expert and not self.expert:
+            raise ConfigError(f"variant {variant.name!r} needs a {variant.expert_kind} expert checkpoint (--expert)")
+        if variant.uses_expert and self.expert != "<in-memory>":  # `adapt(..., expert=module)` loads no file
+            shipped = find_shipped(str(self.expert))
+            if shipped is not None and shipped.kind != variant.expert_kind:
+                raise ConfigError(f"variant {variant.name!r} needs a {variant.expert_kind} expert; shipped expert "
+                                  f"{shipped.name!r} is a {shipped.kind} expert")
+            if shipped is None and not Path(str(self.expert)).is_file():
+                known = ", ".join(e.name for e in shipped_experts()) or "none"
+                raise ConfigError(f"expert checkpoint {self.expert} does not exist (shipped experts: {known})")
+        for name in ("validation_suite", "final_suite"):
+            suite = getattr(self, name)
+            if suite and suite not in SUITES and not (Path(suite).suffix == ".json" and Path(suite).is_file()):
+                raise ConfigError(f"{name}: unknown suite {suite!r} (built-in: {', '.join(SUITES)}; "
+                                  "or a suite .json file)")
         if math.isnan(self.minutes) or self.minutes < 0 or self.iterations < 0:
             raise ConfigError(f"the budget must be positive (minutes={self.minutes}, iterations={self.iterations})")
         if (self.minutes > 0) == (self.iterations > 0):
@@ -110,8 +134,6 @@ class AdaptConfig:
                 raise ConfigError(f"{name} must be > 0, got {getattr(self, name)}")
         if self.validation_every < 0 or self.reward_scale <= 0:
             raise ConfigError("validation_every must be >= 0 and reward_scale > 0")
-        if variant.uses_expert and not self.expert:
-            raise ConfigError(f"variant {variant.name!r} needs a {variant.expert_kind} expert checkpoint (--expert)")
         return variant
 
 

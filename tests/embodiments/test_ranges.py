@@ -76,3 +76,13 @@ def test_every_number_of_a_profile_has_a_range() -> None:
     assert len(patterns) == len(set(patterns))
     check_profile_ranges(load_profile({"name": "bare", "radius": 0.3,
                                        "limits": {"vx": 1.0, "vy": 0.5, "vyaw": 1.0}}))
+
+
+@pytest.mark.parametrize(
+    ("limit", "shown"),
+    [(1500, "1500.0"), ([-1500, 1.0], "-1500.0"), ([-0.5, 7], "7.0"), ([-9, 9], "9.0")],
+)
+def test_an_out_of_range_limit_is_reported_as_written(limit: object, shown: str) -> None:
+    with pytest.raises(ConfigError) as exc:
+        load_profile(_set(_go2(), "limits.vx", limit))
+    assert str(exc.value) == f"profile field 'limits.vx' must be in [-5, 5], got {shown}"

@@ -30,17 +30,18 @@ TINY = AdaptConfig(
 
 
 class Recorder(NullReporter):
+    """Keeps metrics; asks to stop once `stop_after` iterations were reported."""
+
     def __init__(self, stop_after: int | None = None):
         self.metrics: list[tuple[str, float, int | None]] = []
         self.stop_after = stop_after
-        self.calls = 0
 
     def metric(self, name, value, step=None):
         self.metrics.append((name, value, step))
 
     def should_stop(self):
-        self.calls += 1
-        return self.stop_after is not None and self.calls >= self.stop_after
+        done = sum(1 for name, _, _ in self.metrics if name == "loss/ppo")
+        return self.stop_after is not None and done >= self.stop_after
 
 
 def test_resumed_run_continues_iteration_count_and_accumulates_time(tmp_path):

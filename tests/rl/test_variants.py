@@ -49,6 +49,44 @@ def test_guided_variant_without_expert_raises_config_error():
         AdaptConfig(variant="cenav", iterations=5).validate()
 
 
+@pytest.mark.parametrize(
+    ("kwargs", "message"),
+    [
+        # the robot comes first: an unknown robot is named even when the expert is missing too
+        ({"robot": "bogus", "variant": "cenav"}, "unknown robot 'bogus'; known: go2"),
+        ({"variant": "cenav", "expert": "/nope.pt"}, "expert checkpoint /nope.pt does not exist (shipped experts: "),
+        ({"variant": "cenav", "expert": "ge-regression"},
+         "variant 'cenav' needs a velflow expert; shipped expert 'ge-regression' is a regression expert"),
+        ({"validation_suite": "bogus"}, "validation_suite: unknown suite 'bogus' (built-in: paper, "),
+        ({"final_suite": "bogus"}, "final_suite: unknown suite 'bogus' (built-in: paper, "),
+        ({"final_suite": "missing.json"}, "final_suite: unknown suite 'missing.json'"),
+    ],
+)
+def test_validate_refuses_robot_expert_and_suites_that_do_not_exist(kwargs, message):
+    cfg = AdaptConfig(**{"variant": "pure-rl", "iterations": 1, **kwargs})
+    with pytest.raises(ConfigError) as exc:
+        cfg.validate()
+    assert str(exc.value).startswith(message)
+
+
+def test_validate_accepts_known_names_and_existing_files_without_loading_them(tmp_path, monkeypatch):
+    def loaded(*_args, **_kwargs):
+        raise AssertionError("validate() loaded a checkpoint or a suite")
+
+    monkeypatch.setattr("cenav.models.checkpoint.load_expert_file", loaded)
+    monkeypatch.setattr("cenav.eval.suite.get_suite", loaded)
+    suite, expert = tmp_path / "mine.json", tmp_path / "expert.pt"
+    suite.write_text("{}")
+    expert.write_bytes(b"")
+    for kwargs in ({"variant": "cenav", "expert": "ge-velflow", "final_suite": "paper"},
+                   {"variant": "regr-rl", "expert": "ge-regression"},
+                   {"variant": "cenav", "expert": str(expert), "validation_suite": str(suite)},
+                   {"variant": "cenav", "expert": "<in-memory>"},  # adapt(config, out, expert=module)
+                   {"robot": "ideal", "validation_suite": "", "final_suite": "smoke"}):
+        assert AdaptConfig(**{"variant": "pure-rl", "iterations": 1, **kwargs}).validate().name == kwargs.get(
+            "variant", "pure-rl")
+
+
 def test_time_to_ninety_percent_of_final_sr():
     hist = [{"time_s": 10.0, "sr": 0.1}, {"time_s": 20.0, "sr": 0.75}, {"time_s": 30.0, "sr": 0.8}]
     assert time_to_fraction(hist) == 20.0  # 0.75 >= 0.9 * 0.8

@@ -1,0 +1,177 @@
+"""Bad option values of the local commands are refused at the edge, before any work starts:
+one `error:` line on stderr naming the flag, exit status 2 (the console entry's handler of
+`CENavError`, cenav/cli/main.py); and the help text says what the commands do."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+from typing import Any
+
+import pytest
+import typer
+from rich.text import Text
+from typer.testing import CliRunner
+
+from cenav.cli.main import _app
+
+# every local command taking --seed, with the options it needs to get as far as its checks
+SEED_COMMANDS: dict[str, list[str]] = {
+    "eval": ["eval", "--policy", "dwa", "--robot", "go2", "--suite", "smoke"],
+    "adapt": ["adapt", "--robot", "go2", "--iterations", "1", "--envs", "4", "--expert", "ge-velflow"],
+    "pretrain": ["pretrain", "--out", "{tmp}/pretrain"],
+    "tracking-error": ["tracking-error", "--robot", "go2", "--trials", "8"],
+    "robots": ["robots", "--trials", "8"],
+    "bench sim": ["bench", "sim", "--envs", "4", "--steps", "1", "--warmup", "0"],
+    "sysid": ["sysid", "--name", "probe", "--mujoco", "go2", "--duration", "1", "--out", "{tmp}/probe.yaml"],
+    "expert modes": ["expert", "modes", "--expert", "ge-velflow", "--n", "8"],
+    "expert diagnose": ["expert", "diagnose", "--expert", "ge-velflow", "--dataset", "{tmp}/dataset"],
+}
+DEVICE_COMMANDS = ("eval", "adapt", "pretrain")
+
+
+def _run(argv: list[str], capsys: pytest.CaptureFixture[str], tmp_path: Path) -> tuple[int, str]:
+    """(exit status, stderr) of the console script `cenav-cli ARGV` (cenav.cli.main.app)."""
+    from cenav.cli.main import app
+
+    old = sys.argv
+    sys.argv = ["cenav-cli", *(a.format(tmp=tmp_path) for a in argv)]
+    try:
+        with pytest.raises(SystemExit) as exc:
+            app()
+    finally:
+        sys.argv = old
+    return int(exc.value.code or 0), capsys.readouterr().err
+
+
+def _one_error_line(err: str) -> str:
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: "), err
+    return lines[0]
+
+
+def _commands(command: Any, path: tuple[str, ...] = ()) -> dict[str, Any]:
+    """Every command of the click tree under `command`, by its space-separated path."""
+    found = {" ".join(path): command}
+    for name, sub in getattr(command, "commands", {}).items():
+        found |= _commands(sub, (*path, name))
+    return found
+
+
+def test_every_local_command_with_a_seed_or_device_is_checked_here() -> None:
+    commands = _commands(typer.main.get_command(_app))
+    local = {p: c for p, c in commands.items() if p and not p.startswith("submit")}  # submit: the service checks
+    with_seed = {p for p, c in local.items() if any(o.name == "seed" for o in c.params)}
+    with_device = {p for p, c in local.items() if any(o.name == "device" for o in c.params)}
+    assert with_seed == set(SEED_COMMANDS)
+    assert with_device == set(DEVICE_COMMANDS)
+
+
+@pytest.mark.parametrize("command", sorted(SEED_COMMANDS))
+@pytest.mark.parametrize("seed", ["-1", str(2**31)])
+def test_a_seed_outside_the_services_range_is_one_error_line_naming_the_flag(
+        command: str, seed: str, capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:
+    code, err = _run([*SEED_COMMANDS[command], "--seed", seed], capsys, tmp_path)
+    assert code == 2
+    assert _one_error_line(err) == f"error: --seed must be in [0, 2147483647], got {seed}"
+    assert not (tmp_path / "pretrain").exists() and not (tmp_path / "probe.yaml").exists()
+
+
+@pytest.mark.parametrize("command", DEVICE_COMMANDS)
+def test_an_unknown_device_is_one_error_line_naming_the_flag_and_the_devices_there(
+        command: str, capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:
+    code, err = _run([*SEED_COMMANDS[command], "--device", "bogus"], capsys, tmp_path)
+    assert code == 2
+    line = _one_error_line(err)
+    assert line.startswith("error: --device 'bogus' is not a torch device; available: cpu")
+
+
+@pytest.mark.parametrize("command", DEVICE_COMMANDS)
+def test_cuda_without_a_gpu_is_one_error_line_saying_so(
+        command: str, capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:
+    import torch
+
+    if torch.cuda.is_available():
+        pytest.skip("this torch sees a GPU")
+    code, err = _run([*SEED_COMMANDS[command], "--device", "cuda"], capsys, tmp_path)
+    assert code == 2
+    assert _one_error_line(err) == ("error: --device 'cuda' is not available on this machine "
+                                    "(torch.cuda.is_available() is false); available: cpu")
+
+
+@pytest.fixture
+def no_training(monkeypatch: pytest.MonkeyPatch) -> None:
+    """`adapt` fails the test if it draws its progress bar or builds a training run."""
+    def started(*_args: object, **_kwargs: object) -> None:
+        raise AssertionError("training started before the input was checked")
+
+    monkeypatch.setattr("cenav.cli.progress.ProgressReporter", started)
+    monkeypatch.setattr("cenav.rl.adapt.TrainingRun", started)
+
+
+@pytest.mark.parametrize(("extra", "message"), [
+    (["--robot", "bogus"], "error: unknown robot 'bogus'; known: go2, spot, magicdog, h1, hummingbird"),
+    (["--expert", "/nope.pt"], "error: expert checkpoint /nope.pt does not exist (shipped experts: "),
+    (["--expert", "ge-regression"], "error: variant 'cenav' needs a velflow expert; shipped expert "
+                                    "'ge-regression' is a regression expert"),
+    (["--expert", "ge-velflow", "--final-suite", "bogus"], "error: final_suite: unknown suite 'bogus' (built-in: "),
+    (["--expert", "ge-velflow", "--validation-suite", "bogus"],
+     "error: validation_suite: unknown suite 'bogus' (built-in: "),
+])
+def test_adapt_refuses_bad_input_before_training_starts(
+        extra: list[str], message: str, no_training: None, capsys: pytest.CaptureFixture[str],
+        tmp_path: Path) -> None:
+    code, err = _run(["adapt", "--iterations", "1", "--envs", "4", "--out", "{tmp}/run", *extra], capsys, tmp_path)
+    assert code == 2
+    assert _one_error_line(err).startswith(message)
+    assert not (tmp_path / "run").exists()
+
+
+def _help_texts(command: Any, path: str) -> list[tuple[str, str]]:
+    texts = [(path, command.help or "")]
+    texts += [(f"{path} --{p.name}", getattr(p, "help", None) or "") for p in command.params]
+    return texts
+
+
+def test_every_help_text_is_shown_as_written() -> None:
+    """Rich markup would eat a unit such as "[min]" or "[m]" (help showing "training budget
+    of ..."): a bracket in a help text is escaped ("\\[min]")."""
+    for path, command in _commands(typer.main.get_command(_app)).items():
+        for where, text in _help_texts(command, path or "cenav-cli"):
+            assert Text.from_markup(text).plain == text.replace("\\[", "["), where
+
+
+def test_wait_documents_the_exit_status_of_a_timeout(
+        monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:
+    commands = _commands(typer.main.get_command(_app))
+    assert "2 (one `error:` line) if it is still not done after --timeout" in " ".join(commands["wait"].help.split())
+    timeout_help = next(p.help for p in commands["wait"].params if p.name == "timeout")
+    assert "exit 2" in timeout_help
+    running = {"id": "j1", "kind": "adapt", "state": "running", "progress": 0.5, "spec": {}}
+    monkeypatch.setattr("cenav.cli.service._request", lambda *_a, **_k: running)
+    code, err = _run(["wait", "j1", "--timeout", "0"], capsys, tmp_path)
+    assert code == 2
+    assert _one_error_line(err) == "error: job j1 still running after 0 s"
+
+
+@pytest.mark.parametrize(("argv", "named"), [
+    (["--claims"], "--claims reads"),
+    (["--format", "md"], "--format md reads"),
+    (["--claims", "--format", "md"], "--claims and --format md read"),
+])
+def test_results_without_from_names_the_options_given(
+        argv: list[str], named: str, capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:
+    code, err = _run(["results", *argv], capsys, tmp_path)
+    assert code == 2
+    assert _one_error_line(err) == f"error: {named} results files: give --from results/"
+
+
+def test_results_format_json_without_from_prints_the_services_table_as_its_help_says(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    body = {"table": "main", "columns": [], "rows": []}
+    monkeypatch.setattr("cenav.cli.results._request", lambda *_a, **_k: body)
+    out = CliRunner().invoke(_app, ["results", "--format", "json"])
+    assert out.exit_code == 0, out.output
+    assert out.output.strip().startswith("{") and '"table": "main"' in out.output
+    results = _commands(typer.main.get_command(_app))["results"]
+    assert "without --from only json" in next(p.help for p in results.params if p.name == "format_")
