@@ -21,6 +21,7 @@ import yaml
 from rich.console import Console
 from rich.table import Table
 
+from cenav.cli.checks import check_seed
 from cenav.cli.output import emit_json
 from cenav.cli.service import ServerOpt, ServiceError, _base, _detail, _headers
 from cenav.errors import ConfigError
@@ -116,7 +117,7 @@ def _table(rows: list[dict[str, Any]], title: str) -> Table:
             *first,
             *(_axis(r["limits"][a]) for a in AXIS_NAMES),
             f"{r['radius_m']:.2f}",
-            f"{r['tracking_error_m']:.3f}",
+            "measuring" if r["tracking_error_m"] is None else f"{r['tracking_error_m']:.3f}",
             "—" if paper is None else f"{paper:.2f}",
             "—" if rel is None else f"{100 * rel:+.1f} %",
         )
@@ -130,7 +131,8 @@ def _rest_notes(rows: list[dict[str, Any]]) -> list[str]:
         f"{r['name']}: the paper's {r['paper_tracking_error_m']:.2f} m is above the error of a robot at rest "
         f"({r['at_rest_error_m']:.3f} m): only motion off the commanded path (drift, large heading errors) reaches it"
         for r in rows
-        if r.get("paper_tracking_error_m") is not None and r["paper_tracking_error_m"] > r["at_rest_error_m"]
+        if r.get("paper_tracking_error_m") is not None and "at_rest_error_m" in r
+        and r["paper_tracking_error_m"] > r["at_rest_error_m"]
     ]
 
 
@@ -143,12 +145,16 @@ def robots(
         "--mujoco", help="Also measure the MuJoCo robots (rows marked mujoco; ~10 s each).")] = False,
     mujoco_trials: Annotated[int, typer.Option(
         help="Trials of the protocol per MuJoCo robot (each one physics env).")] = 8,
+    server: ServerOpt = None,
+    local: Annotated[bool, typer.Option("--local", help="Leave out the robots of the service.")] = False,
 ) -> None:
-    """List the robots: the built-in ones, then those of the local store (`robots add`):
-    limits, radius, measured tracking error vs the paper's; with --mujoco also the MuJoCo
-    robots, measured with the same protocol."""
+    """List the robots: the built-in ones, those of the local store, and those the service
+    holds (`robots add` puts a robot in one of the two): limits, radius, measured tracking
+    error vs the paper's; with --mujoco also the MuJoCo robots, measured with the same
+    protocol."""
     if ctx.invoked_subcommand is not None:
         return
+    check_seed(seed)
     from cenav.embodiments.profiles import builtin_profiles
     from cenav.embodiments.tracking import tracking_error
     from cenav.embodiments.user_profiles import find_user_profile, user_profiles
@@ -159,6 +165,7 @@ def robots(
         _row(p, tracking_error(p, num_trials=trials, seed=seed))
         for p in profiles  # a few profiles, each batched over trials
     ]
+    rows += [] if local else _service_rows(server, {r["name"] for r in rows})
     physical = _mujoco_rows(mujoco_trials, seed) if mujoco else []
     if json_out:
         emit_json({"robots": rows} | ({"mujoco": physical} if mujoco else {}))
@@ -167,6 +174,31 @@ def robots(
     Console().print(_table(rows + physical, title))
     for line in _rest_notes(rows + physical):
         typer.echo(line)
+
+
+def _service_rows(server: str | None, listed: set[str]) -> list[dict[str, Any]]:
+    """The user robots the service holds (GET /api/robots) that are not `listed`, as rows
+    named "NAME (service)" with the tracking error the service measured (None while it
+    measures). None answering at the default address: no rows; an explicit --server that
+    does not answer is an error."""
+    try:
+        resp = httpx.get(f"{_base(server)}/api/robots", headers=_headers(), timeout=5.0)
+    except httpx.HTTPError as exc:
+        if server is None:
+            return []
+        raise ServiceError(f"cannot reach the service at {_base(server)} ({exc})") from exc
+    if resp.status_code >= 400:
+        raise ServiceError(f"the service's robots: {resp.status_code}: {_detail(resp)}")
+    rows = []
+    for r in resp.json()["items"]:
+        if r["builtin"] or r["name"] in listed:
+            continue
+        paper, err = r["paper_tracking_error_m"], r["tracking_error_m"]
+        rows.append({"name": f"{r['name']} (service)", "engine": "fast", "where": "service",
+                     "limits": r["limits"], "radius_m": r["radius"], "tracking_error_m": err,
+                     "paper_tracking_error_m": paper,
+                     "relative_to_paper": None if paper is None or err is None else err / paper - 1.0})
+    return rows
 
 
 def _post_robot(document: dict[str, Any], server: str | None) -> dict[str, Any] | None:
@@ -187,7 +219,7 @@ def _post_robot(document: dict[str, Any], server: str | None) -> dict[str, Any] 
         raise ServiceError(f"the service at {_base(server)} failed: {exc}") from exc
     if resp.status_code >= 400:
         raise ServiceError(f"the service refused the robot: {resp.status_code}: {_detail(resp)}")
-    return resp.json()
+    return {**resp.json(), "_replaced": resp.status_code == 200}  # 200: it replaced one (201: added)
 
 
 def add_robot(
@@ -210,8 +242,10 @@ def add_robot(
     document = json.loads(text) if file.suffix.lower() == ".json" else yaml.safe_load(text)
     public = None if local else _post_robot(document, server)
     if public is not None:
-        out = {"name": profile.name, "where": "service", "server": _base(server), "robot": public}
-        line = f"added robot '{profile.name}' to the service at {_base(server)}"
+        replaced = public.pop("_replaced", False)
+        out = {"name": profile.name, "where": "service", "server": _base(server), "robot": public,
+               "replaced": replaced}
+        line = f"{'replaced' if replaced else 'added'} robot '{profile.name}' on the service at {_base(server)}"
     else:
         path = save_user_profile(profile)
         out = {"name": profile.name, "where": "local", "path": str(path),
@@ -239,6 +273,7 @@ def tracking_error_cmd(
     from cenav.embodiments.profiles import get_profile, load_profile
     from cenav.embodiments.tracking import tracking_error
 
+    check_seed(seed)
     prof = load_profile(profile) if profile is not None else get_profile(robot)
     row = _row(prof, tracking_error(prof, num_trials=trials, seed=seed))
     if json_out:

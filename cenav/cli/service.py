@@ -120,7 +120,10 @@ def _short(value: Any, limit: int = 40) -> str:
 
 
 def _job_line(job: dict[str, Any]) -> str:
-    spec = job.get("spec", {})
+    spec = dict(job.get("spec", {}))
+    if spec.get("world") is not None:  # a user world, not the suite its spec keeps as a default
+        spec.pop("suite", None)
+        spec["world"] = f"user world ({len(spec.pop('pairs', None) or [])} pairs)"
     what = " ".join(f"{k}={_short(v)}" for k, v in spec.items() if v is not None)
     return f"{job['id']}  {job['kind']:<10} {job['state']:<9} {100 * job['progress']:5.1f}%  {what}"
 
@@ -205,7 +208,7 @@ def submit_adapt(
     robot: Annotated[str, typer.Option(help="robot profile name")],
     variant: Annotated[str, typer.Option(help=vocab.choices(vocab.VARIANTS))] = "cenav",
     expert: Annotated[str | None, typer.Option(help="expert id (default: newest, or chain a pretrain)")] = None,
-    minutes: Annotated[float | None, typer.Option(help="wall-clock budget [min]")] = None,
+    minutes: Annotated[float | None, typer.Option(help="wall-clock budget \\[min]")] = None,
     iterations: Annotated[int | None, typer.Option(help="PPO iterations (instead of --minutes)")] = None,
     seed: int = 0, num_envs: Annotated[int, typer.Option("--num-envs")] = 1024,
     threads: Annotated[int, typer.Option(help="torch threads, and the service's CPUs the run holds")] = 1,
@@ -224,10 +227,11 @@ def submit_eval(
     robot: Annotated[str, typer.Option(help="robot profile name; with --engine mujoco: "
                                             f"{vocab.choices(vocab.MUJOCO_ROBOTS)}")],
     policy: Annotated[str, typer.Option(help=vocab.choices([*vocab.POLICIES, "variant", "job id"]))] = "dwa",
-    suite: Annotated[str, typer.Option(help=vocab.choices(vocab.SUITES))] = "paper",
+    suite: Annotated[str | None, typer.Option(help=f"{vocab.choices(vocab.SUITES)} (default paper; not with "
+                                                   "--world)")] = None,
     world: Annotated[Path | None, typer.Option(help="your own world (.json boxes, .png / .npy grid), sent as content")] = None,
     resolution: Annotated[float | None, typer.Option(help="metres per cell of an occupancy-grid --world")] = None,
-    pairs: Annotated[Path | None, typer.Option(help='start-goal pairs of --world: JSON [{"start": [x, y], "goal": [x, y]}, ...]')] = None,
+    pairs: Annotated[Path | None, typer.Option(help='start-goal pairs of --world: JSON [{"start": \\[x, y], "goal": \\[x, y]}, ...]')] = None,
     engine: Annotated[str, typer.Option(help=f"{vocab.choices(vocab.ENGINES)} (mujoco: MuJoCo physics robot)")] = "fast",
     pairs_per_level: Annotated[int | None, typer.Option(
         "--pairs-per-level", help="evaluate only the first N pairs of each suite level")] = None,
@@ -236,7 +240,13 @@ def submit_eval(
 ) -> None:
     """Evaluate a policy on a suite, or on your own --world with --pairs (both uploaded);
     --engine mujoco runs the suite on a MuJoCo robot."""
-    spec: dict[str, Any] = {"robot": robot, "policy": policy, "suite": suite, "seed": seed, "engine": engine}
+    if world is not None and suite is not None:  # as `cenav-cli eval`
+        raise ConfigError("give either --suite or --world (with --pairs), not both")
+    if world is None and resolution is not None:
+        raise ConfigError("--resolution goes with an occupancy-grid --world (.png / .npy)")
+    spec: dict[str, Any] = {"robot": robot, "policy": policy, "seed": seed, "engine": engine}
+    if world is None:
+        spec["suite"] = suite or "paper"
     if pairs_per_level is not None:
         spec["pairs_per_level"] = pairs_per_level
     if (world is None) != (pairs is None):
@@ -321,7 +331,7 @@ def experiment_spec(table: str | None, table_opt: str | None, robot: str, minute
 def submit_experiment(
     table: Annotated[str | None, typer.Argument(help=f"{vocab.choices(vocab.TABLES)} (or --table)")] = None,
     table_opt: Annotated[str | None, typer.Option("--table", help=vocab.choices(vocab.TABLES))] = None,
-    robot: str = "go2", minutes: Annotated[float, typer.Option(help="adapt budget per run [min]")] = 60.0,
+    robot: str = "go2", minutes: Annotated[float, typer.Option(help="adapt budget per run \\[min]")] = 60.0,
     results_dir: Annotated[str | None, typer.Option(
         "--results-dir", help="write a results file per finished row into this folder (relative to "
                               "the service's working directory); cells a file there holds are not "
@@ -419,10 +429,13 @@ def logs(
 
 
 def wait(
-    job_id: str, timeout: Annotated[float | None, typer.Option(help="give up after [s]")] = None,
+    job_id: str,
+    timeout: Annotated[float | None, typer.Option(
+        help="give up after this many seconds: exit 2 if the job is still queued or running")] = None,
     server: ServerOpt = None, json_: JsonOpt = False,
 ) -> None:
-    """Wait for a job with a live progress bar; exit 0 if it succeeded, 1 otherwise."""
+    """Wait for a job with a live progress bar; exit 0 if it succeeded, 1 if it failed or
+    was cancelled, 2 (one `error:` line) if it is still not done after --timeout seconds."""
     _wait(job_id, server, json_, timeout)
 
 
@@ -431,9 +444,15 @@ def cancel(job_id: str, server: ServerOpt = None, json_: JsonOpt = False) -> Non
     _print_job(_request("POST", server, f"/api/jobs/{job_id}/cancel"), json_)
 
 
-def retry(job_id: str, server: ServerOpt = None, json_: JsonOpt = False) -> None:
-    """Resubmit a failed or cancelled job."""
-    _print_job(_request("POST", server, f"/api/jobs/{job_id}/retry"), json_)
+def retry(
+    job_id: str,
+    fresh: Annotated[bool, typer.Option("--fresh", help="an adapt starts over instead of continuing from "
+                                                        "the checkpoint the job left")] = False,
+    server: ServerOpt = None, json_: JsonOpt = False,
+) -> None:
+    """Resubmit a failed or cancelled job; an adapt continues from its last checkpoint."""
+    params = {"fresh": "true"} if fresh else {}
+    _print_job(_request("POST", server, f"/api/jobs/{job_id}/retry", params=params), json_)
 
 
 def register(app: typer.Typer) -> None:

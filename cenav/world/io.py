@@ -118,10 +118,13 @@ def _load_npy(path: Path) -> np.ndarray:
 def world_document(path: str | Path, resolution: float | None = None) -> dict[str, Any]:
     """A world file as the service's JSON form (docs/API.md "User worlds"): a `.json` box
     file as {"extent", "boxes"}; a `.png` / `.npy` grid as {"grid": rows top to bottom,
-    1 = occupied, "resolution"}. ConfigError for an unreadable file or a missing resolution."""
+    1 = occupied, "resolution"}. ConfigError for an unreadable file, a missing resolution
+    of a grid, or a resolution given for a box file."""
     path = Path(path)
     suffix = path.suffix.lower()
     if suffix == ".json":
+        if resolution is not None:
+            raise ConfigError(f"world file {path}: a box world has no --resolution (that is for .png / .npy grids)")
         try:
             data = json.loads(path.read_text())
         except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:

@@ -19,14 +19,14 @@ runner = CliRunner()
 
 
 def test_robots_lists_the_five_profiles_with_measured_and_paper_errors() -> None:
-    result = runner.invoke(_app, ["robots", "--json"])
+    result = runner.invoke(_app, ["robots", "--json", "--local"])  # whatever a service on :8765 holds
     assert result.exit_code == 0, result.output
     rows = json.loads(result.output)["robots"]
     assert [r["name"] for r in rows] == ["go2", "spot", "magicdog", "h1", "hummingbird"]
     for r in rows:
         assert abs(r["relative_to_paper"]) <= 0.15
         assert r["limits"]["vx"] > 0 and r["radius_m"] > 0
-    table = runner.invoke(_app, ["robots"])
+    table = runner.invoke(_app, ["robots", "--local"])
     assert table.exit_code == 0 and "hummingbird" in table.output and "1.56" in table.output
 
 
@@ -69,3 +69,20 @@ def test_the_console_script_prints_one_line_and_exits_2_on_an_unknown_robot() ->
     assert proc.stderr.strip().splitlines() == [
         "error: unknown robot 'xyz'; known: go2, spot, magicdog, h1, hummingbird"
     ]
+
+
+def test_robots_lists_the_robots_the_service_holds_and_add_says_when_it_replaced_one(
+    idle_api, tmp_path: Path
+) -> None:
+    doc = profile_to_dict(get_profile("go2")) | {"name": "cart"}
+    file = tmp_path / "cart.yaml"
+    file.write_text(yaml.safe_dump(doc))
+    with idle_api(tmp_path / "data") as api:
+        first = runner.invoke(_app, ["robots", "add", str(file), "--server", api.url])
+        again = runner.invoke(_app, ["robots", "add", str(file), "--server", api.url])
+        listed = runner.invoke(_app, ["robots", "--json", "--trials", "8", "--server", api.url])
+    assert first.exit_code == 0 and first.output.startswith("added robot 'cart' on the service"), first.output
+    assert again.exit_code == 0 and again.output.startswith("replaced robot 'cart' on the service"), again.output
+    rows = json.loads(listed.output)["robots"]
+    assert [r["name"] for r in rows][-1] == "cart (service)" and rows[-1]["where"] == "service"
+    assert rows[-1]["radius_m"] == get_profile("go2").radius

@@ -159,3 +159,26 @@ def test_bad_experiment_options_are_one_error_line_and_exit_2(idle: Idle, args: 
     assert len(lines) == 1 and lines[0].startswith(start), lines
     field = "seeds" if "seeds" in " ".join(args) else "rows"
     assert field in lines[0]
+
+
+def test_retry_of_a_cancelled_adapt_continues_from_its_checkpoint_unless_fresh(idle: Idle) -> None:
+    from server.db.store import JobDraft, Store
+
+    store = Store(idle.db_url)
+    (job,) = store.create_jobs([JobDraft(kind="adapt", robot="go2", spec={
+        "robot": "go2", "variant": "pure-rl", "expert": None, "minutes": None, "iterations": 5, "seed": 0,
+        "num_envs": 8, "threads": 1})])
+    store.request_cancel(job.id)
+    jobs_dir = Path(idle.db_url.removeprefix("sqlite:///")).parent / "jobs"
+    (jobs_dir / job.id / "out" / "checkpoints").mkdir(parents=True)
+    (jobs_dir / job.id / "out" / "checkpoints" / "last.pt").write_bytes(b"a checkpoint")
+    runs = {}
+    for flags in ([], ["--fresh"]):
+        out = CliRunner().invoke(_app, ["retry", job.id, *flags, "--json", "--server", idle.url])
+        assert out.exit_code == 0, out.output
+        new = json.loads(out.output)
+        assert new["retry_of"] == job.id
+        runs[tuple(flags)] = store.get_job(new["id"]).inputs or {}  # type: ignore[union-attr]
+    assert runs[()]["resume_from_job"] == job.id
+    assert "resume_from_job" not in runs[("--fresh",)]
+    store.dispose()

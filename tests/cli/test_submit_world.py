@@ -42,3 +42,29 @@ def test_world_without_pairs_and_an_unreadable_pairs_file_are_refused_before_any
     bad.write_text("{not json")
     proc = _cli("submit", "eval", "--robot", "go2", "--world", str(boxes), "--pairs", str(bad), *dead)
     assert proc.returncode == 2 and proc.stderr.startswith("error: cannot read pairs file")
+
+
+@pytest.mark.parametrize(("extra", "message"), [
+    (["--suite", "quick"], "error: give either --suite or --world (with --pairs), not both"),
+    (["--resolution", "0.05"], "a box world has no --resolution (that is for .png / .npy grids)"),
+])
+def test_a_world_with_a_suite_or_a_box_world_with_a_resolution_is_refused_before_any_request(
+    tmp_path: Path, extra: list[str], message: str
+) -> None:
+    boxes = tmp_path / "w.json"
+    boxes.write_text(json.dumps({"extent": [10, 8], "boxes": [[5, 4, 0.5, 0.5, 0.0]]}))
+    pairs = tmp_path / "p.json"
+    pairs.write_text(json.dumps([{"start": [1, 1], "goal": [9, 7]}]))
+    proc = _cli("submit", "eval", "--robot", "go2", "--world", str(boxes), "--pairs", str(pairs), *extra,
+                "--server", "http://127.0.0.1:9")
+    assert proc.returncode == 2 and message in proc.stderr and len(proc.stderr.strip().splitlines()) == 1, proc.stderr
+
+
+def test_a_world_job_is_listed_as_its_world_not_the_default_suite() -> None:
+    from cenav.cli.service import _job_line
+
+    job = {"id": "j-1", "kind": "evaluate", "state": "queued", "progress": 0.0,
+           "spec": {"robot": "go2", "policy": "dwa", "suite": "paper", "world": {"extent": [10, 8], "boxes": []},
+                    "pairs": [{"start": [1, 1], "goal": [9, 7]}] * 3}}
+    line = _job_line(job)
+    assert "world=user world (3 pairs)" in line and "suite=" not in line
