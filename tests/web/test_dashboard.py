@@ -97,10 +97,14 @@ def test_the_results_page_renders_the_papers_tables(live_server, page, screensho
 
 
 def test_a_server_error_shows_a_message_not_a_blank_page(live_server, page) -> None:
-    page.goto(f"{live_server.url}/#/jobs/no-such-job")
+    page.goto(f"{live_server.url}/#/jobs/no-such-job")  # a 404: the page says so (no banner needed)
+    page.wait_for_selector("#job-not-found")
+    assert "job no-such-job not found" in page.inner_text("main")
+    page.route("**/api/jobs/j-broken", lambda route: route.fulfill(status=500, json={"detail": "boom"}))
+    page.evaluate("location.hash = '#/jobs/j-broken'")  # any other error: a banner and a page
     page.wait_for_selector("#banner:not([hidden])")
-    assert "404" in page.inner_text("#banner-text")
-    assert page.inner_text("main").strip() != ""
+    assert "500: boom" in page.inner_text("#banner-text")
+    assert "could not be loaded" in page.inner_text("main")
 
 
 def _start_idle(tmp_path_factory):

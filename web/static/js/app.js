@@ -2,14 +2,15 @@
 // EventSource on /api/events that keeps every view live without reloading.
 
 import { api, vocabulary } from "./api.js";
-import { clear, h, hideBanner, showBanner } from "./dom.js";
+import { clear, h, hideBanner, hidePageBanner, showBanner } from "./dom.js";
 import { renderJob } from "./job.js";
-import { renderJobs } from "./jobs.js";
+import { renderJobs, settleJobBanner } from "./jobs.js";
 import { renderResults } from "./results.js";
 import { renderRobots } from "./robots.js";
 import { mountTokenControl } from "./token.js";
 
-const listeners = new Set();
+// every job change also settles a banner about that job ("cancel requested" -> "cancelled")
+const listeners = new Set([settleJobBanner]);
 let cleanups = [];
 
 const ctx = {
@@ -52,12 +53,14 @@ async function loadContext() {
     if (ctx.config.viewer_url) { link.href = ctx.config.viewer_url; link.hidden = false; }
   }
   const failed = [robots, experts, config, vocab].filter((r) => r.status === "rejected");
-  if (failed.length) showBanner(`server error: ${failed[0].reason.message}`);
+  // app-wide (every page lacks robots, experts or names): kept across route changes
+  if (failed.length) showBanner(`server error: ${failed[0].reason.message}`, "error", { sticky: true });
 }
 
 async function route() {
   for (const fn of cleanups) fn();
   cleanups = [];
+  hidePageBanner(); // a banner belongs to the page that raised it
   const main = document.getElementById("main");
   const hash = location.hash || "#/jobs";
   const parts = hash.replace(/^#\/?/, "").split("/");

@@ -74,13 +74,17 @@ export function lineChart({ title, xLabel, series }) {
 
   series.forEach((s, i) => {
     const color = PALETTE[i % PALETTE.length];
-    const d = s.points
+    const screen = s.points
       .filter((p) => Number.isFinite(p.x) && Number.isFinite(p.y))
-      .map((p) => `${sx(p.x).toFixed(1)},${sy(p.y).toFixed(1)}`)
-      .join(" ");
-    svg.appendChild(el("polyline", { points: d, fill: "none", stroke: color, "stroke-width": 1.8, class: "series" }));
-    if (s.points.length === 1) {
-      svg.appendChild(el("circle", { cx: sx(s.points[0].x), cy: sy(s.points[0].y), r: 3, fill: color }));
+      .map((p) => `${sx(p.x).toFixed(1)},${sy(p.y).toFixed(1)}`);
+    svg.appendChild(el("polyline", { points: screen.join(" "), fill: "none", stroke: color, "stroke-width": 1.8, class: "series" }));
+    // a series at one x (a single point, or all points at one step) draws no visible line:
+    // a marker at each of its distinct points
+    if (new Set(screen.map((p) => p.split(",")[0])).size === 1) {
+      for (const p of new Set(screen)) {
+        const [cx, cy] = p.split(",");
+        svg.appendChild(el("circle", { cx, cy, r: 3.5, fill: color, class: "marker" }));
+      }
     }
     if (series.length > 1) {
       svg.appendChild(el("text", { x: W - m.r - 4, y: m.t + 12 * (i + 1), "text-anchor": "end", style: `fill: ${color}` }, s.name));

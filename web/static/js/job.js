@@ -1,8 +1,9 @@
-// Job page (#/jobs/ID): spec, state history, following log tail, metric curves, artifacts.
+// Job page (#/jobs/ID): spec, state history, following log tail, metric curves, artifacts;
+// a "not found" page for an id the API does not know.
 
 import { api, isFinal } from "./api.js";
 import { lineChart } from "./chart.js";
-import { clear, fmtNum, h, parseTime, showBanner } from "./dom.js";
+import { clear, fmtHours, h, parseTime, showBanner } from "./dom.js";
 import { jobActions, progressBar, stateBadge } from "./jobs.js";
 
 
@@ -47,7 +48,30 @@ function drawCharts(box, metrics, xMode) {
   }
 }
 
+/** The page of a job the API could not load: "not found" for a 404, else the error (and a
+ * banner); a link back to the list either way, no empty sections. */
+function renderUnloaded(root, id, err) {
+  const missing = err.status === 404;
+  clear(root).append(
+    h("section", { class: "card", id: missing ? "job-not-found" : "job-unavailable" },
+      h("h1", {}, missing ? `job ${id} not found` : `job ${id} could not be loaded`),
+      h("p", { class: "muted" }, missing ? "No job has this id: it may be mistyped, or from another server."
+        : `The server answered: ${err.message}`),
+      h("p", {}, h("a", { href: "#/jobs" }, "← all jobs"))));
+  if (!missing) showBanner(`could not load job ${id}: ${err.message}`);
+}
+
 export async function renderJob(root, id, ctx) {
+  clear(root).appendChild(h("p", { class: "muted" }, `Loading job ${id}…`));
+  const hash = location.hash;
+  let first;
+  try {
+    first = await api.job(id);
+  } catch (err) {
+    if (location.hash === hash) renderUnloaded(root, id, err);
+    return;
+  }
+  if (location.hash !== hash) return; // the user went to another page meanwhile
   const header = h("div", { class: "job-header" });
   const history = h("ol", { class: "history", id: "job-history" });
   const specBox = h("pre", { class: "spec", id: "job-spec" });
@@ -83,7 +107,7 @@ export async function renderJob(root, id, ctx) {
       h("div", { class: "job-meta" },
         progressBar(j),
         j.message ? h("span", { class: "muted" }, j.message) : null,
-        j.ett_h !== null && j.ett_h !== undefined ? h("span", {}, `ETT ${fmtNum(j.ett_h, 2)} h`) : null,
+        j.ett_h !== null && j.ett_h !== undefined ? h("span", {}, `ETT ${fmtHours(j.ett_h)}`) : null,
         deps.length ? h("span", {}, "depends on ", deps) : null,
         j.parent_id ? h("span", {}, "parent ", h("a", { href: `#/jobs/${encodeURIComponent(j.parent_id)}` }, String(j.parent_id))) : null,
         links,
@@ -137,13 +161,7 @@ export async function renderJob(root, id, ctx) {
     h("section", { class: "card" }, h("h2", {}, "Artifacts"), artifacts),
   );
 
-  try {
-    renderHeader(await api.job(id));
-  } catch (err) {
-    clear(header).appendChild(h("h1", {}, `job ${id}`));
-    showBanner(`could not load job ${id}: ${err.message}`);
-    return;
-  }
+  renderHeader(first);
   try {
     appendLog((await api.logs(id, 200)).lines || []);
   } catch (err) {

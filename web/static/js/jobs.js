@@ -1,7 +1,7 @@
 // Jobs view (#/jobs): live table with filters and pagination, submit form, cancel / retry.
 
 import { api, ApiError, isFinal } from "./api.js";
-import { age, clear, fmtNum, h, hideBanner, showBanner } from "./dom.js";
+import { age, bannerJob, clear, fmtHours, h, hideBanner, showBanner } from "./dom.js";
 import { FIELDS, validateSpec } from "./validate.js";
 
 const PAGE = 50;
@@ -21,30 +21,46 @@ export function progressBar(job) {
   );
 }
 
-/** Buttons for the actions a job's state allows. */
+/** What a job's final state says in a banner: "j-1 cancelled". */
+const endedText = (job) => `${job.id} ${job.state}`;
+
+/**
+ * Buttons for the actions a job's state allows. A cancel answers with the job as it is now:
+ * a queued job is cancelled at once ("j-1 cancelled"), a running one only asked to stop
+ * ("cancel requested for j-1"; `settleJobBanner` says how it ended).
+ */
 export function jobActions(job, onChanged) {
-  const act = async (fn, label) => {
+  const act = async (fn, label, describe) => {
     try {
       const updated = await fn(job.id);
       hideBanner();
       onChanged(updated);
-      showBanner(`${label} ${job.id}: ${updated.id === job.id ? updated.state : `new job ${updated.id}`}`, "info");
+      const pending = updated.id === job.id && !isFinal(updated);
+      showBanner(describe(updated), "info", { job: pending ? String(job.id) : "" });
     } catch (err) {
       showBanner(`${label} failed: ${err.message}`);
     }
   };
+  const cancelled = (u) => (isFinal(u) ? endedText(u) : `cancel requested for ${job.id}; it stops within seconds`);
+  const retried = (u) => `retry of ${job.id}: new job ${u.id}`;
   const out = [];
   if (!isFinal(job)) {
-    out.push(h("button", { type: "button", class: "btn-small", "data-action": "cancel", onclick: () => act(api.cancel, "cancel") }, "Cancel"));
+    out.push(h("button", { type: "button", class: "btn-small", "data-action": "cancel", onclick: () => act(api.cancel, "cancel", cancelled) }, "Cancel"));
   }
   if (job.state === "failed" || job.state === "cancelled") {
-    out.push(h("button", { type: "button", class: "btn-small", "data-action": "retry", onclick: () => act(api.retry, "retry") }, "Retry"));
+    out.push(h("button", { type: "button", class: "btn-small", "data-action": "retry", onclick: () => act(api.retry, "retry", retried) }, "Retry"));
   }
   return out;
 }
 
+/** When `job` (a change from the SSE streams) ended and the banner is about it ("cancel
+ * requested for ..."), say how it ended. */
+export function settleJobBanner(job) {
+  if (job && isFinal(job) && bannerJob() === String(job.id)) showBanner(endedText(job), "info");
+}
+
 function ett(job) {
-  return job.ett_h === null || job.ett_h === undefined ? "–" : `${fmtNum(job.ett_h, 2)} h`;
+  return fmtHours(job.ett_h);
 }
 
 function rowCells(job, onChanged) {
@@ -60,6 +76,27 @@ function rowCells(job, onChanged) {
     h("td", {}, ett(job)),
     h("td", { class: "actions" }, jobActions(job, onChanged)),
   ];
+}
+
+/**
+ * The label of an adapt's "no expert" option: the expert the server then uses, by the rule
+ * of server/planning.py (`_adapt`, `_expert_source`): the variant's expert kind
+ * (vocabulary `variant_experts`); of that kind the shipped General Expert "ge-<kind>", else
+ * the newest trained one, else a pretrain queued first. An unguided variant uses none.
+ * @param {string} variant
+ * @param {{vocab: any, experts: {id: string, kind: string}[]}} ctx  experts: newest first
+ */
+export function defaultExpertLabel(variant, ctx) {
+  const kinds = (ctx.vocab || {}).variant_experts;
+  if (!kinds || !(variant in kinds)) return "default: chosen by the server";
+  const kind = kinds[variant];
+  if (!kind) return `none (${variant} is unguided)`;
+  const experts = ctx.experts || [];
+  // the expert's name first: a narrow select shows the start of its label
+  if (experts.some((e) => e.id === `ge-${kind}`)) return `default: ge-${kind} (shipped)`;
+  const newest = experts.find((e) => e.kind === kind);
+  if (newest) return `default: ${newest.id} (the newest ${kind} expert)`;
+  return `default: a ${kind} pretrain, queued first`;
 }
 
 /** Fields of the submit form: label and input widget for each spec key. */
@@ -82,8 +119,8 @@ function fieldWidget(name, ctx, kind) {
       return ["baseline", select([["", "none (a General Expert)"], ...opts(vocab.baselines || [])], "")];
     case "variant":
       return ["variant", select(opts(vocab.variants), "cenav")];
-    case "expert":
-      return ["expert", select([["", "none (train one first)"], ...ctx.experts.map((e) => [String(e.id), `${e.id} (${e.kind})`])], "")];
+    case "expert": // the first option's label follows the variant (submitForm: syncExpertDefault)
+      return ["expert", select([["", defaultExpertLabel("cenav", ctx)], ...ctx.experts.map((e) => [String(e.id), `${e.id} (${e.kind})`])], "")];
     case "expert_kind":
       return ["expert (a baseline sets its own)", select(opts(vocab.expert_kinds), "velflow")];
     case "preset":
@@ -151,7 +188,9 @@ async function tableRowLabels(table) {
 
 function submitForm(ctx, onSubmitted) {
   const kinds = (ctx.vocab || NO_VOCAB).job_kinds.filter((k) => k in FIELDS);
-  const kindSel = h("select", { id: "f-kind", name: "kind" }, kinds.map((k) => h("option", { value: k }, k)));
+  // evaluate first: the cheap kind (a pretrain takes hours at paper scale)
+  const kindSel = h("select", { id: "f-kind", name: "kind" },
+    kinds.map((k) => h("option", { value: k, selected: k === "evaluate" }, k)));
   const fieldsBox = h("div", { class: "fields" });
   const status = h("p", { class: "form-status", "aria-live": "polite" });
 
@@ -205,7 +244,14 @@ function submitForm(ctx, onSubmitted) {
       loadRowOptions();
     }
   };
-  kindSel.addEventListener("change", renderFieldsAndRows);
+  // adapt: the default expert's label names the one the chosen variant gets
+  const syncExpertDefault = () => {
+    const variant = fieldsBox.querySelector("#f-variant");
+    const first = fieldsBox.querySelector("#f-expert option[value='']");
+    if (variant && first) first.textContent = defaultExpertLabel(variant.value, ctx);
+  };
+  fieldsBox.addEventListener("change", (ev) => { if (ev.target.id === "f-variant") syncExpertDefault(); });
+  kindSel.addEventListener("change", () => { renderFieldsAndRows(); syncExpertDefault(); });
 
   const form = h("form", { id: "submit-form", class: "card", novalidate: true, "aria-labelledby": "submit-title" },
     h("h2", { id: "submit-title" }, "Submit a job"),
@@ -266,6 +312,7 @@ function submitForm(ctx, onSubmitted) {
     }
   });
   renderFieldsAndRows();
+  syncExpertDefault();
   return form;
 }
 

@@ -2,7 +2,7 @@
 // (the robots page is robots.js).
 
 import { api } from "./api.js";
-import { clear, fmtNum, h } from "./dom.js";
+import { clear, fmtHours, fmtNum, h } from "./dom.js";
 
 // captions of the tables GET /api/vocabulary lists (a table not named here shows its name)
 const TITLES = {
@@ -11,17 +11,28 @@ const TITLES = {
   cross: "Table 3 — cross-embodiment",
 };
 
+/** Column -> how its values read: ETT is a duration in hours ("14.4 s", "1.50 h"), the
+ * rest are rates shown with `digits` decimals. */
+const isDuration = (column) => column === "ett_h";
+const columnHeader = (column) => (isDuration(column) ? "ETT" : column);
+
+/** `value` (and `std`) of `column` as text: a duration in the mean's unit, else a number. */
+function fmtValue(column, value, digits, like = value) {
+  return isDuration(column) ? fmtHours(value, like) : fmtNum(value, digits);
+}
+
 /**
  * What a cell shows: "mean ± std (n=k)" over the seeds measured so far ("± std" from two
  * seeds on), else what the jobs behind it are doing
  * (cells: `{value, paper, job_id, state, n, std}`, GET /api/results).
+ * @param {string} [column]  the cell's column (ett_h: a duration, "14.4 s" rather than "0")
  * @returns {{text: string, status: string}} status: measured | failed | cancelled | pending | running | missing | none
  */
-export function cellStatus(c) {
+export function cellStatus(c, column = "") {
   if (c && c.value !== null && c.value !== undefined) {
-    const std = c.std === null || c.std === undefined ? "" : ` ± ${fmtNum(c.std, 4)}`;
+    const std = c.std === null || c.std === undefined ? "" : ` ± ${fmtValue(column, c.std, 4, c.value)}`;
     const n = c.n === null || c.n === undefined ? "" : ` (n=${c.n})`;
-    return { text: `${fmtNum(c.value, 4)}${std}${n}`, status: "measured" };
+    return { text: `${fmtValue(column, c.value, 4)}${std}${n}`, status: "measured" };
   }
   const state = c ? c.state : null;
   if (state === "failed") return { text: "failed", status: "failed" };
@@ -32,8 +43,8 @@ export function cellStatus(c) {
   return { text: "–", status: "none" };
 }
 
-function cell(c) {
-  const { text: measured, status } = cellStatus(c);
+function cell(c, column) {
+  const { text: measured, status } = cellStatus(c, column);
   if (!c) return h("td", { class: "muted", "data-status": status }, measured);
   const files = c.files && c.files.length ? `; from ${c.files.join(", ")}` : "";
   const jobs = c.job_ids && c.job_ids.length > 1 ? `jobs ${c.job_ids.join(", ")}` : `job ${c.job_id}`;
@@ -42,7 +53,13 @@ function cell(c) {
     : h("span", {}, measured);
   return h("td", { "data-status": status, class: `cell-${status}` },
     h("span", { class: "measured" }, value),
-    c.paper === null || c.paper === undefined ? null : h("span", { class: "paper", title: "paper value" }, `paper ${fmtNum(c.paper, 4)}`));
+    paperValue(c, column));
+}
+
+/** The paper's value beside a measured one (none when the paper has none). */
+function paperValue(c, column) {
+  if (!c || c.paper === null || c.paper === undefined) return null;
+  return h("span", { class: "paper", title: "paper value" }, `paper ${fmtValue(column, c.paper, 4)}`);
 }
 
 /** The table of a GET /api/results body, named by the heading whose id is `labelId` (the
@@ -51,29 +68,30 @@ export function resultsTable(data, labelId) {
   const cols = data.columns || [];
   return h("div", { class: "table-wrap" },
     h("table", { class: "results", "data-table": data.table, "aria-labelledby": labelId },
-      h("thead", {}, h("tr", {}, h("th", { scope: "col" }, "method"), cols.map((c) => h("th", { scope: "col" }, c)))),
+      h("thead", {}, h("tr", {}, h("th", { scope: "col" }, "method"), cols.map((c) => h("th", { scope: "col" }, columnHeader(c))))),
       h("tbody", {}, (data.rows || []).map((r) =>
-        h("tr", {}, h("th", { scope: "row" }, r.method), cols.map((c) => cell((r.cells || {})[c])))))));
+        h("tr", {}, h("th", { scope: "row" }, r.method), cols.map((c) => cell((r.cells || {})[c], c)))))));
 }
 
 /**
  * One cell of a table built from results files (GET /api/results/files): "mean ± std"
  * (n seeds) or "not measured", the paper's value beside; "N/A" for the ETT of a method
  * without training.
+ * @param {string} [column]  the cell's column (ett_h: a duration)
  * @returns {{text: string, status: string}} status: measured | missing | na
  */
-export function fileCellStatus(c) {
+export function fileCellStatus(c, column = "") {
   if (c && c.applicable === false) return { text: "N/A", status: "na" };
   if (!c || c.mean === null || c.mean === undefined) return { text: "not measured", status: "missing" };
-  const std = c.std === null || c.std === undefined ? "" : ` ± ${fmtNum(c.std, 3)}`;
-  return { text: `${fmtNum(c.mean, 3)}${std} (n=${c.n})`, status: "measured" };
+  const std = c.std === null || c.std === undefined ? "" : ` ± ${fmtValue(column, c.std, 3, c.mean)}`;
+  return { text: `${fmtValue(column, c.mean, 3)}${std} (n=${c.n})`, status: "measured" };
 }
 
-function fileCell(c) {
-  const { text, status } = fileCellStatus(c);
+function fileCell(c, column) {
+  const { text, status } = fileCellStatus(c, column);
   return h("td", { "data-status": status, class: `cell-${status}` },
     h("span", { class: "measured", title: c && c.jobs ? `jobs: ${c.jobs.join(", ")}` : "" }, text),
-    !c || c.paper === null || c.paper === undefined ? null : h("span", { class: "paper", title: "paper value" }, `paper ${fmtNum(c.paper, 4)}`));
+    paperValue(c, column));
 }
 
 /** The table of a GET /api/results/files body (the same rows and columns as the live one). */
@@ -82,10 +100,10 @@ export function filesTable(data, labelId) {
   return h("div", { class: "table-wrap results" },  // .results: the live table's cell styles
     h("table", { class: "results-files", "data-table": data.table, "aria-labelledby": labelId },
       h("thead", {}, h("tr", {}, h("th", { scope: "col" }, "method"), h("th", { scope: "col" }, "n"),
-        cols.map((c) => h("th", { scope: "col" }, c)))),
+        cols.map((c) => h("th", { scope: "col" }, columnHeader(c))))),
       h("tbody", {}, (data.rows || []).map((r) =>
         h("tr", {}, h("th", { scope: "row" }, r.method), h("td", {}, String(r.n)),
-          cols.map((c) => fileCell((r.cells || {})[c])))))));
+          cols.map((c) => fileCell((r.cells || {})[c], c)))))));
 }
 
 async function renderFiles(table, box) {
