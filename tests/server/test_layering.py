@@ -35,14 +35,17 @@ def test_importing_every_server_module_imports_nothing_of_workers() -> None:
 
 
 def test_experiment_expansion_returns_plain_child_specs_one_per_row() -> None:
-    rows = expand_experiment(ExperimentSpec(table="main", robot="spot", minutes=0.5))
+    rows = expand_experiment(ExperimentSpec(table="main", minutes=0.5))
     assert all(isinstance(r, ChildRow) for r in rows)
     by_method = {r.method: r for r in rows}
     assert by_method["DWA"].adapt is None and by_method["DWA"].evaluate == EvaluateSpec(
-        robot="spot", policy="dwa", suite="paper")
+        robot="go2", policy="dwa", suite="paper")
     ours = by_method["Ours"]
-    assert ours.adapt == AdaptSpec(robot="spot", variant="cenav", minutes=0.5)
-    assert ours.evaluate.suite == "paper" and ours.evaluate.robot == "spot"
+    assert ours.adapt == AdaptSpec(robot="go2", variant="cenav", minutes=0.5)
+    assert ours.evaluate.suite == "paper" and ours.evaluate.robot == "go2"
+    cross = expand_experiment(ExperimentSpec(table="cross", minutes=0.5))  # each row on the robot it names
+    assert {r.adapt.robot for r in cross if r.adapt} == {"go2", "spot", "magicdog", "h1", "hummingbird"}
+    assert all(r.evaluate.robot == r.adapt.robot for r in cross if r.adapt)
 
 
 class _NoActors:
