@@ -50,7 +50,8 @@ class EvalRequest:
             (`cenav.eval.policies.build_policy`).
         suite: suite name ("paper", "quick", "smoke") or suite JSON path (unused with
             `world`).
-        seed: seed of the plants' noise.
+        seed: seed of the plants' noise and of a sampling expert's samples (GE-only, DP; a
+            refiner's v_ref keeps the seed it was built with).
         num_envs: cap on envs simulated at once (None: all pairs in one batch).
         device: torch device.
         world: a user's world file (.json boxes, .png / .npy occupancy grid) evaluated
@@ -430,6 +431,8 @@ def run_evaluation(request: EvalRequest, out_dir: Path, reporter: Reporter | Non
         )
     else:
         policy = build_policy(request.policy, request.robot, request.device)
+        if hasattr(policy, "reseed"):  # a sampling expert (GE-only, DP): the seed draws its samples too
+            policy.reseed(request.seed)
         reporter.params({**asdict(request), "suite_name": suite.name, "suite_version": suite.version,
                          "suite_checksum": suite.checksum})
         report = evaluate(

@@ -50,6 +50,13 @@ class ExpertPolicy:
         self.expert = expert.to(device).eval()
         self.device = device
         self.kind = str(expert.kind)
+        self.reseed(seed)
+
+    def reseed(self, seed: int) -> None:
+        """Seed the samples: an evaluation with seed s calls this with s (`run_evaluation`),
+        so that its seeds vary the expert's samples as well as the plants' noise (GE-only has
+        nothing else that varies; a regression expert draws nothing). Seed 0 is the seed
+        every evaluation used before 2026-12-21."""
         self.seed = seed
         torch.manual_seed(seed)
 

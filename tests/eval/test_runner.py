@@ -119,3 +119,18 @@ def test_unknown_policy_robot_or_suite_is_a_config_error(tmp_path: Path) -> None
     ):
         with pytest.raises(ConfigError):
             run_evaluation(req, tmp_path)
+
+
+def test_the_seed_of_an_evaluation_draws_a_sampling_experts_samples(tmp_path: Path) -> None:
+    """On the noise-free ideal agent only the expert's samples can vary: seed 1 moves the
+    GE-only VelFlow and not the (deterministic) regression; seed 0 repeats itself."""
+
+    def rollouts(policy: str, seed: int, run: str) -> np.ndarray:
+        run_evaluation(EvalRequest(robot="ideal", policy=policy, suite="smoke", seed=seed), tmp_path / run)
+        with np.load(tmp_path / run / "trajectories.npz") as npz:
+            return npz["trajectories"]
+
+    flow0 = rollouts("velflow", 0, "f0")
+    assert np.array_equal(flow0, rollouts("velflow", 0, "f0b"))
+    assert not np.array_equal(flow0, rollouts("velflow", 1, "f1"))
+    assert np.array_equal(rollouts("regression", 0, "r0"), rollouts("regression", 1, "r1"))
