@@ -112,3 +112,26 @@ def screenshots(tmp_path_factory: pytest.TempPathFactory) -> Path:
         SCREENSHOTS.mkdir(parents=True, exist_ok=True)
         return SCREENSHOTS
     return tmp_path_factory.mktemp("screenshots")
+
+
+def _node_map(module: Path, fn: str, calls: list[list[object]]) -> list[object]:
+    import json
+    import subprocess
+
+    script = (f"const m = await import({json.dumps(module.as_uri())});"
+              f"console.log(JSON.stringify({json.dumps(calls)}.map((a) => m.{fn}(...a))));")
+    out = subprocess.run(["node", "--input-type=module", "-e", script], capture_output=True, text=True, timeout=60)
+    assert out.returncode == 0, out.stderr
+    return json.loads(out.stdout)
+
+
+@pytest.fixture(scope="session")
+def node_map():  # type: ignore[no-untyped-def]
+    """`node_map(module, fn, calls)`: `fn(*args)` of the ES module `module` (a Path) for each
+    `args` in `calls`, run by Node; the JSON results in order (the dashboard's pure
+    functions). Skips without Node."""
+    import shutil
+
+    if shutil.which("node") is None:
+        pytest.skip("needs Node.js")
+    return _node_map

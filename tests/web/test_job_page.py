@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import re
 from collections.abc import Iterator
-from dataclasses import dataclass
+from typing import Any
 
 import httpx
 import pytest
@@ -15,26 +15,21 @@ import pytest
 pytestmark = pytest.mark.browser
 
 
-@dataclass(frozen=True)
-class Idle:
-    url: str
-    db_url: str
-
-
 @pytest.fixture(scope="module")
-def idle(chromium_path, idle_api, tmp_path_factory: pytest.TempPathFactory) -> Iterator[Idle]:
-    """The API and dashboard without a dispatcher (jobs stay queued) on a free loopback port."""
+def idle(chromium_path, idle_api, tmp_path_factory: pytest.TempPathFactory) -> Iterator[Any]:
+    """The API and dashboard without a dispatcher (jobs stay queued) on a free loopback port
+    (tests/conftest.py `IdleApi`: url, port, db_url)."""
     with idle_api(tmp_path_factory.mktemp("job-page")) as api:
-        yield Idle(api.url, api.db_url)
+        yield api
 
 
-def _store(idle: Idle):
+def _store(idle: Any):
     from server.db.store import Store
 
     return Store(idle.db_url)
 
 
-def _evaluate_job(idle: Idle, seed: int = 0) -> str:
+def _evaluate_job(idle: Any, seed: int = 0) -> str:
     """A queued evaluate job's id."""
     spec = {"robot": "go2", "policy": "dwa", "suite": "smoke", "seed": seed}
     resp = httpx.post(f"{idle.url}/api/jobs", json={"kind": "evaluate", "spec": spec}, timeout=30)
@@ -52,7 +47,7 @@ def _go(page, hash_: str) -> None:
     page.evaluate("(h) => { location.hash = h; }", hash_)
 
 
-def test_a_banner_is_cleared_when_the_route_changes(idle: Idle, page) -> None:
+def test_a_banner_is_cleared_when_the_route_changes(idle: Any, page) -> None:
     page.route("**/api/jobs/j-broken", lambda route: route.fulfill(status=500, json={"detail": "database locked"}))
     page.goto(f"{idle.url}/#/jobs/j-broken")
     page.wait_for_selector("#banner:not([hidden])")
@@ -67,7 +62,7 @@ def test_a_banner_is_cleared_when_the_route_changes(idle: Idle, page) -> None:
     assert _errors(page) == []
 
 
-def test_a_missing_job_is_a_not_found_page_without_empty_sections(idle: Idle, page) -> None:
+def test_a_missing_job_is_a_not_found_page_without_empty_sections(idle: Any, page) -> None:
     page.goto(f"{idle.url}/#/jobs/j-nope")
     page.wait_for_selector("#job-not-found")
     assert page.inner_text("#job-not-found h1") == "job j-nope not found"
@@ -80,7 +75,7 @@ def test_a_missing_job_is_a_not_found_page_without_empty_sections(idle: Idle, pa
     assert _errors(page) == []
 
 
-def test_a_cancel_banner_says_a_cancel_was_requested_then_the_final_state(idle: Idle, page) -> None:
+def test_a_cancel_banner_says_a_cancel_was_requested_then_the_final_state(idle: Any, page) -> None:
     job_id = _evaluate_job(idle, seed=1)
     store = _store(idle)
     assert store.mark_running(job_id, None)
@@ -99,7 +94,7 @@ def test_a_cancel_banner_says_a_cancel_was_requested_then_the_final_state(idle: 
     assert _errors(page) == []
 
 
-def test_cancelling_a_queued_job_from_the_list_says_it_is_cancelled(idle: Idle, page) -> None:
+def test_cancelling_a_queued_job_from_the_list_says_it_is_cancelled(idle: Any, page) -> None:
     job_id = _evaluate_job(idle, seed=2)
     page.goto(f"{idle.url}/#/jobs")
     row = page.locator(f"#jobs-table tr[data-id='{job_id}']")
@@ -132,7 +127,7 @@ def _inside(g: dict, x: float, y: float) -> bool:
     return box["x0"] <= x <= box["x1"] and box["y0"] < y < box["y1"]
 
 
-def test_degenerate_metric_series_are_drawn_with_markers_and_a_y_range(idle: Idle, page) -> None:
+def test_degenerate_metric_series_are_drawn_with_markers_and_a_y_range(idle: Any, page) -> None:
     job_id = _evaluate_job(idle, seed=3)
     t = 1_700_000_000_000
     metrics = {
@@ -157,7 +152,7 @@ def test_degenerate_metric_series_are_drawn_with_markers_and_a_y_range(idle: Idl
     assert _errors(page) == []
 
 
-def test_a_short_ett_reads_in_seconds_and_a_long_one_in_hours(idle: Idle, page) -> None:
+def test_a_short_ett_reads_in_seconds_and_a_long_one_in_hours(idle: Any, page) -> None:
     short, long_ = _evaluate_job(idle, seed=4), _evaluate_job(idle, seed=5)
     store = _store(idle)
     for job_id, ett_s in ((short, 14.4), (long_, 5400.0)):
