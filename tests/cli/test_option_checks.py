@@ -142,16 +142,19 @@ def test_every_help_text_is_shown_as_written() -> None:
 
 
 def test_wait_documents_the_exit_status_of_a_timeout(
-        monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:
+        idle_api: Any, capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:
+    import httpx
+
     commands = _commands(typer.main.get_command(_app))
     assert "2 (one `error:` line) if it is still not done after --timeout" in " ".join(commands["wait"].help.split())
     timeout_help = next(p.help for p in commands["wait"].params if p.name == "timeout")
     assert "exit 2" in timeout_help
-    running = {"id": "j1", "kind": "adapt", "state": "running", "progress": 0.5, "spec": {}}
-    monkeypatch.setattr("cenav.cli.service._request", lambda *_a, **_k: running)
-    code, err = _run(["wait", "j1", "--timeout", "0"], capsys, tmp_path)
+    with idle_api(tmp_path / "data") as api:  # no dispatcher: the job stays queued
+        spec = {"robot": "go2", "policy": "dwa", "suite": "smoke"}
+        job = httpx.post(f"{api.url}/api/jobs", json={"kind": "evaluate", "spec": spec}, timeout=30).json()["id"]
+        code, err = _run(["wait", job, "--timeout", "0", "--server", api.url], capsys, tmp_path)
     assert code == 2
-    assert _one_error_line(err) == "error: job j1 still running after 0 s"
+    assert _one_error_line(err) == f"error: job {job} still queued after 0 s"
 
 
 @pytest.mark.parametrize(("argv", "named"), [
@@ -167,10 +170,9 @@ def test_results_without_from_names_the_options_given(
 
 
 def test_results_format_json_without_from_prints_the_services_table_as_its_help_says(
-        monkeypatch: pytest.MonkeyPatch) -> None:
-    body = {"table": "main", "columns": [], "rows": []}
-    monkeypatch.setattr("cenav.cli.results._request", lambda *_a, **_k: body)
-    out = CliRunner().invoke(_app, ["results", "--format", "json"])
+        idle_api: Any, tmp_path: Path) -> None:
+    with idle_api(tmp_path / "data") as api:
+        out = CliRunner().invoke(_app, ["results", "--format", "json", "--server", api.url])
     assert out.exit_code == 0, out.output
     assert out.output.strip().startswith("{") and '"table": "main"' in out.output
     results = _commands(typer.main.get_command(_app))["results"]
