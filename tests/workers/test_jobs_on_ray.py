@@ -87,50 +87,31 @@ def test_cancel_of_a_running_job_ends_it_cancelled_within_10_s_keeping_its_logs(
 
 
 @needs_adapt
-def test_a_cancel_inside_an_iteration_abandons_it_and_keeps_the_checkpoint_of_the_one_before(
+def test_a_cancel_inside_an_iteration_abandons_it_and_a_retry_continues_from_the_iteration_before(
     live: TestClient,
 ) -> None:
     from cenav.rl.checkpoint import resume_point
 
-    body = {"kind": "adapt", "spec": {"robot": "go2", "variant": "pure-rl", "iterations": 1000, "num_envs": 128}}
-    resp = live.post("/api/jobs", json=body)
-    assert resp.status_code == 201, resp.text
-    job_id = resp.json()["id"]
+    spec = {"robot": "go2", "variant": "pure-rl", "iterations": 4, "num_envs": 128}
+    first = live.post("/api/jobs", json={"kind": "adapt", "spec": spec}).json()["id"]
     deadline = time.monotonic() + 180
-    job = live.get(f"/api/jobs/{job_id}").json()
+    job = live.get(f"/api/jobs/{first}").json()
     while not job["message"].startswith("iteration 1 ") and time.monotonic() < deadline:
         assert job["state"] in ("queued", "running"), job
         time.sleep(0.1)
-        job = live.get(f"/api/jobs/{job_id}").json()
-    live.post(f"/api/jobs/{job_id}/cancel")  # iteration 2 (128 envs x 24 steps, about 2 s) has begun
-    done = _wait_state(live, job_id, {"cancelled", "failed", "succeeded"}, 60)
+        job = live.get(f"/api/jobs/{first}").json()
+    live.post(f"/api/jobs/{first}/cancel")  # iteration 2 (128 envs x 24 steps, about 2 s) has begun
+    done = _wait_state(live, first, {"cancelled", "failed", "succeeded"}, 60)
     assert done["state"] == "cancelled", done
     assert "adapt cancelled during iteration 2, which was abandoned; the checkpoint holds iteration 1" in done["message"]
-    ckpt = Path(live.app.state.settings.jobs_dir) / job_id / "out" / "checkpoints" / "last.pt"  # type: ignore[attr-defined]
-    assert resume_point(ckpt).iteration == 1
-
-
-@needs_adapt
-def test_a_retried_cancelled_adapt_continues_from_its_checkpoint_and_fresh_starts_over(live: TestClient) -> None:
-    from cenav.rl.checkpoint import resume_point
-
-    spec = {"robot": "go2", "variant": "pure-rl", "iterations": 40, "num_envs": 8}
-    first = live.post("/api/jobs", json={"kind": "adapt", "spec": spec}).json()["id"]
-    deadline = time.monotonic() + 180
-    while not live.get(f"/api/jobs/{first}").json()["message"].startswith("iteration 2 "):
-        assert time.monotonic() < deadline, live.get(f"/api/jobs/{first}").json()
-        time.sleep(0.1)
-    live.post(f"/api/jobs/{first}/cancel")
-    assert _wait_state(live, first, {"cancelled", "failed", "succeeded"}, 60)["state"] == "cancelled"
     jobs_dir = Path(live.app.state.settings.jobs_dir)  # type: ignore[attr-defined]
-    kept = resume_point(jobs_dir / first / "out" / "checkpoints" / "last.pt").iteration
-    assert 2 <= kept < 40
+    assert resume_point(jobs_dir / first / "out" / "checkpoints" / "last.pt").iteration == 1
 
     retry = live.post(f"/api/jobs/{first}/retry").json()["id"]
     done = _wait_state(live, retry, {"cancelled", "failed", "succeeded"}, 240)
     assert done["state"] == "succeeded", done
     steps = sorted(p["step"] for p in live.get(f"/api/jobs/{retry}/metrics").json()["metrics"]["loss/ppo"])
-    assert steps == list(range(kept + 1, 41)), steps  # the iterations after the checkpoint, once each
+    assert steps == [2, 3, 4], steps  # the iterations after the checkpoint, once each
     assert any(f"continues adapt job {first}" in ln for ln in live.get(f"/api/jobs/{retry}/logs").json()["lines"])
 
     fresh = live.post(f"/api/jobs/{first}/retry", params={"fresh": "true"}).json()["id"]
