@@ -436,6 +436,8 @@ def wait(
 ) -> None:
     """Wait for a job with a live progress bar; exit 0 if it succeeded, 1 if it failed or
     was cancelled, 2 (one `error:` line) if it is still not done after --timeout seconds."""
+    if timeout is not None and not timeout >= 0:  # NaN too
+        raise ConfigError(f"--timeout must be >= 0 seconds, got {timeout}")
     _wait(job_id, server, json_, timeout)
 
 

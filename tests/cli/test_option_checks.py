@@ -177,3 +177,8 @@ def test_results_format_json_without_from_prints_the_services_table_as_its_help_
     assert out.output.strip().startswith("{") and '"table": "main"' in out.output
     results = _commands(typer.main.get_command(_app))["results"]
     assert "without --from only json" in next(p.help for p in results.params if p.name == "format_")
+
+
+def test_a_negative_wait_timeout_is_one_error_line(capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:
+    code, err = _run(["wait", "j-1", "--timeout", "-5", "--server", "http://127.0.0.1:9"], capsys, tmp_path)
+    assert code == 2 and _one_error_line(err) == "error: --timeout must be >= 0 seconds, got -5.0"
