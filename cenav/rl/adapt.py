@@ -187,8 +187,12 @@ class TrainingRun:
     def __init__(self, config: AdaptConfig, variant: Variant, out_dir: Path,
                  expert: torch.nn.Module | None = None) -> None:
         from cenav.embodiments.controller import make_plant
+        from cenav.embodiments.profiles import resolve_profile
 
         self.config, self.variant, self.out_dir = config, variant, out_dir
+        # the robot by its profile name: a user robot's profile file lies in each job's own
+        # folder, so the path differs between a run and its continuation (a retry)
+        self.robot_name = "ideal" if config.robot == "ideal" else resolve_profile(config.robot).name
         self.ckpt_dir = out_dir / "checkpoints"
         self.last = self.ckpt_dir / "last.pt"
         dev = config.device
@@ -223,7 +227,7 @@ class TrainingRun:
         source = expert_path(cfg.expert or "")
         has_file = self.expert is not None and source.is_file()
         payload: dict[str, Any] = {
-            "robot": cfg.robot, "variant": cfg.variant,
+            "robot": cfg.robot, "robot_name": self.robot_name, "variant": cfg.variant,
             "limits": self.plant.limits.axes(),  # per axis s or (lo, hi): VelocityLimits(*axes)
             "refiner_params": dataclasses.asdict(self.model.params),
             "model": self.model.state_dict(), "optimizer": self.ppo.optimizer.state_dict(),
@@ -247,10 +251,11 @@ class TrainingRun:
             return False
         p = load_checkpoint(self.last)
         cfg = self.config
-        if p["robot"] != cfg.robot or p["variant"] != cfg.variant:
+        robot = p.get("robot_name", p["robot"])  # checkpoints before 2026-12-21: the argument as given
+        if robot != self.robot_name or p["variant"] != cfg.variant:
             raise ConfigError(
-                f"{self.out_dir} holds a run of robot={p['robot']!r} variant={p['variant']!r}, "
-                f"not robot={cfg.robot!r} variant={cfg.variant!r}; choose another --out"
+                f"{self.out_dir} holds a run of robot {robot!r}, variant {p['variant']!r}, not robot "
+                f"{self.robot_name!r}, variant {cfg.variant!r}; choose another --out"
             )
         self.model.load_state_dict(p["model"])
         self.ppo.optimizer.load_state_dict(p["optimizer"])

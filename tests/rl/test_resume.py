@@ -10,6 +10,7 @@ import dataclasses
 import pytest
 import torch
 
+from cenav.errors import ConfigError
 from cenav.models.checkpoint import build_expert, save_expert
 from cenav.models.encoder import EncoderParams
 from cenav.models.velflow import VelFlowParams
@@ -164,3 +165,30 @@ def test_a_stop_inside_an_iteration_abandons_it_and_checkpoints_the_iteration_be
     assert resumed.resume() and resumed.iteration == 2
     resumed.train_iteration()
     assert resumed.iteration == 3
+
+
+def test_a_user_robots_run_continues_from_a_copy_of_its_checkpoint_with_the_profile_elsewhere(tmp_path):
+    """A retry on the service copies the checkpoints into its own job folder, where the
+    robot's profile file is written again: the run is matched by the profile's name."""
+    import shutil
+
+    import yaml
+
+    from cenav.embodiments import get_profile
+    from cenav.embodiments.profiles import profile_to_dict
+
+    doc = yaml.safe_dump(profile_to_dict(get_profile("go2")) | {"name": "cart"})
+    files = [tmp_path / job / "robot_cart.yaml" for job in ("job-a", "job-b")]
+    for f in files:
+        f.parent.mkdir()
+        f.write_text(doc)
+    cfg = dataclasses.replace(TINY, variant="pure-rl", validation_suite="", iterations=3)
+    with pytest.raises(Cancelled):
+        adapt(dataclasses.replace(cfg, robot=str(files[0])), tmp_path / "job-a" / "out", Recorder(stop_at=1))
+    shutil.copytree(tmp_path / "job-a" / "out" / "checkpoints", tmp_path / "job-b" / "out" / "checkpoints")
+    second = Recorder()
+    res = adapt(dataclasses.replace(cfg, robot=str(files[1])), tmp_path / "job-b" / "out", second)
+    assert res.iterations == 3 and second.series("resumed_at") == [(1, 1.0)]
+    other = dataclasses.replace(cfg, robot="spot")
+    with pytest.raises(ConfigError, match="holds a run of robot 'cart'"):
+        adapt(other, tmp_path / "job-b" / "out")
