@@ -126,6 +126,18 @@ def test_the_pretrains_chained_for_an_experiment_are_its_children_and_cancel_wit
     assert set(states.values()) == {"cancelled"} and len(states) == len(children) == 4
 
 
+def test_a_retried_cancelled_experiment_is_planned_again_with_new_children(client: TestClient) -> None:
+    exp = _post(client, table="main", rows=["DWA"], seeds=[0, 1]).json()["id"]
+    client.post(f"/api/jobs/{exp}/cancel")
+    again = client.post(f"/api/jobs/{exp}/retry")
+    assert again.status_code == 201, again.text
+    new = again.json()
+    assert new["kind"] == "experiment" and new["retry_of"] == exp and new["state"] == "queued"
+    children = client.get("/api/jobs", params={"parent_id": new["id"]}).json()["items"]
+    assert len(children) == 2 and {c["state"] for c in children} == {"queued"}
+    assert sorted(new["depends_on"]) == sorted(c["id"] for c in children)
+
+
 # ---- cells covered by results files ------------------------------------------------------
 
 def test_a_cell_a_results_file_holds_is_not_planned_and_its_values_fill_the_table(

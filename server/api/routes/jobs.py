@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import asyncio
+import dataclasses
 import json
 from pathlib import Path
 from typing import Annotated, Literal
@@ -10,7 +11,7 @@ from typing import Annotated, Literal
 import anyio
 from fastapi import APIRouter, Body, Header, HTTPException, Query, Request, Response
 from fastapi.responses import FileResponse, JSONResponse, StreamingResponse
-from pydantic import BaseModel
+from pydantic import BaseModel, ValidationError
 from sqlalchemy.exc import IntegrityError
 
 from server.api.deps import DispatcherDep, PlannerDep, SettingsDep, StoreDep, TokenDep
@@ -136,23 +137,40 @@ def cancel_job(job_id: str, store: StoreDep, settings: SettingsDep, dispatcher: 
              responses={404: {"description": "no such job"}, 409: {"description": "job not failed/cancelled"},
                         401: {"description": "missing or wrong token"}})
 def retry_job(
-    job_id: str, store: StoreDep, settings: SettingsDep, dispatcher: DispatcherDep,
+    job_id: str, store: StoreDep, settings: SettingsDep, dispatcher: DispatcherDep, planner: PlannerDep,
     fresh: Annotated[bool, Query(description="an adapt starts over instead of continuing from the "
                                              "checkpoint the job left")] = False,
-) -> JobPublic:
+) -> JobPublic | JSONResponse:
     """A new job with the same kind, spec and inputs as a failed or cancelled one. An adapt
     that left `last.pt` is continued from it (iteration, optimiser, λ schedule, training
-    time), unless `fresh`."""
+    time), unless `fresh`. An experiment is planned again from its spec: new child jobs,
+    except the cells its `results_dir` holds by now."""
     from server.dispatcher import checkpoint_path
+    from server.schemas import ExperimentSpec
 
     job = _get(store, job_id)
     if job.state not in ("failed", "cancelled"):
         raise HTTPException(status_code=409, detail=f"job '{job_id}' is {job.state}; only failed or "
                                                     "cancelled jobs can be retried")
+    if job.kind == "experiment":  # its children ended with it: plan them anew
+        try:
+            spec = ExperimentSpec.model_validate(job.spec)
+        except ValidationError as exc:  # a spec of an older release that is refused now
+            raise HTTPException(status_code=409, detail=f"experiment '{job_id}' cannot be planned again: "
+                                                        f"{exc.errors()[0]['msg']}; submit a new one") from exc
+        try:
+            plan = planner.plan("experiment", spec, job.submitted_by, None)
+        except RefusedError as exc:
+            return _refused(exc)
+        plan.drafts[-1] = dataclasses.replace(plan.main, retry_of=job.id)
+        rows = store.create_jobs(plan.drafts)
+        if dispatcher is not None:
+            dispatcher.wake()
+        return job_public(rows[-1], settings)
     deps = [d for d in job.depends_on or []]
     dep_rows = {d.id: d for d in store.get_jobs(deps)}
     bad = [d for d in deps if d not in dep_rows or dep_rows[d].state in ("failed", "cancelled")]
-    if bad and job.kind != "experiment":
+    if bad:
         raise HTTPException(status_code=409, detail=f"dependency {bad[0]} did not succeed; retry it first")
     inputs = dict(job.inputs or {})
     if job.kind == "adapt":
