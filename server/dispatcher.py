@@ -378,6 +378,11 @@ class Dispatcher:
                     except Exception as exc:  # one bad table must not stall the queue
                         _log.exception("experiment %s: filling its table failed", job.id)
                         self.store.finish(job.id, "failed", error=f"table not filled: {type(exc).__name__}: {exc}")
+                    continue
+                ended, running = sum(s in FINAL_STATES for s in states), states.count("running")
+                message = f"{ended} of {len(states)} runs ended, {running} running"
+                if message != job.message:  # once per change: each write is an event
+                    self.store.set_experiment_progress(job.id, ended / len(states), message)
                 continue
             bad = [(d, s) for d, s in zip(job.depends_on, states, strict=True)
                    if s in ("failed", "cancelled", "missing")]

@@ -183,6 +183,15 @@ class Store:
             progress=fraction, message=message[:500],
         )
 
+    def set_experiment_progress(self, job_id: str, fraction: float, message: str) -> bool:
+        """Progress of a queued experiment (the server fills it; it never runs on a worker):
+        the share of its runs that ended, and what they are doing."""
+        fraction = min(max(float(fraction), 0.0), 1.0)
+        return self._update(
+            job_id, ["queued"], {"type": "progress", "progress": fraction, "message": message},
+            progress=fraction, message=message[:500],
+        )
+
     def set_metrics(self, job_id: str, metrics: dict[str, float]) -> None:
         """Merge latest scalar metrics into the job row (no event: progress carries them)."""
         with self.session.begin() as s:

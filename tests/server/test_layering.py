@@ -62,12 +62,18 @@ def test_the_dispatcher_fills_an_experiment_table_itself_once_its_children_are_f
     ok, bad = store.create_jobs([JobDraft(kind="evaluate", spec={}, id="j-ok"),
                                  JobDraft(kind="evaluate", spec={}, id="j-bad")])
     store.finish(ok.id, "succeeded", metrics={"msr": 0.5, "mspl": 0.25})
-    store.finish(bad.id, "failed", error="boom")
     layout = [{"method": "DWA", "adapt_job": None, "eval_job": ok.id},
               {"method": "BC", "adapt_job": None, "eval_job": bad.id}]
     (exp,) = store.create_jobs([JobDraft(kind="experiment", spec={"table": "main"}, id="j-exp",
                                          depends_on=(ok.id, bad.id), inputs={"layout": layout})])
     dispatcher = Dispatcher(store, _NoActors(), jobs_dir=tmp_path / "jobs", tracking_uri="http://127.0.0.1:9")
+    store.mark_dispatched(bad.id, "elsewhere")  # a worker has it (not this dispatcher's: it leaves it alone)
+    store.mark_running(bad.id, None)
+    dispatcher.tick()
+    waiting = store.get_job(exp.id)
+    assert waiting is not None and waiting.state == "queued"
+    assert (waiting.progress, waiting.message) == (0.5, "1 of 2 runs ended, 1 running")  # what it waits on
+    store.finish(bad.id, "failed", error="boom")
     dispatcher.tick()
     done = store.get_job(exp.id)
     assert done is not None and done.state == "failed" and "j-bad" in (done.error or "")
