@@ -207,7 +207,8 @@ def submit_pretrain(
 def submit_adapt(
     robot: Annotated[str, typer.Option(help="robot profile name")],
     variant: Annotated[str, typer.Option(help=vocab.choices(vocab.VARIANTS))] = "cenav",
-    expert: Annotated[str | None, typer.Option(help="expert id (default: newest, or chain a pretrain)")] = None,
+    expert: Annotated[str | None, typer.Option(help="expert id (default: the variant's shipped ge-<kind>, "
+                                                    "else the newest of that kind, else a chained pretrain)")] = None,
     minutes: Annotated[float | None, typer.Option(help="wall-clock budget \\[min]")] = None,
     iterations: Annotated[int | None, typer.Option(help="PPO iterations (instead of --minutes)")] = None,
     seed: int = 0, num_envs: Annotated[int, typer.Option("--num-envs")] = 1024,
@@ -443,7 +444,17 @@ def wait(
 
 def cancel(job_id: str, server: ServerOpt = None, json_: JsonOpt = False) -> None:
     """Cancel a job (a running one stops within seconds, keeping its logs)."""
-    _print_job(_request("POST", server, f"/api/jobs/{job_id}/cancel"), json_)
+    before = _request("GET", server, f"/api/jobs/{job_id}")
+    job = _request("POST", server, f"/api/jobs/{job_id}/cancel")
+    if json_:
+        emit_json(job)
+        return
+    if before["state"] in ("succeeded", "failed", "cancelled"):
+        typer.echo(f"job {job_id} had already ended {before['state']}; nothing to cancel")
+    elif job["state"] == "cancelled":
+        typer.echo(f"cancelled {job_id}")
+    else:  # a worker has it: it stops at its next check (`cenav-cli wait` follows it)
+        typer.echo(f"cancel requested for {job_id} ({job['state']}); it stops within seconds")
 
 
 def retry(

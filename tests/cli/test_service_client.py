@@ -182,3 +182,12 @@ def test_retry_of_a_cancelled_adapt_continues_from_its_checkpoint_unless_fresh(i
     assert runs[()]["resume_from_job"] == job.id
     assert "resume_from_job" not in runs[("--fresh",)]
     store.dispose()
+
+
+def test_cancel_says_what_it_did_to_a_queued_and_to_an_ended_job(idle: Idle) -> None:
+    spec = {"robot": "go2", "policy": "dwa", "suite": "smoke"}
+    job = httpx.post(f"{idle.url}/api/jobs", json={"kind": "evaluate", "spec": spec}, timeout=30).json()["id"]
+    first = CliRunner().invoke(_app, ["cancel", job, "--server", idle.url])
+    again = CliRunner().invoke(_app, ["cancel", job, "--server", idle.url])
+    assert first.exit_code == 0 and first.output.strip() == f"cancelled {job}", first.output
+    assert again.exit_code == 0 and again.output.strip() == f"job {job} had already ended cancelled; nothing to cancel"
