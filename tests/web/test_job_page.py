@@ -166,3 +166,20 @@ def test_a_short_ett_reads_in_seconds_and_a_long_one_in_hours(idle: Any, page) -
     page.wait_for_selector(".job-header .state-succeeded")
     assert re.search(r"\bETT 14\.4 s\b", page.inner_text(".job-meta")), page.inner_text(".job-meta")
     assert _errors(page) == []
+
+
+def test_a_retry_links_the_job_it_retries_and_dependencies_read_as_separate_links(idle: Any, page) -> None:
+    first = _evaluate_job(idle, seed=7)
+    httpx.post(f"{idle.url}/api/jobs/{first}/cancel", timeout=30)
+    retry = httpx.post(f"{idle.url}/api/jobs/{first}/retry", timeout=30).json()["id"]
+    page.goto(f"{idle.url}/#/jobs/{retry}")
+    page.wait_for_selector("#job-retry-of")
+    assert page.inner_text("#job-retry-of") == f"retry of {first}"
+    assert page.get_attribute("#job-retry-of a", "href") == f"#/jobs/{first}"
+    exp = httpx.post(f"{idle.url}/api/jobs", json={"kind": "experiment", "spec": {
+        "table": "main", "rows": ["DWA"], "seeds": [0, 1]}}, timeout=30).json()
+    page.goto(f"{idle.url}/#/jobs/{exp['id']}")
+    page.wait_for_selector(".job-meta a")
+    deps = page.locator(".job-meta span", has_text="depends on")
+    assert deps.inner_text() == "depends on " + ", ".join(exp["depends_on"])
+    assert _errors(page) == []

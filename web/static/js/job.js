@@ -101,7 +101,9 @@ export async function renderJob(root, id, ctx) {
       links.push(h("button", { type: "button", class: "secondary", id: "viewer-open",
                                onclick: () => openInViewer(j.id) }, "Open in viewer"));
     }
-    const deps = (j.depends_on || []).map((d) => h("a", { href: `#/jobs/${encodeURIComponent(d)}` }, String(d)));
+    const jobLink = (id) => h("a", { href: `#/jobs/${encodeURIComponent(id)}` }, String(id));
+    // "a, b, c": one link per job, comma-separated (adjacent links read as one long id)
+    const deps = (j.depends_on || []).flatMap((d, i) => (i ? [", ", jobLink(d)] : [jobLink(d)]));
     clear(header).append(
       h("h1", {}, `${j.kind} job `, h("code", {}, String(j.id)), " ", stateBadge(j.state)),
       h("div", { class: "job-meta" },
@@ -109,7 +111,8 @@ export async function renderJob(root, id, ctx) {
         j.message ? h("span", { class: "muted" }, j.message) : null,
         j.ett_h !== null && j.ett_h !== undefined ? h("span", {}, `ETT ${fmtHours(j.ett_h)}`) : null,
         deps.length ? h("span", {}, "depends on ", deps) : null,
-        j.parent_id ? h("span", {}, "parent ", h("a", { href: `#/jobs/${encodeURIComponent(j.parent_id)}` }, String(j.parent_id))) : null,
+        j.parent_id ? h("span", {}, "parent ", jobLink(j.parent_id)) : null,
+        j.retry_of ? h("span", { id: "job-retry-of" }, "retry of ", jobLink(j.retry_of)) : null,
         links,
         jobActions(j, (updated) => (updated.id === j.id ? renderHeader(updated) : (location.hash = `#/jobs/${updated.id}`)))),
       ...(j.error ? [h("pre", { class: "error-box", role: "alert" }, j.error)] : []),
