@@ -176,6 +176,10 @@ def test_a_retry_links_the_job_it_retries_and_dependencies_read_as_separate_link
     page.wait_for_selector("#job-retry-of")
     assert page.inner_text("#job-retry-of") == f"retry of {first}"
     assert page.get_attribute("#job-retry-of a", "href") == f"#/jobs/{first}"
+    assert page.locator("#viewer-open").count() == 1  # an evaluation that may still save rollouts
+    page.goto(f"{idle.url}/#/jobs/{first}")  # cancelled: no rollouts, so no "Open in viewer"
+    page.wait_for_selector(".job-header h1")
+    assert page.locator("#viewer-open").count() == 0
     exp = httpx.post(f"{idle.url}/api/jobs", json={"kind": "experiment", "spec": {
         "table": "main", "rows": ["DWA"], "seeds": [0, 1]}}, timeout=30).json()
     page.goto(f"{idle.url}/#/jobs/{exp['id']}")

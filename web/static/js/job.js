@@ -95,7 +95,9 @@ export async function renderJob(root, id, ctx) {
     job = j;
     const links = [];
     if (j.mlflow_url) links.push(h("a", { href: j.mlflow_url, target: "_blank", rel: "noopener", id: "mlflow-link" }, "MLflow run"));
-    if (ctx.config && ctx.config.viewer_url) {
+    // only an evaluation saves rollouts; a failed or cancelled one has none to show
+    const rollouts = j.kind === "evaluate" && j.state !== "failed" && j.state !== "cancelled";
+    if (ctx.config && ctx.config.viewer_url && rollouts) {
       // POST /api/viewer (with the token) loads this job's rollouts, then the viewer opens
       // in a new tab (server/api/routes/viewer.py)
       links.push(h("button", { type: "button", class: "secondary", id: "viewer-open",
