@@ -252,7 +252,8 @@ class TrainingRun:
         p = load_checkpoint(self.last)
         cfg = self.config
         robot = p.get("robot_name", p["robot"])  # checkpoints before 2026-12-21: the argument as given
-        if robot != self.robot_name or p["variant"] != cfg.variant:
+        same_robot = robot == self.robot_name or p["robot"] == cfg.robot
+        if not same_robot or p["variant"] != cfg.variant:
             raise ConfigError(
                 f"{self.out_dir} holds a run of robot {robot!r}, variant {p['variant']!r}, not robot "
                 f"{self.robot_name!r}, variant {cfg.variant!r}; choose another --out"
