@@ -382,7 +382,7 @@ class Dispatcher:
                 ended, running = sum(s in FINAL_STATES for s in states), states.count("running")
                 message = f"{ended} of {len(states)} runs ended, {running} running"
                 if message != job.message:  # once per change: each write is an event
-                    self.store.set_experiment_progress(job.id, ended / len(states), message)
+                    self.store.set_progress(job.id, ended / len(states), message, states=("queued",))
                 continue
             bad = [(d, s) for d, s in zip(job.depends_on, states, strict=True)
                    if s in ("failed", "cancelled", "missing")]

@@ -175,20 +175,13 @@ class Store:
             state="running", started_at=utcnow(), message="running", mlflow_run_id=mlflow_run_id,
         )
 
-    def set_progress(self, job_id: str, fraction: float, message: str) -> bool:
-        """Progress of a running job, in [0, 1]."""
+    def set_progress(self, job_id: str, fraction: float, message: str,
+                     states: Sequence[str] = ("running",)) -> bool:
+        """Progress in [0, 1] of a job in one of `states`: a running job's, or (states
+        ("queued",)) a queued experiment's, which the server fills and no worker runs."""
         fraction = min(max(float(fraction), 0.0), 1.0)
         return self._update(
-            job_id, ["running"], {"type": "progress", "progress": fraction, "message": message},
-            progress=fraction, message=message[:500],
-        )
-
-    def set_experiment_progress(self, job_id: str, fraction: float, message: str) -> bool:
-        """Progress of a queued experiment (the server fills it; it never runs on a worker):
-        the share of its runs that ended, and what they are doing."""
-        fraction = min(max(float(fraction), 0.0), 1.0)
-        return self._update(
-            job_id, ["queued"], {"type": "progress", "progress": fraction, "message": message},
+            job_id, list(states), {"type": "progress", "progress": fraction, "message": message},
             progress=fraction, message=message[:500],
         )
 
