@@ -48,6 +48,7 @@ __all__ = [
     "actor_name",
     "checkpoint_path",
     "job_resources",
+    "note_in_job_log",
 ]
 
 _log = logging.getLogger("server.dispatcher")
@@ -105,6 +106,21 @@ def cancel_grace(job: Job, base_s: float) -> float:
 def checkpoint_path(jobs_dir: Path, job_id: str) -> Path:
     """Where a resumable job's entry point keeps its last checkpoint."""
     return Path(jobs_dir) / job_id / "out" / "checkpoints" / "last.pt"
+
+
+def note_in_job_log(jobs_dir: Path, job_id: str, text: str) -> None:
+    """Append one line, `<UTC time> WARNING server.dispatcher: <text>`, to the job's log
+    (`<jobs_dir>/<id>/job.log`, the file `cenav-cli logs` and the job page show): what the
+    dispatcher decided about a job (killed after a cancel, worker lost, requeued, failed on a
+    dependency) is read where the worker's own lines are, not only in the job's message."""
+    path = Path(jobs_dir) / job_id / "job.log"
+    stamp = dt.datetime.now(dt.UTC).strftime("%Y-%m-%d %H:%M:%S,%f")[:-3]
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        with path.open("a", encoding="utf-8") as fh:  # O_APPEND: whole lines beside a live worker's
+            fh.write(f"{stamp} WARNING server.dispatcher: {text}\n")
+    except OSError as exc:
+        _log.warning("job %s: could not write to its log: %s", job_id, exc)
 
 
 @dataclass
@@ -240,23 +256,27 @@ class Dispatcher:
         if job.cancel_requested_at is not None:
             _set_run_status(self.tracking_uri, job.mlflow_run_id, "KILLED")
             self.store.finish(job_id, "cancelled", message=f"cancelled ({reason})")
+            note_in_job_log(self.jobs_dir, job_id, f"cancelled: {reason}")
             return "cancelled"
         deaths = self._deaths[job_id] = self._deaths.get(job_id, 0) + int(died)
         if deaths >= MAX_WORKER_DEATHS:
-            self.store.finish(job_id, "failed", error=f"worker lost: {reason}; its worker died {deaths} "
-                                                      "times, so it is not resumed again; retry it")
+            error = f"worker lost: {reason}; its worker died {deaths} times, so it is not resumed again; retry it"
+            self.store.finish(job_id, "failed", error=error)
             _set_run_status(self.tracking_uri, job.mlflow_run_id, "FAILED")
+            note_in_job_log(self.jobs_dir, job_id, f"failed: {error}")
             return "failed"
         if job.kind in RESUMABLE_KINDS and checkpoint_path(self.jobs_dir, job_id).is_file():
             self.store.requeue(job_id, f"{reason}; it resumes from its checkpoint")
             _set_run_status(self.tracking_uri, job.mlflow_run_id, "SCHEDULED")
             _log.warning("job %s: %s; requeued to resume from its checkpoint", job_id, reason)
+            note_in_job_log(self.jobs_dir, job_id, f"{reason}; queued again to resume from its checkpoint")
             return "queued"
         why = ("an evaluation cannot resume" if job.kind not in RESUMABLE_KINDS
                else "it had written no checkpoint to resume from")
         self.store.finish(job_id, "failed", error=f"worker lost: {reason}; {why}; retry it")
         _set_run_status(self.tracking_uri, job.mlflow_run_id, "FAILED")
         _log.warning("job %s: %s; failed (%s)", job_id, reason, why)
+        note_in_job_log(self.jobs_dir, job_id, f"failed: worker lost: {reason}; {why}; retry it")
         return "failed"
 
     # ---- one pass ---------------------------------------------------------------------
@@ -311,13 +331,15 @@ class Dispatcher:
                 self._lost(job_id, f"the worker died ({type(exc).__name__}: {reason})", died=True)
             except Exception as exc:
                 job = self.store.get_job(job_id)
-                if self.store.finish(job_id, "failed", error=f"worker error: {type(exc).__name__}: {exc}") \
-                        and job is not None:
+                error = f"worker error: {type(exc).__name__}: {exc}"
+                if self.store.finish(job_id, "failed", error=error) and job is not None:
                     _set_run_status(self.tracking_uri, job.mlflow_run_id, "FAILED")
+                    note_in_job_log(self.jobs_dir, job_id, f"failed: {error}")
             job = self.store.get_job(job_id)
             if job is not None and job.state == "running":
                 self.store.finish(job_id, "failed", error="worker returned without a final state")
                 _set_run_status(self.tracking_uri, job.mlflow_run_id, "FAILED")
+                note_in_job_log(self.jobs_dir, job_id, "failed: the worker returned without a final state")
             self._kill(tracked)
 
     def _kill(self, tracked: _Tracked) -> None:
@@ -335,12 +357,20 @@ class Dispatcher:
             if asked is None or job.id not in self._tracked:
                 continue
             started = job.state == "running"
-            if not started or (now - asked).total_seconds() >= cancel_grace(job, self.cancel_grace_s):
+            grace = cancel_grace(job, self.cancel_grace_s)
+            if not started or (now - asked).total_seconds() >= grace:
                 self._kill(self._tracked.pop(job.id))
-                msg = "cancelled (worker stopped after the grace period)" if started else "cancelled before start"
+                if started:
+                    kept = (" its last checkpoint is kept" if checkpoint_path(self.jobs_dir, job.id).is_file()
+                            else " it had written no checkpoint")
+                    msg = (f"cancelled: the worker did not stop within {grace:.0f} s of the cancel, so it "
+                           f"was killed;{kept}")
+                else:
+                    msg = "cancelled before start"
                 # the run is ended before the job turns final: "cancelled" implies a closed run
                 _set_run_status(self.tracking_uri, job.mlflow_run_id, "KILLED")
-                self.store.finish(job.id, "cancelled", message=msg)
+                if self.store.finish(job.id, "cancelled", message=msg):
+                    note_in_job_log(self.jobs_dir, job.id, msg)
 
     def _fill_experiment(self, job: Job) -> None:
         """All children of experiment `job` are final: write its table and finish it."""
@@ -389,7 +419,8 @@ class Dispatcher:
             if bad:
                 d, s = bad[0]
                 why = deps[d].error if d in deps and deps[d].error else s
-                self.store.finish(job.id, "failed", error=f"dependency {d} {s}: {why}")
+                if self.store.finish(job.id, "failed", error=f"dependency {d} {s}: {why}"):
+                    note_in_job_log(self.jobs_dir, job.id, f"failed before it started: dependency {d} {s}: {why}")
                 continue
             if any(s != "succeeded" for s in states) or busy >= self.max_running:
                 continue

@@ -17,7 +17,7 @@ from cenav import vocabulary
 from cenav.errors import ConfigError
 from cenav.models.baselines import baseline_checkpoint
 from server.db.models import FINAL_STATES
-from server.db.store import JobDraft, Store, new_id
+from server.db.store import CHAINED, JobDraft, Store, new_id
 from server.dispatcher import checkpoint_path
 from server.experiments import covered_cells, expand_experiment
 from server.schemas import AdaptSpec, EvaluateSpec, ExperimentSpec, PretrainSpec, SysidSpec
@@ -130,7 +130,8 @@ class Planner:
                 return {"expert_from_job": job.id}, job.id
         self._require("pretrain", ("expert",))
         spec = PretrainSpec(preset=self.chain_preset, expert=expert_kind, seed=seed)  # type: ignore[arg-type]
-        draft = JobDraft(kind="pretrain", spec=spec.model_dump(), id=new_id(), submitted_by=submitted_by)
+        draft = JobDraft(kind="pretrain", spec=spec.model_dump(), id=new_id(), submitted_by=submitted_by,
+                         inputs=dict(CHAINED))
         plan.drafts.append(draft)
         return {"expert_from_job": draft.id}, draft.id
 
@@ -150,7 +151,8 @@ class Planner:
                 return {"policy_from_job": job.id}, job.id
         self._require("pretrain", ("policy",))
         spec = PretrainSpec(preset=self.chain_preset, baseline=baseline, robot=robot, seed=seed)  # type: ignore[arg-type]
-        draft = JobDraft(kind="pretrain", spec=spec.model_dump(), id=new_id(), robot=robot, submitted_by=submitted_by)
+        draft = JobDraft(kind="pretrain", spec=spec.model_dump(), id=new_id(), robot=robot, submitted_by=submitted_by,
+                         inputs=dict(CHAINED))
         plan.drafts.append(draft)
         return {"policy_from_job": draft.id}, draft.id
 

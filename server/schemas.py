@@ -173,7 +173,8 @@ class EvaluateSpec(_Spec):
         default="dwa", min_length=1, max_length=64,
         description=f"{vocabulary.choices(vocabulary.POLICIES)} | an adapt variant | a job id",
     )
-    suite: SuiteName = "paper"
+    suite: SuiteName | None = Field(default=None, description="the benchmark suite (default paper); none "
+                                                             "with a user `world`")
     seed: Seed = 0
     world: UserWorld | None = Field(default=None, description="a user world instead of the suite")
     pairs: list[UserPair] | None = Field(default=None, min_length=1, max_length=1000,
@@ -187,9 +188,11 @@ class EvaluateSpec(_Spec):
     def _world_with_pairs(self) -> EvaluateSpec:
         if (self.world is None) != (self.pairs is None):
             raise ValueError("'world' and 'pairs' go together: give both or neither")
-        if self.world is not None and self.suite != "paper":  # "paper": the default, in every stored spec
+        if self.world is not None and self.suite is not None:
             raise ValueError(f"give either 'suite' or 'world' (with 'pairs'), not both; got suite "
                              f"'{self.suite}' with a world")
+        if self.world is None and self.suite is None:  # the stored spec names the suite it ran
+            self.suite = "paper"
         if self.world is not None and (self.engine != "fast" or self.pairs_per_level is not None):
             raise ValueError("a user 'world' runs on engine 'fast' with all its 'pairs' (no 'pairs_per_level')")
         if self.engine == "mujoco" and self.robot not in vocabulary.MUJOCO_ROBOTS:

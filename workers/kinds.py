@@ -266,7 +266,7 @@ def run_evaluate(job: Job, store: Store, reporter: Reporter, out_dir: Path) -> J
     spec = job.spec
     engine = spec.get("engine", "fast")  # specs stored before engines existed: fast
     robot = spec["robot"] if engine == "mujoco" else _robot_arg(store, spec["robot"], out_dir)
-    req = EvalRequest(robot=robot, policy=_policy_arg(store, job, out_dir), suite=spec["suite"], seed=spec["seed"],
+    req = EvalRequest(robot=robot, policy=_policy_arg(store, job, out_dir), suite=spec.get("suite") or "paper", seed=spec["seed"],
                       engine=engine, pairs_per_level=spec.get("pairs_per_level"), **_user_world_args(spec, out_dir))
     report = run_evaluation(req, out_dir, reporter)
     metrics = _float_metrics(report.metrics)

@@ -17,7 +17,12 @@ from sqlalchemy.orm import Session
 from server.db.models import FINAL_STATES, Expert, Job, JobEvent, RobotProfileRow, utcnow
 from server.db.session import make_engine, make_session_factory
 
-__all__ = ["JobDraft", "Store", "new_id"]
+__all__ = ["CHAINED", "JobDraft", "Store", "new_id"]
+
+# The inputs of a pretrain that the planner chained for a submission, as opposed to one a user
+# submitted: when the last unfinished job that waits on it is cancelled, it is cancelled too
+# (`Store.request_cancel`).
+CHAINED: dict[str, Any] = {"chained": True}
 
 
 def new_id(prefix: str = "j") -> str:
@@ -109,6 +114,13 @@ class Store:
         """The job submitted earlier with Idempotency-Key `key`, or None."""
         with self.session() as s:
             return s.scalars(select(Job).where(Job.idempotency_key == key)).first()
+
+    def live_retry(self, job_id: str) -> Job | None:
+        """The queued or running retry of `job_id`, if one is (at most one at a time: two
+        would continue from the same checkpoint side by side)."""
+        with self.session() as s:
+            q = select(Job).where(Job.retry_of == job_id, Job.state.in_(["queued", "running"]))
+            return s.scalars(q.order_by(Job.created_at.desc()).limit(1)).first()
 
     def list_jobs(
         self,
@@ -243,21 +255,34 @@ class Store:
 
         The cancel reaches the job's unfinished children too (an experiment's runs and the
         pretrains chained for them), and theirs: cancelling an experiment stops the work it
-        queued, not only its own wait. A child that an unfinished job outside that tree
-        depends on (a pretrain another submission reuses) is left running."""
+        queued, not only its own wait. It also reaches the unfinished pretrains the planner
+        chained (`CHAINED`) for a job it cancels: an evaluation of BC waits on its baseline's
+        training, which nobody asked for on its own. A child or chained pretrain that an
+        unfinished job outside the cancel still depends on (a pretrain another submission
+        reuses) is left running."""
         with self.session.begin() as s:
             job = s.get(Job, job_id, with_for_update=True)
             if job is None or job.state in FINAL_STATES:
                 return job
-            tree, pending = [job], [job]  # a job has one parent, so the walk meets each child once
+            tree, pending = [job], [job]
+            seen = {job.id}
             while pending:
-                children = s.scalars(select(Job).where(Job.parent_id == pending.pop().id,
+                current = pending.pop()
+                # a job has one parent, so this walk meets each child once; a chained pretrain
+                # can be a dependency of several jobs in the tree, hence `seen`
+                children = s.scalars(select(Job).where(Job.parent_id == current.id,
                                                        Job.state.not_in(FINAL_STATES)).with_for_update()).all()
-                tree += children
-                pending += children
-            ids = {j.id for j in tree}
-            needed = {dep for other in s.scalars(select(Job).where(Job.state.not_in(FINAL_STATES)))
-                      if other.id not in ids for dep in other.depends_on or ()}
+                chained = s.scalars(select(Job).where(Job.id.in_(list(current.depends_on or ())),
+                                                      Job.state.not_in(FINAL_STATES))).all()
+                chained = [j for j in chained if (j.inputs or {}).get("chained")]
+                new = [j for j in [*children, *chained] if j.id not in seen]
+                seen |= {j.id for j in new}
+                tree += new
+                pending += new
+            # who still needs a job of the tree: an unfinished job outside it, not itself cancelled
+            needed = {dep for other in s.scalars(select(Job).where(Job.state.not_in(FINAL_STATES),
+                                                                   Job.cancel_requested_at.is_(None)))
+                      if other.id not in seen for dep in other.depends_on or ()}
             for current in tree:
                 if current is job or current.id not in needed:
                     self._flag_cancel(s, current)

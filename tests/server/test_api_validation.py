@@ -149,6 +149,21 @@ def test_unknown_job_is_404_and_retry_of_a_queued_job_is_409(client: TestClient)
         assert retried.status_code == 201 and retried.json()["retry_of"] == job["id"]
 
 
+def test_a_job_is_retried_once_at_a_time(client: TestClient) -> None:
+    if importlib.util.find_spec("cenav.rl.adapt") is None:
+        pytest.skip("cenav.rl.adapt not built")
+    job = client.post("/api/jobs", json=_adapt()).json()
+    client.post(f"/api/jobs/{job['id']}/cancel")
+    first = client.post(f"/api/jobs/{job['id']}/retry")
+    assert first.status_code == 201
+    again = client.post(f"/api/jobs/{job['id']}/retry")  # both would continue from one checkpoint
+    assert again.status_code == 409
+    assert f"already being retried as '{first.json()['id']}' (queued)" in again.json()["detail"]
+    assert _total(client) == 2
+    client.post(f"/api/jobs/{first.json()['id']}/cancel")
+    assert client.post(f"/api/jobs/{job['id']}/retry").status_code == 201  # its retry ended: once more
+
+
 def test_an_adapt_cancelled_before_its_first_checkpoint_is_refused_as_a_policy(client: TestClient) -> None:
     if importlib.util.find_spec("cenav.rl.adapt") is None:
         pytest.skip("cenav.rl.adapt not built")

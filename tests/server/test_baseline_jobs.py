@@ -57,6 +57,11 @@ def test_an_evaluation_of_a_baseline_waits_for_its_pretrain_or_chains_one(
         "baseline": "bc", "robot": "magicdog", "expert": "regression"}
     # a guided adapt never takes a baseline's pretrain for its expert
     assert all(j["spec"].get("baseline") for j in client.get("/api/jobs?kind=pretrain").json()["items"])
+    # cancelling the evaluations cancels the pretrain chained for one, not the one the user submitted
+    for job in (ev, ev2):
+        assert client.post(f"/api/jobs/{job['id']}/cancel").json()["state"] == "cancelled"
+    assert client.get(f"/api/jobs/{dep}").json()["state"] == "cancelled"
+    assert client.get(f"/api/jobs/{pre['id']}").json()["state"] == "queued"
 
 
 def test_an_installed_baseline_is_evaluated_by_name_without_a_pretrain(

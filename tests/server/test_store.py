@@ -12,7 +12,7 @@ from sqlalchemy import create_engine, text
 from sqlalchemy.exc import IntegrityError
 
 from server.db.session import upgrade_schema
-from server.db.store import JobDraft, Store
+from server.db.store import CHAINED, JobDraft, Store
 
 PG_URL = os.environ.get("CENAV_TEST_POSTGRES_URL")
 
@@ -133,6 +133,23 @@ def test_cancelling_an_experiment_cancels_its_chained_pretrains_unless_another_j
     assert not store.cancel_requested("j-dp")  # j-reuses-dp still waits on it
     assert store.get_job("j-dp").state == "running"  # type: ignore[union-attr]
     assert [store.get_job(j).state for j in ("j-eval-bc", "j-eval-dp")] == ["cancelled", "cancelled"]  # type: ignore[union-attr]
+
+
+def test_cancelling_the_last_job_that_waits_on_a_chained_pretrain_cancels_the_pretrain(store: Store) -> None:
+    drafts = [JobDraft(kind="pretrain", spec={}, id="j-bc", inputs=dict(CHAINED)),  # chained for the evals
+              JobDraft(kind="pretrain", spec={}, id="j-mine"),  # submitted by the user
+              JobDraft(kind="evaluate", spec={}, id="j-a", depends_on=("j-bc", "j-mine")),
+              JobDraft(kind="evaluate", spec={}, id="j-b", depends_on=("j-bc",))]
+    store.create_jobs(drafts)
+    store.mark_dispatched("j-bc", "actor-bc")
+    store.mark_running("j-bc", None)
+    store.request_cancel("j-a")
+    assert not store.cancel_requested("j-bc")  # j-b still waits on it
+    assert not store.cancel_requested("j-mine")
+    store.request_cancel("j-b")
+    assert store.cancel_requested("j-bc")  # nobody waits on it now: its worker stops itself
+    assert store.get_job("j-bc").state == "running"  # type: ignore[union-attr]
+    assert store.get_job("j-mine").state == "queued" and not store.cancel_requested("j-mine")  # type: ignore[union-attr]
 
 
 def test_an_experiment_parent_and_its_children_insert_together(store: Store) -> None:

@@ -133,6 +133,8 @@ def test_killing_the_worker_process_fails_the_job_with_the_reason(live: TestClie
     done = _wait_state(live, job["id"], {"cancelled", "failed", "succeeded"}, 30)
     assert done["state"] == "failed"
     assert "worker lost" in done["error"]
+    last = live.get(f"/api/jobs/{job['id']}/logs").json()["lines"][-1]  # said where the worker's lines are
+    assert "server.dispatcher: failed: worker lost: the worker died" in last, last
 
 
 def test_an_adapt_job_asking_for_more_cpus_than_the_cluster_has_fails_saying_so(live: TestClient) -> None:
@@ -143,3 +145,54 @@ def test_an_adapt_job_asking_for_more_cpus_than_the_cluster_has_fails_saying_so(
     done = _wait_state(live, resp.json()["id"], {"cancelled", "failed", "succeeded"}, 30)
     assert done["state"] == "failed"  # not pending in Ray forever
     assert "asks for 64 CPUs (spec.threads); the Ray cluster has 2" in done["error"]
+
+
+def _deaf_worker() -> type:
+    """A worker class that starts its job and never polls for a cancel (a hung entry point);
+    built here so that Ray pickles it by value (the test module is not importable in a worker)."""
+
+    class DeafWorker:
+        def __init__(self, database_url: str) -> None:
+            self.store = Store(database_url)
+
+        def run(self, job_id: str) -> str:
+            self.store.mark_running(job_id, None)
+            time.sleep(600)
+            return "succeeded"
+
+        def join(self) -> None:
+            return None
+
+        def suspend(self) -> None:
+            return None
+
+    return DeafWorker
+
+
+def test_a_worker_that_ignores_a_cancel_is_killed_after_the_grace_and_the_job_log_says_so(
+    ray_session: None, tmp_path: Path
+) -> None:
+    import ray
+
+    url = f"sqlite:///{tmp_path / 'jobs.db'}"
+    upgrade_schema(url)
+    store = Store(url)
+    (job,) = store.create_jobs([JobDraft(kind="evaluate", spec={})])
+    jobs_dir = tmp_path / "jobs"
+    dispatcher = Dispatcher(store, ray.remote(_deaf_worker()), (url,), jobs_dir=jobs_dir,
+                            tracking_uri="http://127.0.0.1:9", cancel_grace_s=1.0, poll_interval_s=0.1)
+    dispatcher.start()
+    try:
+        deadline = time.monotonic() + 60
+        while store.get_job(job.id).state != "running" and time.monotonic() < deadline:  # type: ignore[union-attr]
+            time.sleep(0.1)
+        store.request_cancel(job.id)
+        while store.get_job(job.id).state == "running" and time.monotonic() < deadline:  # type: ignore[union-attr]
+            time.sleep(0.1)
+    finally:
+        dispatcher.stop(kill_running=True, suspend=False)
+    done = store.get_job(job.id)
+    assert done is not None and done.state == "cancelled"
+    said = "the worker did not stop within 1 s of the cancel, so it was killed; it had written no checkpoint"
+    assert said in done.message
+    assert f"server.dispatcher: cancelled: {said}" in (jobs_dir / job.id / "job.log").read_text()

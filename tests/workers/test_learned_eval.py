@@ -164,6 +164,7 @@ def test_an_evaluate_job_on_an_uploaded_user_world_reports_its_pairs(stack: dict
     out = _evaluate(stack, {"robot": "go2", "policy": "dwa", "world": world, "pairs": pairs})
     assert out["run"].data.params["evaluate.suite_name"] == "user:world.json"
     assert "sr_no1" in out["run"].data.metrics
+    assert out["job"]["spec"]["suite"] is None  # it ran on the user's world, not on a suite
     client = stack["client"]
     bad = client.post("/api/jobs", json={"kind": "evaluate", "spec": {
         "robot": "go2", "world": world, "pairs": [{"start": [4.0, 3.0], "goal": [7.0, 3.0]}]}})

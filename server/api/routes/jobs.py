@@ -5,6 +5,7 @@ from __future__ import annotations
 import asyncio
 import dataclasses
 import json
+import threading
 from pathlib import Path
 from typing import Annotated, Literal
 
@@ -17,12 +18,17 @@ from sqlalchemy.exc import IntegrityError
 from server.api.deps import DispatcherDep, PlannerDep, SettingsDep, StoreDep, TokenDep
 from server.api.public import job_public
 from server.db.models import FINAL_STATES, Job
-from server.db.store import JobDraft, new_id
-from server.planning import RefusedError
+from server.db.store import JobDraft, Store, new_id
+from server.dispatcher import Dispatcher, checkpoint_path
+from server.planning import Planner, RefusedError
 from server.schemas import ArtifactList, JobCreate, JobList, JobPublic, LogLines, MetricHistory
+from server.settings import Settings
 
 router = APIRouter(prefix="/api/jobs", tags=["jobs"])
 
+# one retry of a job at a time: the check for a live retry and the insert of a new one run under
+# this lock (the API is one process; the dispatcher lives in it)
+_RETRY_LOCK = threading.Lock()
 _SSE_POLL_S = 0.5
 _SSE_HEARTBEAT_S = 15.0
 State = Literal["queued", "running", "succeeded", "failed", "cancelled"]
@@ -144,14 +150,26 @@ def retry_job(
     """A new job with the same kind, spec and inputs as a failed or cancelled one. An adapt
     that left `last.pt` is continued from it (iteration, optimiser, λ schedule, training
     time), unless `fresh`. An experiment is planned again from its spec: new child jobs,
-    except the cells its `results_dir` holds by now."""
-    from server.dispatcher import checkpoint_path
+    except the cells its `results_dir` holds by now. A job whose earlier retry is still
+    queued or running is not retried again (409 naming that retry)."""
+    with _RETRY_LOCK:
+        job = _get(store, job_id)
+        if job.state not in ("failed", "cancelled"):
+            raise HTTPException(status_code=409, detail=f"job '{job_id}' is {job.state}; only failed or "
+                                                        "cancelled jobs can be retried")
+        live = store.live_retry(job.id)
+        if live is not None:
+            raise HTTPException(status_code=409, detail=f"job '{job_id}' is already being retried as "
+                                                        f"'{live.id}' ({live.state}); wait for it or cancel it first")
+        return _retry(job, store, settings, dispatcher, planner, fresh)
+
+
+def _retry(job: Job, store: Store, settings: Settings, dispatcher: Dispatcher | None, planner: Planner,
+           fresh: bool) -> JobPublic | JSONResponse:
+    """Insert the retry of failed or cancelled `job` (see `retry_job`)."""
     from server.schemas import ExperimentSpec
 
-    job = _get(store, job_id)
-    if job.state not in ("failed", "cancelled"):
-        raise HTTPException(status_code=409, detail=f"job '{job_id}' is {job.state}; only failed or "
-                                                    "cancelled jobs can be retried")
+    job_id = job.id
     if job.kind == "experiment":  # its children ended with it: plan them anew
         try:
             spec = ExperimentSpec.model_validate(job.spec)
