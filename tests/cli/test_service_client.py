@@ -179,6 +179,10 @@ def test_retry_of_a_cancelled_adapt_continues_from_its_checkpoint_unless_fresh(i
         new = json.loads(out.output)
         assert new["retry_of"] == job.id
         runs[tuple(flags)] = store.get_job(new["id"]).inputs or {}  # type: ignore[union-attr]
+        if not flags:  # one retry at a time: the second is refused while the first is queued
+            again = CliRunner().invoke(_app, ["retry", job.id, "--server", idle.url])
+            assert f"already being retried as '{new['id']}' (queued)" in str(again.exception)
+            store.request_cancel(new["id"])
     assert runs[()]["resume_from_job"] == job.id
     assert "resume_from_job" not in runs[("--fresh",)]
     store.dispose()

@@ -70,7 +70,10 @@ def test_the_service_tables_and_kinds_are_the_vocabulary() -> None:
 
 
 def _enum(schema: dict, model: str, field: str) -> list[str]:
-    return schema["components"]["schemas"][model]["properties"][field]["enum"]
+    """The names a field takes (of its non-null branch when it may be null)."""
+    prop = schema["components"]["schemas"][model]["properties"][field]
+    (names,) = [b["enum"] for b in prop.get("anyOf", [prop]) if "enum" in b]
+    return names
 
 
 def test_the_api_schema_enums_equal_the_vocabulary(client: TestClient) -> None:

@@ -104,6 +104,22 @@ def test_cancelling_a_queued_job_from_the_list_says_it_is_cancelled(idle: Any, p
     assert _errors(page) == []
 
 
+def test_a_second_click_on_retry_says_the_job_is_already_being_retried(idle: Any, page) -> None:
+    job_id = _evaluate_job(idle, seed=3)
+    httpx.post(f"{idle.url}/api/jobs/{job_id}/cancel", timeout=30)
+    page.goto(f"{idle.url}/#/jobs")
+    button = page.locator(f"#jobs-table tr[data-id='{job_id}'] button[data-action='retry']")
+    button.click()
+    page.wait_for_function("() => document.querySelector('#banner-text').textContent.includes('new job')")
+    retry = page.inner_text("#banner-text").rsplit(" ", 1)[-1]
+    button.click()
+    page.wait_for_function("() => document.querySelector('#banner-text').textContent.includes('already')")
+    assert page.inner_text("#banner-text").startswith(
+        f"retry failed: 409: job '{job_id}' is already being retried as '{retry}' (queued)")
+    listed = httpx.get(f"{idle.url}/api/jobs", timeout=30).json()["items"]
+    assert [j["id"] for j in listed if j.get("retry_of") == job_id] == [retry]
+
+
 def _series_geometry(page, group: str) -> dict:
     """The chart of metric group `group`: its plot box, markers, polyline points, y ticks."""
     return page.evaluate("""(group) => {
