@@ -9,16 +9,17 @@ API + dashboard under uvicorn. Ctrl-C (SIGINT) or SIGTERM stops all of it.
 from __future__ import annotations
 
 import logging
+import os
 import signal
 import sys
 import threading
 import time
-from typing import Any
+from typing import IO, Any
 
 from server.api.public import mlflow_public_url
 from server.settings import Settings
 
-__all__ = ["main", "run_stack"]
+__all__ = ["DataDirInUse", "PortInUse", "StackInUse", "hold_data_dir", "main", "run_stack"]
 
 _log = logging.getLogger("cenav.launch")
 
@@ -50,8 +51,47 @@ def _announce_when_up(server: Any, settings: Settings, viewer_up: bool) -> None:
               settings.data_dir.resolve())
 
 
-class PortInUse(RuntimeError):
+class StackInUse(RuntimeError):
+    """Something this stack needs is held by another (`cenav-cli up` exits 2, one line)."""
+
+
+class PortInUse(StackInUse):
     """A port the stack needs is taken (another `cenav-cli up`, most likely)."""
+
+
+class DataDirInUse(StackInUse):
+    """Another stack runs on this data folder."""
+
+
+LOCK_NAME = "up.lock"  # in the data folder: held (flock) by the stack that runs on it
+
+
+def hold_data_dir(settings: Settings) -> IO[str]:
+    """Take the data folder for this stack: an exclusive `flock` on `<data_dir>/up.lock`,
+    held until the process ends (the kernel drops it even on `kill -9`), which records the
+    holder's pid. Raises `DataDirInUse` naming that pid when another stack holds it.
+
+    Two stacks on one folder share its database and job folders: the second one's
+    dispatcher took the first one's running adapt for a lost job, and a second worker
+    resumed it from the checkpoint the first worker was still writing."""
+    import fcntl
+
+    settings.data_dir.mkdir(parents=True, exist_ok=True)
+    path = settings.data_dir / LOCK_NAME
+    fh = path.open("a+", encoding="utf-8")
+    try:
+        fcntl.flock(fh, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError:
+        fh.seek(0)
+        holder = fh.read().strip() or "unknown"
+        fh.close()
+        raise DataDirInUse(f"data folder {settings.data_dir.resolve()} is in use by another `cenav-cli up` "
+                           f"(pid {holder}); stop it, or set CENAV_DATA_DIR to another folder") from None
+    fh.seek(0)
+    fh.truncate()
+    fh.write(f"{os.getpid()}\n")
+    fh.flush()
+    return fh
 
 
 def check_ports(settings: Settings) -> None:
@@ -82,7 +122,7 @@ def run_stack(settings: Settings) -> None:
     from server.mlflow_server import start_mlflow_server, stop_process, wait_healthy
 
     check_ports(settings)
-    settings.data_dir.mkdir(parents=True, exist_ok=True)
+    lock = hold_data_dir(settings)  # noqa: F841 (held open until this process ends)
     mlflow_proc = None
     viewer = None
     try:
@@ -131,7 +171,7 @@ def main(argv: list[str] | None = None) -> int:
         run_stack(Settings())
     except KeyboardInterrupt:
         pass
-    except PortInUse as exc:
+    except StackInUse as exc:
         _log.error("error: %s", exc)
         return 2
     except RuntimeError as exc:

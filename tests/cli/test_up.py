@@ -134,3 +134,26 @@ def test_up_on_a_port_in_use_is_one_error_line_and_status_2_before_anything_star
     assert errors == [f"error: port {ports[taken]} on 127.0.0.1 ({taken}) is in use (Address already in use): "
                       f"is another `cenav-cli up` running? Stop it, or set {taken} to a free port"]
     assert not (tmp_path / "data").exists()  # nothing started, nothing written
+
+
+def test_up_on_a_data_folder_another_stack_holds_is_one_error_line_and_status_2(tmp_path: Path) -> None:
+    import fcntl
+
+    from server.launch import LOCK_NAME
+
+    ports = {name: free_port() for name in ("CENAV_PORT", "CENAV_MLFLOW_PORT", "CENAV_VIEWER_PORT")}
+    env = {k: v for k, v in os.environ.items() if k not in ("RAY_ADDRESS", "CENAV_RAY_ADDRESS", "CENAV_MLFLOW_URI")}
+    data = tmp_path / "data"
+    env.update({k: str(v) for k, v in ports.items()}, CENAV_DATA_DIR=str(data))
+    data.mkdir()
+    cli = Path(sys.executable).parent / "cenav-cli"
+    with (data / LOCK_NAME).open("w") as held:  # the first stack's lock, on other ports
+        fcntl.flock(held, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        held.write("4242\n")
+        held.flush()
+        proc = subprocess.run([str(cli), "up"], env=env, capture_output=True, text=True, timeout=120)
+    errors = [ln for ln in (proc.stdout + proc.stderr).splitlines() if ln.strip()]
+    assert proc.returncode == 2, errors
+    assert errors == [f"error: data folder {data.resolve()} is in use by another `cenav-cli up` (pid 4242); "
+                      "stop it, or set CENAV_DATA_DIR to another folder"]
+    assert sorted(p.name for p in data.iterdir()) == [LOCK_NAME]  # nothing started, nothing written
