@@ -97,8 +97,8 @@ def _from_files(folder: Path, table: str | None, fmt: str, claims: bool) -> None
 @results_app.command("export")
 def export(
     job_id: Annotated[str, typer.Argument(help="a succeeded evaluate job, or an adapt job with a succeeded evaluation")],
-    out: Annotated[Path, typer.Option("--out", help="the .json file to write, or a folder (then "
-                                                    "<method>-<robot>-seed<seed>-<job>.json in it)")],
+    out: Annotated[str, typer.Option("--out", help="the .json file to write, or a folder (then "
+                                                   "<method>-<robot>-seed<seed>-<job>.json in it)")],
     method: Annotated[str | None, typer.Option(help="the table row's method when the job does not tell it "
                                                     "(e.g. bc, dp)")] = None,
     server: ServerOpt = None, json_: JsonOpt = False,
@@ -109,16 +109,37 @@ def export(
 
     if method is not None and method not in METHODS:
         raise ConfigError(f"--method must be one of {vocab.choices(METHODS)}, got {method!r}")
+    as_file = _export_target(out)
     params = {"method": method} if method else {}
     data = _request("GET", server, f"/api/results/records/{job_id}", params=params)
     record = ResultRecord.from_json(data, f"{_base(server)} job {job_id}")
-    path = out if out.suffix == ".json" and not out.is_dir() else out / record_filename(record)
-    record.save(path)
+    path = Path(out) if as_file else Path(out) / record_filename(record)
+    try:
+        record.save(path)
+    except OSError as exc:
+        raise ConfigError(f"cannot write {path}: {exc.strerror or exc}") from None
     if json_:
         emit_json({"path": str(path), "record": record.to_json()})
     else:
         typer.echo(f"{path}: {record.method} on {record.config.robot}, mSR {record.msr:.3f}, "
                    f"mSPL {record.mspl:.3f}" + ("" if record.ett_h is None else f", ETT {record.ett_h:.2f} h"))
+
+
+def _export_target(out: str) -> bool:
+    """Whether `--out` names the file to write (True) or a folder to write into (False): a
+    name ending in .json that is not a folder is the file; an existing folder, or a new name
+    without a suffix, is a folder. An empty name, or a new one with another suffix (a typo
+    that would become a folder named like a file), is a ConfigError."""
+    if not out.strip():
+        raise ConfigError("--out is empty: give the .json file to write or a folder")
+    path = Path(out)
+    if path.is_dir():
+        return False
+    if path.suffix == ".json":
+        return True
+    if path.suffix:
+        raise ConfigError(f"--out {out}: a results file ends in .json; give a .json file or a folder")
+    return False
 
 
 # what a cell without a measured value shows, by the state of the job behind it

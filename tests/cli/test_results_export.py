@@ -17,6 +17,7 @@ import pytest
 from typer.testing import CliRunner
 
 from cenav.cli.main import _app
+from cenav.errors import ConfigError
 from cenav.results.record import ResultRecord
 
 
@@ -98,6 +99,14 @@ def test_a_finished_dwa_evaluation_exports_as_a_results_file(
 
     wrong = CliRunner().invoke(_app, ["results", "export", "nope", "--out", str(tmp_path / "x.json"), "--server", url])
     assert wrong.exit_code != 0 and "404" in str(wrong.exception)
+    (tmp_path / "a.json").write_text("{}")
+    for bad, said in (("", "--out is empty"),
+                      (str(tmp_path / "x.txt"), "a results file ends in .json"),
+                      (str(tmp_path / "a.json" / "b.json"), f"cannot write {tmp_path / 'a.json' / 'b.json'}: "),
+                      ("/proc/x.json", "cannot write /proc/x.json: ")):
+        refused = CliRunner().invoke(_app, ["results", "export", job["id"], "--out", bad, "--server", url])
+        assert isinstance(refused.exception, ConfigError) and said in str(refused.exception), refused.output
+    assert not (tmp_path / "x.txt").exists()  # a typo does not become a folder
 
     # an experiment with results_dir exports its finished rows once the dispatcher fills it
     from server.db.store import JobDraft
