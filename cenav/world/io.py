@@ -134,6 +134,8 @@ def world_document(path: str | Path, resolution: float | None = None) -> dict[st
         return {"extent": data["extent"], "boxes": data["boxes"]}
     if suffix not in (".png", ".npy"):
         raise ConfigError(f"world file {path}: expected .json, .png or .npy")
+    if not path.is_file():  # before asking for a resolution the file would not need
+        raise ConfigError(f"cannot read world file {path}: no such file")
     if resolution is None:
         raise ConfigError(f"world file {path}: an occupancy grid needs --resolution [m/cell]")
     occupied = _load_png(path) if suffix == ".png" else _load_npy(path)

@@ -68,3 +68,12 @@ def test_a_world_job_is_listed_as_its_world_not_the_default_suite() -> None:
                     "pairs": [{"start": [1, 1], "goal": [9, 7]}] * 3}}
     line = _job_line(job)
     assert "world=user world (3 pairs)" in line and "suite=" not in line
+
+
+def test_a_missing_grid_world_is_reported_missing_not_asked_for_a_resolution(tmp_path: Path) -> None:
+    pairs = tmp_path / "p.json"
+    pairs.write_text(json.dumps([{"start": [1, 1], "goal": [9, 7]}]))
+    missing = tmp_path / "world.png"
+    proc = _cli("submit", "eval", "--robot", "go2", "--world", str(missing), "--pairs", str(pairs),
+                "--server", "http://127.0.0.1:9")
+    assert proc.returncode == 2 and proc.stderr.strip() == f"error: cannot read world file {missing}: no such file"
