@@ -239,7 +239,9 @@ def get_profile(name_or_path: str | Path) -> RobotProfile:
     path = Path(key)
     if path.suffix.lower() in (".yaml", ".yml", ".json") or path.exists():
         return load_profile(path)
-    raise ConfigError(f"unknown robot '{key}'; known: {', '.join([*builtins, *user_profiles()])}")
+    raise ConfigError(f"unknown robot '{key}'; known: {', '.join([*builtins, *user_profiles()])}, or a profile "
+                      "file (.yaml/.json); a robot added to the service is known to its jobs only "
+                      "(`cenav-cli robots add FILE --local` stores it for these commands)")
 
 
 def resolve_profile(robot: str | Path | RobotProfile) -> RobotProfile | None:

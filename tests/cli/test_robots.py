@@ -67,7 +67,9 @@ def test_the_console_script_prints_one_line_and_exits_2_on_an_unknown_robot() ->
     )
     assert proc.returncode == 2
     assert proc.stderr.strip().splitlines() == [
-        "error: unknown robot 'xyz'; known: go2, spot, magicdog, h1, hummingbird"
+        "error: unknown robot 'xyz'; known: go2, spot, magicdog, h1, hummingbird, or a profile file "
+        "(.yaml/.json); a robot added to the service is known to its jobs only (`cenav-cli robots add FILE "
+        "--local` stores it for these commands)"
     ]
 
 
