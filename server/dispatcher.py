@@ -108,17 +108,18 @@ def checkpoint_path(jobs_dir: Path, job_id: str) -> Path:
     return Path(jobs_dir) / job_id / "out" / "checkpoints" / "last.pt"
 
 
-def note_in_job_log(jobs_dir: Path, job_id: str, text: str) -> None:
-    """Append one line, `<UTC time> WARNING server.dispatcher: <text>`, to the job's log
+def note_in_job_log(jobs_dir: Path, job_id: str, text: str, level: str = "WARNING") -> None:
+    """Append one line, `<UTC time> <level> server.dispatcher: <text>`, to the job's log
     (`<jobs_dir>/<id>/job.log`, the file `cenav-cli logs` and the job page show): what the
     dispatcher decided about a job (killed after a cancel, worker lost, requeued, failed on a
-    dependency) is read where the worker's own lines are, not only in the job's message."""
+    dependency; an experiment's progress and its table, which no worker logs) is read where
+    the worker's own lines are, not only in the job's message."""
     path = Path(jobs_dir) / job_id / "job.log"
     stamp = dt.datetime.now(dt.UTC).strftime("%Y-%m-%d %H:%M:%S,%f")[:-3]
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
         with path.open("a", encoding="utf-8") as fh:  # O_APPEND: whole lines beside a live worker's
-            fh.write(f"{stamp} WARNING server.dispatcher: {text}\n")
+            fh.write(f"{stamp} {level} server.dispatcher: {text}\n")
     except OSError as exc:
         _log.warning("job %s: could not write to its log: %s", job_id, exc)
 
@@ -390,8 +391,12 @@ class Dispatcher:
         exported = export_results(self.store, self.jobs_dir, job, self.tracking_uri)  # spec.results_dir
         if exported is not None:
             result["results"] = exported
-        self.store.finish(job.id, state, error=error, result=result, message="table filled")
-        _log.info("experiment %s %s (table filled)", job.id, state)
+        message = "table partly filled" if failed else "table filled"
+        self.store.finish(job.id, state, error=error, result=result, message=message)
+        written = f"; results files: {', '.join(exported['files'])}" if exported and exported.get("files") else ""
+        note_in_job_log(self.jobs_dir, job.id, f"{message} ({state}){f': {error}' if error else ''}{written}",
+                        "WARNING" if failed else "INFO")
+        _log.info("experiment %s %s (%s)", job.id, state, message)
 
     def _dispatch(self, active: list[Job]) -> None:
         busy = len(self._tracked)
@@ -411,8 +416,14 @@ class Dispatcher:
                     continue
                 ended, running = sum(s in FINAL_STATES for s in states), states.count("running")
                 message = f"{ended} of {len(states)} runs ended, {running} running"
-                if message != job.message:  # once per change: each write is an event
-                    self.store.set_progress(job.id, ended / len(states), message, states=("queued",))
+                # progress: the mean of its runs' (an ended run counts 1)
+                fraction = sum(1.0 if s in FINAL_STATES else float(deps[d].progress or 0.0) if d in deps else 0.0
+                               for d, s in zip(job.depends_on, states, strict=True)) / len(states)
+                if message != job.message or abs(fraction - float(job.progress or 0.0)) >= 0.01:
+                    # once per change of a percent or of the message: each write is an event
+                    self.store.set_progress(job.id, fraction, message, states=("queued",))
+                if message != job.message:
+                    note_in_job_log(self.jobs_dir, job.id, message, "INFO")
                 continue
             bad = [(d, s) for d, s in zip(job.depends_on, states, strict=True)
                    if s in ("failed", "cancelled", "missing")]

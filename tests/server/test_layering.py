@@ -8,6 +8,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
+
 from server.db.session import upgrade_schema
 from server.db.store import JobDraft, Store
 from server.dispatcher import Dispatcher
@@ -73,10 +75,18 @@ def test_the_dispatcher_fills_an_experiment_table_itself_once_its_children_are_f
     waiting = store.get_job(exp.id)
     assert waiting is not None and waiting.state == "queued"
     assert (waiting.progress, waiting.message) == (0.5, "1 of 2 runs ended, 1 running")  # what it waits on
+    store.set_progress(bad.id, 0.4, "halfway there")
+    dispatcher.tick()
+    assert store.get_job(exp.id).progress == pytest.approx(0.7)  # type: ignore[union-attr]  # (1 + 0.4) / 2
     store.finish(bad.id, "failed", error="boom")
     dispatcher.tick()
     done = store.get_job(exp.id)
     assert done is not None and done.state == "failed" and "j-bad" in (done.error or "")
+    assert done.message == "table partly filled"
+    log = (tmp_path / "jobs" / exp.id / "job.log").read_text().splitlines()  # what `cenav-cli logs` shows
+    assert [ln.split(" server.dispatcher: ")[1] for ln in log] == [
+        "1 of 2 runs ended, 1 running",
+        "table partly filled (failed): child jobs did not succeed: j-bad; table partly filled"]
     table = done.result["table"]
     cells = {r["method"]: r["cells"]["msr"]["value"] for r in table["rows"]}
     assert cells == {"DWA": 0.5, "BC": None}
