@@ -363,6 +363,20 @@ class LogLines(BaseModel):
     lines: list[str]
 
 
+class HistoryEntry(BaseModel):
+    """One change of a job: `state` (queued, running, ...; "resumed" when a worker continued
+    it from a checkpoint) at `at`, and why, where the change says (a requeue's reason, a
+    failure's error, a cancel request, the iteration resumed at)."""
+
+    state: str
+    at: dt.datetime
+    detail: str | None = None
+
+
+class JobHistory(BaseModel):
+    items: list[HistoryEntry]
+
+
 class MetricPoint(BaseModel):
     step: int
     value: float

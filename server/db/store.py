@@ -323,6 +323,14 @@ class Store:
                 q = q.where(JobEvent.job_id == job_id)
             return list(s.scalars(q.order_by(JobEvent.id).limit(limit)))
 
+    def state_history(self, job_id: str, limit: int = 1000) -> list[JobEvent]:
+        """The job's state changes and resumes ("state" and "resumed" events), oldest first:
+        a suspension, a requeue after a lost worker and a cancel request appear, which the
+        job row's three timestamps cannot show."""
+        with self.session() as s:
+            q = select(JobEvent).where(JobEvent.job_id == job_id, JobEvent.type.in_(["state", "resumed"]))
+            return list(s.scalars(q.order_by(JobEvent.id).limit(limit)))
+
     # ---- robots -----------------------------------------------------------------------
     def add_robot(self, name: str, document: dict[str, Any]) -> bool:
         """Store (or replace) a validated user robot profile document; its tracking error

@@ -120,6 +120,26 @@ def test_a_second_click_on_retry_says_the_job_is_already_being_retried(idle: Any
     assert [j["id"] for j in listed if j.get("retry_of") == job_id] == [retry]
 
 
+def test_the_state_history_shows_a_suspension_and_the_resume(idle: Any, page) -> None:
+    job_id = _evaluate_job(idle, seed=4)
+    store = _store(idle)
+    store.mark_dispatched(job_id, "actor-1")
+    store.mark_running(job_id, None)
+    store.requeue(job_id, "suspended at iteration 29; back in the queue")  # the service stopped
+    store.add_event(job_id, "resumed", {"iteration": 29})
+    store.mark_dispatched(job_id, "actor-2")
+    store.mark_running(job_id, None)
+    store.finish(job_id, "succeeded")
+    store.dispose()
+    page.goto(f"{idle.url}/#/jobs/{job_id}")
+    page.wait_for_selector("#job-history .state-succeeded")
+    items = page.locator("#job-history li").all_inner_texts()
+    states = [re.split(r"\s", t.strip(), maxsplit=1)[0] for t in items]
+    assert states == ["queued", "running", "queued", "resumed", "running", "succeeded"], items
+    assert items[2].endswith("— suspended at iteration 29; back in the queue") and items[3].endswith("— at iteration 29")
+    assert _errors(page) == []
+
+
 def _series_geometry(page, group: str) -> dict:
     """The chart of metric group `group`: its plot box, markers, polyline points, y ticks."""
     return page.evaluate("""(group) => {

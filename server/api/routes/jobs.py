@@ -21,7 +21,16 @@ from server.db.models import FINAL_STATES, Job
 from server.db.store import JobDraft, Store, new_id
 from server.dispatcher import Dispatcher, checkpoint_path
 from server.planning import Planner, RefusedError
-from server.schemas import ArtifactList, JobCreate, JobList, JobPublic, LogLines, MetricHistory
+from server.schemas import (
+    ArtifactList,
+    HistoryEntry,
+    JobCreate,
+    JobHistory,
+    JobList,
+    JobPublic,
+    LogLines,
+    MetricHistory,
+)
 from server.settings import Settings
 
 router = APIRouter(prefix="/api/jobs", tags=["jobs"])
@@ -234,6 +243,23 @@ def job_logs(job_id: str, store: StoreDep, settings: SettingsDep,
 
 def _sse(event: str, data: object) -> str:
     return f"event: {event}\ndata: {json.dumps(data, default=str)}\n\n"
+
+
+@router.get("/{job_id}/history", response_model=JobHistory, responses={404: {"description": "no such job"}})
+def job_history(job_id: str, store: StoreDep) -> JobHistory:
+    """The job's state changes, oldest first, with suspensions, requeues, resumes and cancel
+    requests (the job page's state history)."""
+    _get(store, job_id)
+    items = []
+    for e in store.state_history(job_id):
+        d = e.data or {}
+        if e.type == "resumed":
+            state, detail = "resumed", (f"at iteration {d['iteration']}" if "iteration" in d else None)
+        else:
+            state = str(d.get("state", "?"))
+            detail = d.get("reason") or d.get("error") or ("cancel requested" if d.get("cancel_requested") else None)
+        items.append(HistoryEntry(state=state, at=e.created_at, detail=detail))
+    return JobHistory(items=items)
 
 
 @router.get("/{job_id}/events", responses={200: {"content": {"text/event-stream": {}}},

@@ -106,6 +106,7 @@ export const api = {
   retry: (id) => request(`/jobs/${encodeURIComponent(id)}/retry`, { method: "POST" }),
   logs: (id, tail = 200) => request(`/jobs/${encodeURIComponent(id)}/logs${query({ tail })}`),
   metrics: (id) => request(`/jobs/${encodeURIComponent(id)}/metrics`),
+  history: (id) => request(`/jobs/${encodeURIComponent(id)}/history`),
   artifacts: (id) => request(`/jobs/${encodeURIComponent(id)}/artifacts`),
   artifactUrl: (id, path) =>
     `${BASE}/jobs/${encodeURIComponent(id)}/artifacts/${path.split("/").map(encodeURIComponent).join("/")}`,

@@ -83,12 +83,29 @@ export async function renderJob(root, id, ctx) {
   const artifacts = h("ul", { class: "artifacts", id: "job-artifacts" });
   let metrics = {};
   let job = null;
-  const seenStates = [];
+  let historyState = null; // the job state the history was last loaded at
+  let historyShown = "";
 
-  const addHistory = (state, when) => {
-    if (seenStates.includes(state)) return;
-    seenStates.push(state);
-    history.appendChild(h("li", {}, stateBadge(state), " ", when ? new Date(parseTime(when)).toLocaleString() : "now"));
+  // The state history from GET /jobs/ID/history: every change, a suspension, a requeue, a
+  // resume and a cancel request included (the job's three timestamps hid them); those
+  // timestamps only when the history cannot be read.
+  const loadHistory = async (j) => {
+    let items;
+    try {
+      items = (await api.history(id)).items || [];
+    } catch {
+      items = [{ state: "queued", at: j.created_at }];
+      if (j.started_at) items.push({ state: "running", at: j.started_at });
+      if (isFinal(j)) items.push({ state: j.state, at: j.finished_at });
+    }
+    const key = JSON.stringify(items);
+    if (key === historyShown) return;
+    historyShown = key;
+    clear(history);
+    for (const it of items) {
+      history.appendChild(h("li", {}, stateBadge(it.state), " ", it.at ? new Date(parseTime(it.at)).toLocaleString() : "now",
+        it.detail ? h("span", { class: "muted" }, ` — ${it.detail}`) : null));
+    }
   };
 
   const renderHeader = (j) => {
@@ -120,9 +137,10 @@ export async function renderJob(root, id, ctx) {
       ...(j.error ? [h("pre", { class: "error-box", role: "alert" }, j.error)] : []),
     );
     specBox.textContent = JSON.stringify(j.spec, null, 2);
-    addHistory("queued", j.created_at);
-    if (j.started_at) addHistory("running", j.started_at);
-    if (isFinal(j)) addHistory(j.state, j.finished_at);
+    if (j.state !== historyState) { // each change of state, and the first render
+      historyState = j.state;
+      loadHistory(j);
+    }
   };
 
   const appendLog = (lines) => {
