@@ -79,6 +79,7 @@ class EvalRequest:
     pairs: str | None = None
     engine: str = "fast"
     pairs_per_level: int | None = None
+    resolution: float | None = None
     workers: int | None = None
     profile: str | None = None
 
@@ -132,6 +133,8 @@ class EvalReport:
             robot without an axis shows [0, 0] there), or None.
         engine: "fast" or "mujoco" (cenav.eval.mujoco_runner).
         pairs_per_level: N when the suite was cut to its first N pairs per level, else None.
+        resolution: metres per cell of a user's occupancy-grid world, else None
+            (`cenav.viz.run_report` rebuilds the world from it).
     """
 
     suite: str
@@ -154,6 +157,7 @@ class EvalReport:
     achieved_velocity: dict[str, list[float]] | None = None
     engine: str = "fast"
     pairs_per_level: int | None = None
+    resolution: float | None = None
 
     def to_json(self) -> dict[str, object]:
         """Summary and per-episode table (no trajectories) as a JSON-serialisable dict."""
@@ -174,6 +178,7 @@ class EvalReport:
             "suite_version": self.suite_version,
             "suite_checksum": self.suite_checksum,
             "pairs_per_level": self.pairs_per_level,
+            **({"resolution": self.resolution} if self.resolution is not None else {}),
             "engine": self.engine,
             "robot": self.robot,
             "policy": self.policy,
@@ -441,6 +446,8 @@ def run_evaluation(request: EvalRequest, out_dir: Path, reporter: Reporter | Non
         )
         if request.pairs_per_level is not None:
             report = replace(report, pairs_per_level=request.pairs_per_level)
+    if request.world is not None and request.resolution is not None:  # a grid world: the viewer rebuilds it
+        report = replace(report, resolution=float(request.resolution))
     for path in report.save(Path(out_dir)):
         reporter.artifact(path, "report" if path.suffix == ".json" else "rollouts")
     return report

@@ -14,7 +14,9 @@ On disk a run folder holds `trajectories.npz` (written by the evaluation next to
 
 The evaluation's own format (`cenav.eval.runner.EvalReport.save`) is read too:
 `trajectories (N, T+1, 3) float16, steps, outcome, level` beside a `report.json` naming the
-suite; worlds and goals then come from `cenav.eval.suite.get_suite(report["suite"])`.
+suite; worlds and goals then come from that suite (`cenav.viz.run_report.report_suite`: a
+built-in suite by name and version, or a user world's suite rebuilt from the world and pairs
+files in the run folder).
 """
 
 from __future__ import annotations
@@ -72,6 +74,13 @@ class RolloutSet:
         idx = np.arange(self.num_episodes) if episodes is None else np.asarray(episodes)
         t = np.minimum(step, np.maximum(self.lengths[idx] - 1, 0))
         return self.poses[idx, t]
+
+    def path_xy(self, episodes: np.ndarray | None = None) -> np.ndarray:
+        """Floor points (M, 2) [m] of the chosen episodes (all when None): every valid pose
+        (step < length) and each goal, e.g. to frame them with the camera."""
+        idx = np.arange(self.num_episodes) if episodes is None else np.asarray(episodes, np.int64).reshape(-1)
+        valid = np.arange(self.num_steps) < self.lengths[idx, None]  # (E, T)
+        return np.concatenate([self.poses[idx][valid][:, :2], self.goals[idx]]).astype(np.float32)
 
     def select(self, mask: np.ndarray) -> RolloutSet:
         """Episodes where `mask` (N,) is true (the worlds are kept whole)."""
@@ -133,16 +142,15 @@ def load_rollouts(folder: Path | str) -> RolloutSet:
 
 
 def _load_eval_report(path: Path, arrays: dict[str, np.ndarray]) -> RolloutSet:
-    """Rollouts saved by `EvalReport.save`: worlds and goals from the suite in report.json."""
-    import json
+    """Rollouts saved by `EvalReport.save`: worlds and goals of the suite that report.json
+    records (`cenav.viz.run_report.report_suite`: a built-in suite, or a user world's suite
+    rebuilt from the files beside it)."""
+    from cenav.viz.run_report import read_report, report_suite
 
-    from cenav.eval.suite import get_suite
-
-    report = path.parent / "report.json"
-    if not report.is_file():
-        raise ConfigError(f"{path}: evaluation trajectories without report.json")
-    suite = get_suite(str(json.loads(report.read_text())["suite"]))
+    suite = report_suite(path.parent, read_report(path.parent))
     level = arrays["level"].astype(np.int64)
+    if len(level) > suite.num_pairs:
+        raise ConfigError(f"{path}: {len(level)} episodes, but suite '{suite.name}' has {suite.num_pairs} pairs")
     return RolloutSet(
         world=suite.world(),
         poses=arrays["trajectories"].astype(np.float32),

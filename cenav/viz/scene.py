@@ -24,6 +24,7 @@ __all__ = [
     "robot_instances",
     "trajectory_segments",
     "unit_box_mesh",
+    "view_bounds",
     "yaw_quaternions",
 ]
 
@@ -153,6 +154,17 @@ def ray_segments(pose: np.ndarray, scan: np.ndarray, z: float = 0.15) -> np.ndar
     start = np.tile(np.array([[x, y, z]], np.float32), (len(d), 1))
     end = np.stack([x + d * np.cos(a), y + d * np.sin(a), np.full(len(d), z, np.float32)], axis=1)
     return np.stack([start, end], axis=1)
+
+
+def view_bounds(xy: np.ndarray, margin: float, height: float) -> tuple[np.ndarray, np.ndarray]:
+    """Box (lo, hi), each (3,) [m], that frames the floor points `xy` (M, 2) [m]:
+    lo = (min x - margin, min y - margin, 0), hi = (max x + margin, max y + margin, height)."""
+    xy = np.asarray(xy, np.float64).reshape(-1, 2)
+    if not len(xy):
+        xy = np.zeros((1, 2))
+    lo = np.append(xy.min(0) - margin, 0.0)
+    hi = np.append(xy.max(0) + margin, height)
+    return lo, hi
 
 
 def add_world(

@@ -8,7 +8,6 @@ only updates the robots' batched transforms and the selected robot's rays per fr
 
 from __future__ import annotations
 
-import json
 import logging
 import math
 import threading
@@ -40,6 +39,7 @@ from cenav.viz.decision_point import (
     velocity_panel_origins,
 )
 from cenav.viz.rollouts import RolloutSet, find_runs, load_rollouts
+from cenav.viz.run_report import run_robot_name
 from cenav.viz.scene import (
     SceneStyle,
     add_world,
@@ -48,6 +48,7 @@ from cenav.viz.scene import (
     robot_instances,
     trajectory_segments,
     unit_box_mesh,
+    view_bounds,
 )
 from cenav.world.world import World
 
@@ -57,6 +58,9 @@ _log = logging.getLogger("cenav.viz")
 
 CLUSTER_COLORS = np.array([[37, 99, 235], [219, 39, 119]], dtype=np.uint8)  # left blue, right magenta
 RAY_COLOR = (250, 204, 21)
+WORLD_MARGIN = 0.5  # [m] around the world (and every path in it) when a run or world is shown
+EPISODE_MARGIN = 1.0  # [m] around the selected episode's path and goal when it is picked
+NO_LEVEL = "(none)"  # the level / world list when no run is loaded
 
 
 @dataclass(frozen=True)
@@ -111,6 +115,7 @@ class Viewer:
         self._experts: dict[str, Any] = {}
         self._decision: DecisionPoint | None = None
         self.decision_camera: tuple[np.ndarray, np.ndarray] | None = None  # (position, look_at) [m]
+        self.camera: tuple[np.ndarray, np.ndarray] | None = None  # last framing of any view, (position, look_at) [m]
         self._place: list[np.ndarray] = []
         self._build_gui()
         self._thread = threading.Thread(target=self._play_loop, name="cenav-viewer-play", daemon=True)
@@ -199,6 +204,7 @@ class Viewer:
                 f"{counts[2]} collision, {counts[3]} timeout"
             )
             self._render_step(0)
+            self._frame_world()
 
     def show_decision_point(self, expert: str | Any | None = None) -> DecisionPoint:
         """Run and show the decision-point experiment (Fig. 4) with an expert (a name of
@@ -264,7 +270,7 @@ class Viewer:
         self._run.on_update(lambda _: self._on_run())
         self._refresh.on_click(lambda _: self._on_refresh())
         self._level.on_update(lambda _: self._on_level())
-        self._episode.on_update(lambda _: self._render_step(int(self._step.value)))
+        self._episode.on_update(lambda _: self._on_episode())
         self._step.on_update(lambda _: self._render_step(int(self._step.value)))
         self._play.on_click(lambda _: self._toggle_play())
         self._dp_run.on_click(lambda _: self._safe(lambda: self.show_decision_point(self._expert.value)))
@@ -282,11 +288,13 @@ class Viewer:
         return list(find_runs(self.config.runs_root))
 
     def _expert_sources(self) -> dict[str, Any]:
-        """The shipped General Experts (ge-velflow first), configured experts, and the
-        `expert.pt` checkpoints found below `runs_root`."""
+        """The shipped General Experts but regression (velflow first: the paper's expert, the
+        dropdown's default), the `expert.pt` checkpoints found below `runs_root`, and the
+        configured experts."""
         from cenav.models.shipped import shipped_experts
 
-        found: dict[str, Any] = {e.name: e.path for e in shipped_experts() if e.kind != "regression"}
+        shipped = sorted((e for e in shipped_experts() if e.kind != "regression"), key=lambda e: e.kind != "velflow")
+        found: dict[str, Any] = {e.name: e.path for e in shipped}  # sorted is stable: manifest order after velflow
         root = self.config.runs_root
         if root is not None and Path(root).is_dir():
             for p in sorted(Path(root).rglob("expert.pt")):
@@ -304,16 +312,13 @@ class Viewer:
             return
         try:
             rs = load_rollouts(runs[name])
-        except ConfigError as err:
+            robot = run_robot_name(runs[name])
+        except Exception as err:  # any failed load: the panel shows why, beside an empty scene
+            if not isinstance(err, ConfigError):
+                _log.exception("loading run %s failed", name)
+            self._clear_rollouts()
             self._info.content = f"error: {err}"
             return
-        report = runs[name] / "report.json"
-        robot = ""
-        if report.is_file():
-            try:
-                robot = str(json.loads(report.read_text()).get("robot", ""))
-            except (OSError, ValueError):
-                robot = ""
         worlds = sorted({int(w) for w in rs.world_idx})
         levels = {int(w): int(lv) for w, lv in zip(rs.world_idx, rs.levels, strict=True)}
         self._level.options = [f"{w}" if not levels.get(w) else f"{w} (N_o={levels[w]})" for w in worlds]
@@ -321,12 +326,61 @@ class Viewer:
         if robot:
             self._info.content = f"robot **{robot}** — " + self._info.content
 
+    def _clear_rollouts(self) -> None:
+        """Empty scene and level list: nothing of a previous run stays beside a load error."""
+        with self._lock:
+            self._playing.clear()
+            self._rollouts = None
+            self._episodes = np.zeros(0, np.int64)
+            self._clear("/rollout", "/decision", "/world", "/place")
+            self._level.options = [NO_LEVEL]
+            self._step.value = 0
+            self._episode.value = 0
+
     def _on_level(self) -> None:
-        if self._rollouts is None:
+        if self._rollouts is None or self._level.value == NO_LEVEL:
             return
         w = int(str(self._level.value).split()[0])
         if w != self._world_index and w in set(self._rollouts.world_idx.tolist()):
             self.show_rollouts(self._rollouts, w)
+
+    def _on_episode(self) -> None:
+        """A picked episode: draw its robot's rays and frame its path."""
+        self._render_step(int(self._step.value))
+        self._frame_episode()
+
+    def _frame_world(self) -> None:
+        """Frame the shown world: its extent [0, e_x] x [0, e_y] and every shown path and goal,
+        WORLD_MARGIN around them."""
+        with self._lock:
+            rs = self._rollouts
+            if rs is None:
+                return
+            ex, ey = (float(v) for v in rs.world.extent[self._world_index])
+            xy = np.concatenate([np.array([[0.0, 0.0], [ex, ey]], np.float32), rs.path_xy(self._episodes)])
+            self._point_camera(*view_bounds(xy, WORLD_MARGIN, self.config.style.obstacle_height))
+
+    def _frame_episode(self) -> None:
+        """Frame the selected episode: its path and goal, EPISODE_MARGIN around them."""
+        with self._lock:
+            rs, ep = self._rollouts, self._episodes
+            if rs is None or not len(ep):
+                return
+            sel = ep[int(np.clip(self._episode.value, 0, len(ep) - 1))]
+            self._point_camera(*view_bounds(rs.path_xy(np.array([sel])), EPISODE_MARGIN,
+                                            self.config.style.obstacle_height))
+
+    def _point_camera(self, lo: np.ndarray, hi: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Point the initial camera and every open client's at the box [lo, hi] (3,) [m]
+        (`frame_camera`); returns (position, look_at)."""
+        position, look_at = frame_camera(lo, hi, self.server.initial_camera.fov)
+        self.camera = (position, look_at)
+        self.server.initial_camera.look_at = look_at
+        self.server.initial_camera.position = position
+        for client in self.server.get_clients().values():
+            client.camera.look_at = look_at
+            client.camera.position = position
+        return position, look_at
 
     def _toggle_play(self) -> None:
         if self._playing.is_set():
@@ -406,13 +460,7 @@ class Viewer:
         boxes = [(np.zeros(3), np.array([ex, ey, 1.0]))] + [panel_bounds(o, limits) for o in origins]
         lo = np.min([b[0] for b in boxes], axis=0)
         hi = np.max([b[1] for b in boxes], axis=0)
-        position, look_at = frame_camera(lo, hi, self.server.initial_camera.fov)
-        self.decision_camera = (position, look_at)
-        self.server.initial_camera.look_at = look_at
-        self.server.initial_camera.position = position
-        for client in self.server.get_clients().values():
-            client.camera.look_at = look_at
-            client.camera.position = position
+        self.decision_camera = self._point_camera(lo, hi)
 
     def _add_velocity_cloud(self, name: str, v: np.ndarray, labels: np.ndarray, origin: np.ndarray, title: str,
                             limits: np.ndarray | None = None) -> None:

@@ -47,3 +47,13 @@ def test_missing_or_incomplete_rollouts_raise_config_error(tmp_path: Path) -> No
     np.savez(tmp_path / "trajectories.npz", poses=np.zeros((1, 2, 3)))
     with pytest.raises(ConfigError, match="lengths"):
         load_rollouts(tmp_path)
+
+
+def test_path_points_are_the_valid_poses_and_the_goals_of_the_chosen_episodes() -> None:
+    rs = make_rollouts()  # lengths 3, 4, 5, 6, 7
+    xy = rs.path_xy(np.array([0, 2]))
+    assert xy.shape == (3 + 5 + 2, 2)
+    np.testing.assert_allclose(xy[:3], rs.poses[0, :3, :2])
+    np.testing.assert_allclose(xy[3:8], rs.poses[2, :5, :2])
+    np.testing.assert_allclose(xy[8:], rs.goals[[0, 2]])
+    assert rs.path_xy().shape == (int(rs.lengths.sum()) + 5, 2)

@@ -67,3 +67,11 @@ def test_outcomes_are_coloured_green_red_orange() -> None:
     c = outcome_colors(np.array([Outcome.SUCCESS, Outcome.COLLISION, Outcome.TIMEOUT]))
     assert c[0][1] > c[0][0] and c[1][0] > c[1][1] and c[2][0] > c[2][2]
     assert yaw_quaternions(np.zeros(2)).tolist() == [[1, 0, 0, 0], [1, 0, 0, 0]]
+
+
+def test_view_bounds_grow_the_points_bounding_box_by_the_margin() -> None:
+    from cenav.viz.scene import view_bounds
+
+    lo, hi = view_bounds(np.array([[1.0, 2.0], [4.0, -1.0], [3.0, 5.0]]), margin=0.5, height=0.8)
+    np.testing.assert_allclose(lo, [0.5, -1.5, 0.0])
+    np.testing.assert_allclose(hi, [4.5, 5.5, 0.8])

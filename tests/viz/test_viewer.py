@@ -125,3 +125,73 @@ def test_placing_a_robot_shows_its_v_ref_distribution(viewer) -> None:
     v = viewer.show_v_ref_at(np.array([5.0, 5.0]), 0.0, samples=200)
     assert v.shape == (200, 3)
     assert "/place/v_ref/points" in viewer.node_names()
+
+
+def in_view(points: np.ndarray, camera: tuple[np.ndarray, np.ndarray], fov: float) -> bool:
+    """Every point (M, 3) inside the camera's view cone of half-angle fov / 2."""
+    position, look_at = camera
+    axis = (look_at - position) / np.linalg.norm(look_at - position)
+    rays = np.asarray(points, np.float64) - position
+    cos = rays @ axis / np.linalg.norm(rays, axis=1)
+    return bool((np.arccos(np.clip(cos, -1.0, 1.0)) < fov / 2).all())
+
+
+def on_floor(xy: np.ndarray) -> np.ndarray:
+    return np.concatenate([xy, np.zeros((len(xy), 1))], axis=1)
+
+
+def initial_camera(viewer) -> tuple[np.ndarray, np.ndarray]:
+    """(position, look_at) [m] of the camera a browser opening the viewer gets."""
+    camera = viewer.server.initial_camera
+    return np.asarray(camera.position, np.float64), np.asarray(camera.look_at, np.float64)
+
+
+def test_showing_a_run_frames_its_world_and_picking_an_episode_frames_its_path(viewer) -> None:
+    rs = big_rollouts()
+    viewer.show_rollouts(rs)
+    fov = viewer.server.initial_camera.fov
+    world = initial_camera(viewer)
+    ex, ey = (float(v) for v in rs.world.extent[0])
+    corners = on_floor(np.array([[0, 0], [ex, 0], [0, ey], [ex, ey]], np.float64))
+    paths = on_floor(rs.poses[:, :, :2].reshape(-1, 2))  # every step is valid in big_rollouts
+    assert in_view(np.concatenate([corners, paths, on_floor(rs.goals)]), world, fov)
+    viewer._episode.value = 7
+    episode = initial_camera(viewer)
+    assert in_view(on_floor(np.concatenate([rs.poses[7, :, :2], rs.goals[7:8]])), episode, fov)
+    assert np.linalg.norm(episode[0] - episode[1]) < np.linalg.norm(world[0] - world[1])  # closer in
+    assert abs(episode[1][1] - rs.poses[7, 0, 1]) < 1e-3  # centred on that robot's path
+    np.testing.assert_allclose(viewer.camera[0], episode[0])
+
+
+def test_a_failed_load_clears_the_previous_run_and_its_level_list(viewer, tmp_path: Path) -> None:
+    viewer.open_run("job-7")
+    assert "/rollout/paths" in viewer.node_names() and "/world/obstacles" in viewer.node_names()
+    broken = tmp_path / "runs" / "job-8"
+    broken.mkdir()
+    np.savez(broken / "trajectories.npz", trajectories=np.zeros((1, 2, 3), np.float16), steps=np.ones(1),
+             outcome=np.ones(1, np.int8), level=np.zeros(1, np.int64))
+    (broken / "report.json").write_text('{"suite": "user:world.json", "robot": "go2"}')  # its world file is missing
+    assert viewer.open_run("job-8") == "job-8"
+    assert viewer._info.content.startswith("error: ") and "world.json" in viewer._info.content
+    assert not [n for n in viewer.node_names() if n.startswith(("/rollout", "/world"))]
+    assert viewer._level.options == ("(none)",) and viewer._rollouts is None
+    viewer._level.value = "(none)"  # picking it changes nothing
+    viewer._render_step(3)
+
+
+def test_the_decision_point_expert_defaults_to_ge_velflow(viewer) -> None:
+    sources = list(viewer._expert_sources())
+    assert sources[:2] == ["ge-velflow", "ge-diffusion"] and "ge-regression" not in sources
+    assert viewer._expert.value == "ge-velflow"
+
+
+def test_a_user_world_run_opens_with_its_world_and_its_robot_by_name(free_port: int, user_world_run: Path) -> None:
+    jobs = user_world_run.parent.parent
+    v = start_viewer(port=free_port, config=ViewerConfig(runs_root=jobs))
+    try:
+        assert v.open_run("j-user") == "j-user/out"
+        assert v._info.content.startswith("robot **myjson** — **2 episodes** in world 0")
+        assert {"/rollout/paths", "/rollout/robots", "/world/obstacles"} <= set(v.node_names())
+        assert v._level.options == ("0 (N_o=1)",)
+    finally:
+        v.stop()
