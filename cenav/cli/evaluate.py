@@ -18,7 +18,7 @@ from rich.table import Table
 
 from cenav import vocabulary as vocab
 from cenav.cli.checks import check_device, check_seed
-from cenav.cli.output import emit_json
+from cenav.cli.output import emit_json, table_console
 from cenav.errors import ConfigError
 from cenav.reporting import NullReporter
 
@@ -116,7 +116,7 @@ def evaluate_command(
             data["out"] = str(out)
         emit_json(data)
         return
-    console = Console()
+    console = table_console()
     console.print(_table(report))
     console.print(
         f"mSR {report.metrics['msr']:.4f}  mSPL {report.metrics['mspl']:.4f}  "

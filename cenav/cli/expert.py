@@ -12,7 +12,7 @@ import typer
 from cenav import vocabulary as vocab
 from cenav.cli.bench import bench_app
 from cenav.cli.checks import check_device, check_seed
-from cenav.cli.output import emit_json
+from cenav.cli.output import emit_json, table_console
 from cenav.cli.progress import ProgressReporter
 from cenav.errors import ConfigError
 from cenav.vocabulary import EXPERT_KINDS
@@ -267,7 +267,6 @@ def experts_cmd(
 ) -> None:
     """The shipped General Experts (checksum checked) and the trained experts the GE-only
     policy names find ($CENAV_EXPERTS/<kind>.pt)."""
-    from rich.console import Console
     from rich.table import Table
 
     from cenav.models.policy import default_expert_path
@@ -300,7 +299,7 @@ def experts_cmd(
         ok = "" if r["checksum_ok"] is None else ("ok" if r["checksum_ok"] else "MISMATCH")
         pairs = f"{r['dataset_pairs'] / 1e6:.1f} M" if r["dataset_pairs"] else ""
         table.add_row(r["name"], r["source"], loss, pairs, str(r["train_steps"] or ""), ok)
-    Console().print(table)
+    table_console().print(table)
     for r in rows:  # the files, below the table (a path would squeeze its columns)
         typer.echo(f"  {r['name']}: {_short_path(r['path'])}")
     if not rows:

@@ -4,12 +4,31 @@ from __future__ import annotations
 
 import json
 import math
+import os
 from numbers import Integral, Real
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import typer
 
-__all__ = ["emit_json", "finite"]
+if TYPE_CHECKING:
+    from rich.console import Console
+
+__all__ = ["PIPED_WIDTH", "emit_json", "finite", "table_console"]
+
+PIPED_WIDTH = 200  # [columns] of a table printed to a pipe or a file
+
+
+def table_console() -> Console:
+    """The Rich console for tables on stdout: the terminal's width, or `PIPED_WIDTH`
+    columns when stdout is a pipe or a file and $COLUMNS is unset. Rich assumes 80 columns
+    there and cut cells to "1.…" (`cenav-cli robots | less` lost the yaw limit and the
+    tracking error), where no one can widen the window."""
+    from rich.console import Console
+
+    console = Console()
+    if not console.is_terminal and "COLUMNS" not in os.environ:
+        console = Console(width=PIPED_WIDTH)
+    return console
 
 
 def finite(value: Any) -> Any:

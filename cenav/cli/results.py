@@ -18,7 +18,7 @@ from typing import Annotated, Any
 import typer
 
 from cenav import vocabulary as vocab
-from cenav.cli.output import emit_json
+from cenav.cli.output import emit_json, table_console
 from cenav.cli.service import JsonOpt, ServerOpt, _base, _request
 from cenav.errors import ConfigError
 
@@ -62,9 +62,7 @@ def _service_table(table: str, server: str | None, as_json: bool) -> None:
     if as_json:
         emit_json(out)
         return
-    from rich.console import Console
-
-    Console().print(results_grid(out))
+    table_console().print(results_grid(out))
 
 
 def _from_files(folder: Path, table: str | None, fmt: str, claims: bool) -> None:

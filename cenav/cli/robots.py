@@ -18,11 +18,10 @@ from typing import TYPE_CHECKING, Annotated, Any
 import httpx
 import typer
 import yaml
-from rich.console import Console
 from rich.table import Table
 
 from cenav.cli.checks import check_seed
-from cenav.cli.output import emit_json
+from cenav.cli.output import emit_json, table_console
 from cenav.cli.service import ServerOpt, ServiceError, _base, _detail, _headers
 from cenav.errors import ConfigError
 
@@ -171,7 +170,7 @@ def robots(
         emit_json({"robots": rows} | ({"mujoco": physical} if mujoco else {}))
         return
     title = "Robots: tracking error vs Table tab:controller_details"
-    Console().print(_table(rows + physical, title))
+    table_console().print(_table(rows + physical, title))
     for line in _rest_notes(rows + physical):
         typer.echo(line)
 
@@ -279,7 +278,7 @@ def tracking_error_cmd(
     if json_out:
         emit_json(row)
         return
-    Console().print(_table([row], f"Tracking error of '{prof.name}'"))
+    table_console().print(_table([row], f"Tracking error of '{prof.name}'"))
     for line in _rest_notes([row]):
         typer.echo(line)
 

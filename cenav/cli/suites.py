@@ -8,11 +8,10 @@ from pathlib import Path
 from typing import Annotated
 
 import typer
-from rich.console import Console
 from rich.table import Table
 
 from cenav import vocabulary as vocab
-from cenav.cli.output import emit_json
+from cenav.cli.output import emit_json, table_console
 from cenav.cli.progress import ProgressReporter
 from cenav.errors import ConfigError
 
@@ -48,7 +47,7 @@ def suite_check(
     if json_out:
         emit_json(payload)
         return
-    console = Console()
+    console = table_console()
     table = Table(title=f"{s.name} v{s.version} for {profile.name} (radius {profile.radius:.2f} m)")
     table.add_column("N_o", justify="right")
     table.add_column("passable", justify="right")
@@ -134,7 +133,7 @@ def dwa_tune(
             row["label"], " / ".join(f"{x:.2f}" for x in row["sr"]), f"{row['msr']:.3f}",
             f"{row['mspl']:.3f}", str(row["collisions"]), str(row["timeouts"]),
         )
-    Console().print(table)
+    table_console().print(table)
     typer.echo(f"best: {result['best']}")
 
 

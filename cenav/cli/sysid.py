@@ -13,11 +13,10 @@ from pathlib import Path
 from typing import Annotated
 
 import typer
-from rich.console import Console
 from rich.table import Table
 
 from cenav.cli.checks import check_seed
-from cenav.cli.output import emit_json
+from cenav.cli.output import emit_json, table_console
 from cenav.errors import ConfigError
 
 __all__ = ["register"]
@@ -80,7 +79,7 @@ def sysid_cmd(
     for axis in AXIS_NAMES:
         r = report["velocity_rms"][axis]
         table.add_row(axis, f"{r['before']:.3f}", f"{r['after']:.3f}")
-    console = Console()
+    console = table_console()
     console.print(table)
     src = "—" if source_error is None else f"{source_error:.3f} m"
     console.print(f"tracking error: identified {identified:.3f} m, source {src}")

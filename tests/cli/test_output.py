@@ -4,6 +4,9 @@ from __future__ import annotations
 
 import json
 import math
+import os
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -44,3 +47,15 @@ def test_eval_json_prints_null_for_a_level_without_pairs(tmp_path: Path) -> None
     report = _strict(result.output)
     assert report["metrics"]["sr_no300"] is None and report["metrics"]["spl_no300"] is None, report["metrics"]
     assert isinstance(report["metrics"]["sr_no100"], float)
+
+
+def test_a_table_printed_to_a_pipe_keeps_every_cell_whole(tmp_path: Path) -> None:
+    (tmp_path / "warehouse-diffdrive-base.yaml").write_text(  # a long name and asymmetric limits: > 80 columns
+        "name: warehouse-diffdrive-base\nradius: 0.3\nlimits: {vx: [-0.5, 1.0], vy: 0, vyaw: [-0.75, 1.25]}\n"
+        "source: test\n")
+    env = {k: v for k, v in os.environ.items() if k != "COLUMNS"} | {"CENAV_ROBOTS_DIR": str(tmp_path)}
+    proc = subprocess.run([sys.executable, "-c", "from cenav.cli.main import app; app()", "robots", "--local"],
+                          capture_output=True, text=True, timeout=120, env=env)  # stdout is a pipe
+    assert proc.returncode == 0, proc.stderr
+    assert "…" not in proc.stdout, proc.stdout  # at Rich's 80 columns the limits were cut to "1.…"
+    assert "warehouse-diffdrive-base" in proc.stdout and "-0.75..1.25" in proc.stdout, proc.stdout
