@@ -21,6 +21,7 @@ files in the run folder).
 
 from __future__ import annotations
 
+import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -116,13 +117,17 @@ def load_rollouts(folder: Path | str) -> RolloutSet:
         path = path / TRAJECTORIES_FILE
     if not path.is_file():
         raise ConfigError(f"no rollouts at {path} (expected {TRAJECTORIES_FILE})")
-    with np.load(path) as data:
-        if "trajectories" in data and "poses" not in data:
-            return _load_eval_report(path, {k: data[k] for k in data.files})
-        missing = [k for k in _REQUIRED if k not in data]
-        if missing:
-            raise ConfigError(f"{path}: missing arrays {', '.join(missing)}")
-        arrays = {k: data[k] for k in data.files}
+    try:
+        with np.load(path) as data:  # allow_pickle stays False: a rollouts file holds plain arrays
+            arrays = {k: data[k] for k in data.files}
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile) as exc:
+        raise ConfigError(f"{path}: not a readable rollouts file (an .npz of plain arrays); "
+                          f"it is damaged or was written by something else ({type(exc).__name__})") from None
+    if "trajectories" in arrays and "poses" not in arrays:
+        return _load_eval_report(path, arrays)
+    missing = [k for k in _REQUIRED if k not in arrays]
+    if missing:
+        raise ConfigError(f"{path}: missing arrays {', '.join(missing)}")
     n = len(arrays["poses"])
     world = World(
         boxes=torch.as_tensor(arrays["boxes"], dtype=torch.float32),

@@ -116,6 +116,7 @@ class Viewer:
         self._decision: DecisionPoint | None = None
         self.decision_camera: tuple[np.ndarray, np.ndarray] | None = None  # (position, look_at) [m]
         self.camera: tuple[np.ndarray, np.ndarray] | None = None  # last framing of any view, (position, look_at) [m]
+        self._run_robot: tuple[RolloutSet | None, str] = (None, "")  # the picked run's rollouts and robot name
         self._place: list[np.ndarray] = []
         self._build_gui()
         self._thread = threading.Thread(target=self._play_loop, name="cenav-viewer-play", daemon=True)
@@ -199,8 +200,10 @@ class Viewer:
             self._episode.max = max(len(ep) - 1, 1)
             self._episode.value = 0
             counts = np.bincount(rollouts.outcomes[ep].astype(np.int64), minlength=4)
+            run, robot = self._run_robot
             self._info.content = (
-                f"**{len(ep)} episodes** in world {w}: {counts[1]} success, "
+                (f"robot **{robot}** — " if robot and run is rollouts else "")  # every level of the run
+                + f"**{len(ep)} episodes** in world {w}: {counts[1]} success, "
                 f"{counts[2]} collision, {counts[3]} timeout"
             )
             self._render_step(0)
@@ -322,9 +325,8 @@ class Viewer:
         worlds = sorted({int(w) for w in rs.world_idx})
         levels = {int(w): int(lv) for w, lv in zip(rs.world_idx, rs.levels, strict=True)}
         self._level.options = [f"{w}" if not levels.get(w) else f"{w} (N_o={levels[w]})" for w in worlds]
+        self._run_robot = (rs, robot)
         self.show_rollouts(rs, worlds[0])
-        if robot:
-            self._info.content = f"robot **{robot}** — " + self._info.content
 
     def _clear_rollouts(self) -> None:
         """Empty scene and level list: nothing of a previous run stays beside a load error."""
@@ -334,8 +336,11 @@ class Viewer:
             self._episodes = np.zeros(0, np.int64)
             self._clear("/rollout", "/decision", "/world", "/place")
             self._level.options = [NO_LEVEL]
+            self._run_robot = (None, "")
             self._step.value = 0
+            self._step.max = 1
             self._episode.value = 0
+            self._episode.max = 1
 
     def _on_level(self) -> None:
         if self._rollouts is None or self._level.value == NO_LEVEL:

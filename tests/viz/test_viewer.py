@@ -177,6 +177,16 @@ def test_a_failed_load_clears_the_previous_run_and_its_level_list(viewer, tmp_pa
     assert viewer._level.options == ("(none)",) and viewer._rollouts is None
     viewer._level.value = "(none)"  # picking it changes nothing
     viewer._render_step(3)
+    assert viewer._step.max == 1  # the old run's steps are gone from the slider too
+
+
+def test_a_damaged_rollouts_file_is_named_as_such_not_with_numpys_pickle_advice(viewer, tmp_path: Path) -> None:
+    damaged = tmp_path / "runs" / "job-9"
+    damaged.mkdir()
+    (damaged / "trajectories.npz").write_bytes(b"not an npz at all")
+    assert viewer.open_run("job-9") == "job-9"
+    assert "not a readable rollouts file" in viewer._info.content, viewer._info.content
+    assert "pickle" not in viewer._info.content
 
 
 def test_the_decision_point_expert_defaults_to_ge_velflow(viewer) -> None:
@@ -193,5 +203,7 @@ def test_a_user_world_run_opens_with_its_world_and_its_robot_by_name(free_port: 
         assert v._info.content.startswith("robot **myjson** — **2 episodes** in world 0")
         assert {"/rollout/paths", "/rollout/robots", "/world/obstacles"} <= set(v.node_names())
         assert v._level.options == ("0 (N_o=1)",)
+        v.show_rollouts(v._rollouts, 0)  # what picking a level does: the robot stays named
+        assert v._info.content.startswith("robot **myjson** — **2 episodes** in world 0")
     finally:
         v.stop()
