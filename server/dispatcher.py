@@ -385,13 +385,14 @@ class Dispatcher:
         (out_dir / "table.json").write_text(json.dumps(table, indent=2))
         self.store.add_artifact(job.id, "table.json", "file")
         failed = sorted(d for d in job.depends_on if d not in children or children[d].state != "succeeded")
-        error = f"child jobs did not succeed: {', '.join(failed)}; table partly filled" if failed else None
+        error = f"child jobs did not succeed: {', '.join(failed)}" if failed else None
         state = "failed" if failed else "succeeded"
         result: dict[str, Any] = {"table": table}
         exported = export_results(self.store, self.jobs_dir, job, self.tracking_uri)  # spec.results_dir
         if exported is not None:
             result["results"] = exported
         message = "table partly filled" if failed else "table filled"
+        self.store.set_progress(job.id, 1.0, message, states=("queued",))  # every run ended, failed or not
         self.store.finish(job.id, state, error=error, result=result, message=message)
         written = f"; results files: {', '.join(exported['files'])}" if exported and exported.get("files") else ""
         note_in_job_log(self.jobs_dir, job.id, f"{message} ({state}){f': {error}' if error else ''}{written}",

@@ -82,11 +82,11 @@ def test_the_dispatcher_fills_an_experiment_table_itself_once_its_children_are_f
     dispatcher.tick()
     done = store.get_job(exp.id)
     assert done is not None and done.state == "failed" and "j-bad" in (done.error or "")
-    assert done.message == "table partly filled"
+    assert (done.message, done.progress) == ("table partly filled", 1.0)  # every run ended
     log = (tmp_path / "jobs" / exp.id / "job.log").read_text().splitlines()  # what `cenav-cli logs` shows
     assert [ln.split(" server.dispatcher: ")[1] for ln in log] == [
         "1 of 2 runs ended, 1 running",
-        "table partly filled (failed): child jobs did not succeed: j-bad; table partly filled"]
+        "table partly filled (failed): child jobs did not succeed: j-bad"]
     table = done.result["table"]
     cells = {r["method"]: r["cells"]["msr"]["value"] for r in table["rows"]}
     assert cells == {"DWA": 0.5, "BC": None}
