@@ -260,7 +260,25 @@ def submit_eval(
         except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
             raise ConfigError(f"cannot read pairs file {pairs}: {exc}") from exc
         spec["world"] = world_document(world, resolution)
+        _check_user_pairs(robot, world, pairs, resolution)
     _submit("evaluate", spec, server, json_, key, wait)
+
+
+def _check_user_pairs(robot: str, world: Path, pairs: Path, resolution: float | None) -> None:
+    """Refuse, before submitting, the pairs of a user world that the worker would refuse
+    (outside the world, inside an obstacle, no collision-free path for the robot's disc:
+    `cenav.eval.user_suite.load_user_suite`), when the robot's radius is known here (a
+    built-in robot, one of the local store, or a profile file). A robot only the service
+    knows is checked by its worker, and the job fails naming the pairs."""
+    from cenav.embodiments.profiles import get_profile
+
+    try:
+        radius = get_profile(robot).radius
+    except ConfigError:
+        return
+    from cenav.eval.user_suite import load_user_suite
+
+    load_user_suite(world, pairs, radius, resolution)
 
 
 @submit_app.command("sysid")

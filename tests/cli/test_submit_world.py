@@ -77,3 +77,15 @@ def test_a_missing_grid_world_is_reported_missing_not_asked_for_a_resolution(tmp
     proc = _cli("submit", "eval", "--robot", "go2", "--world", str(missing), "--pairs", str(pairs),
                 "--server", "http://127.0.0.1:9")
     assert proc.returncode == 2 and proc.stderr.strip() == f"error: cannot read world file {missing}: no such file"
+
+
+def test_a_pair_inside_a_box_is_refused_before_any_request(tmp_path: Path) -> None:
+    boxes = tmp_path / "w.json"
+    boxes.write_text(json.dumps({"extent": [10, 10], "boxes": [[5, 5, 0.5, 0.5, 0.0]]}))
+    pairs = tmp_path / "p.json"
+    pairs.write_text(json.dumps([{"start": [1, 1], "goal": [9, 9]}, {"start": [5, 5], "goal": [8, 8]}]))
+    proc = _cli("submit", "eval", "--robot", "go2", "--world", str(boxes), "--pairs", str(pairs),
+                "--server", "http://127.0.0.1:9")  # nothing listens: the refusal comes first
+    assert proc.returncode == 2, proc.stderr
+    assert proc.stderr.strip() == ("error: 1 start-goal pair(s) refused for a robot of radius 0.25 m: "
+                                   "pair 1: start (5.00, 5.00) is inside an obstacle"), proc.stderr
