@@ -115,7 +115,9 @@ def export(
     try:
         record.save(path)
     except OSError as exc:
-        raise ConfigError(f"cannot write {path}: {exc.strerror or exc}") from None
+        blocking = next((p for p in path.parents if p.exists() and not p.is_dir()), None)
+        why = f"{blocking} is a file, not a folder" if blocking is not None else (exc.strerror or str(exc))
+        raise ConfigError(f"cannot write {path}: {why}") from None
     if json_:
         emit_json({"path": str(path), "record": record.to_json()})
     else:

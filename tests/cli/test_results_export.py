@@ -102,7 +102,8 @@ def test_a_finished_dwa_evaluation_exports_as_a_results_file(
     (tmp_path / "a.json").write_text("{}")
     for bad, said in (("", "--out is empty"),
                       (str(tmp_path / "x.txt"), "a results file ends in .json"),
-                      (str(tmp_path / "a.json" / "b.json"), f"cannot write {tmp_path / 'a.json' / 'b.json'}: "),
+                      (str(tmp_path / "a.json" / "b.json"),
+                       f"cannot write {tmp_path / 'a.json' / 'b.json'}: {tmp_path / 'a.json'} is a file, not a folder"),
                       ("/proc/x.json", "cannot write /proc/x.json: ")):
         refused = CliRunner().invoke(_app, ["results", "export", job["id"], "--out", bad, "--server", url])
         assert isinstance(refused.exception, ConfigError) and said in str(refused.exception), refused.output
