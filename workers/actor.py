@@ -175,7 +175,9 @@ class JobActorImpl:
                     return self._suspend_job(job_id, job.kind, store, run, ckpt, entered, time.monotonic() - t0)
                 log.info("job %s cancelled: %s", job_id, exc)
                 run.end("KILLED")
-                store.finish(job_id, "cancelled", message=f"cancelled after {time.monotonic() - t0:.1f} s ({exc})")
+                spent = f"{time.monotonic() - t0:.1f} s" + (" of this attempt, which resumed an earlier one" if reopen
+                                                            else "")
+                store.finish(job_id, "cancelled", message=f"cancelled after {spent} ({exc})")
                 return "cancelled"
             except Exception as exc:
                 from cenav.errors import ConfigError

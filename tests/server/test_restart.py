@@ -237,12 +237,18 @@ def test_a_killed_adapt_worker_requeues_the_job_which_resumes_from_its_checkpoin
     resumed = next(e.data for e in events if e.type == "resumed")
     assert resumed["iteration"] >= 10 and resumed["mlflow_run_id"] == first["mlflow_run_id"]
     assert MlflowClient(tracking_uri=mlflow_uri).get_run(first["mlflow_run_id"]).info.status == "RUNNING"
+    deadline = time.monotonic() + 240
+    while not live.get(f"/api/jobs/{job_id}").json()["message"].startswith("iteration "):  # training again
+        assert time.monotonic() < deadline, live.get(f"/api/jobs/{job_id}").json()
+        time.sleep(0.3)
     live.post(f"/api/jobs/{job_id}/cancel")
     deadline = time.monotonic() + 30
     while live.get(f"/api/jobs/{job_id}").json()["state"] != "cancelled":
         assert time.monotonic() < deadline
         time.sleep(0.5)
     assert MlflowClient(tracking_uri=mlflow_uri).get_run(first["mlflow_run_id"]).info.status == "KILLED"
+    message = live.get(f"/api/jobs/{job_id}").json()["message"]  # the seconds are this worker's only
+    assert " s of this attempt, which resumed an earlier one (" in message, message
 
 
 # ---- reconcile at start, MLflow runs of lost jobs, crash loops (no worker needed) ----
