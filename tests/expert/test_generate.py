@@ -66,3 +66,13 @@ def test_the_target_size_alone_may_change_a_dataset_is_reused_or_grown(tiny_data
     assert [s.sha256 for s in bigger.shards[: len(before.shards)]] == [s.sha256 for s in before.shards]
     with pytest.raises(ConfigError, match="other parameters"):  # any other field still refuses
         generate_dataset(replace(TINY, num_envs=TINY.num_envs + 1), folder, seed=0)
+
+
+def test_a_robot_given_as_a_profile_file_is_named_by_its_profile_in_messages(tmp_path: Path) -> None:
+    from cenav.expert.generate import _robot_label
+
+    profile = tmp_path / "robot_crate-bot.yaml"  # as the service hands a user robot to its worker
+    profile.write_text("name: crate-bot\nradius: 0.25\nlimits: {vx: 1.0, vy: 0.5, vyaw: 1.0}\n")
+    assert _robot_label(str(profile)) == "crate-bot"
+    assert _robot_label("go2") == "go2"
+    assert _robot_label(str(tmp_path / "gone.yaml")) == str(tmp_path / "gone.yaml")  # unreadable: as given
