@@ -321,7 +321,7 @@ def experiment_spec(table: str | None, table_opt: str | None, robot: str, minute
     "0,1,2" (integers), --rows "CE-Nav,CE-Nav pure-rl" (row labels, comma-separated). Only
     the syntax is checked here; ranges and row labels are the service's (422 naming the field).
     Raises ConfigError for a missing or doubled table, a seed that is not a whole number
-    >= 0, or an empty list item."""
+    >= 0, an empty list item, or a --results-dir that is absolute or holds '..'."""
     if table is not None and table_opt is not None and table != table_opt:
         raise ConfigError(f"give the table once: TABLE {table!r} and --table {table_opt!r} differ")
     chosen = table if table is not None else table_opt
@@ -329,6 +329,9 @@ def experiment_spec(table: str | None, table_opt: str | None, robot: str, minute
         raise ConfigError(f"give the table: TABLE or --table ({vocab.choices(vocab.TABLES)})")
     spec: dict[str, Any] = {"table": chosen, "robot": robot, "minutes": minutes}
     if results_dir is not None:
+        if Path(results_dir).is_absolute() or ".." in Path(results_dir).parts or not results_dir.strip():
+            raise ConfigError(f"--results-dir {results_dir!r}: give a folder relative to the service's working "
+                              "directory, without '..' (e.g. results)")
         spec["results_dir"] = results_dir
     if seeds is not None:
         items = [s.strip() for s in seeds.split(",")]

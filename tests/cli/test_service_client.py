@@ -149,6 +149,8 @@ def test_submit_experiment_sends_seeds_rows_and_num_envs(idle: Idle, tmp_path: P
         (["--table", "ablation", "--seeds", "0,x"], "error: --seeds must be comma-separated integers"),
         (["--table", "ablation", "--rows", "CE-Nav,Magic"], "error: 422: "),
         (["--table", "ablation", "--seeds", "1,1"], "error: 422: "),
+        (["--table", "ablation", "--results-dir", "/tmp/results"], "error: --results-dir '/tmp/results': give a "
+                                                                    "folder relative to the service's working"),
     ],
 )
 def test_bad_experiment_options_are_one_error_line_and_exit_2(idle: Idle, args: list[str], start: str) -> None:
@@ -157,8 +159,8 @@ def test_bad_experiment_options_are_one_error_line_and_exit_2(idle: Idle, args: 
     assert proc.returncode == 2, proc.stderr
     lines = proc.stderr.strip().splitlines()
     assert len(lines) == 1 and lines[0].startswith(start), lines
-    field = "seeds" if "seeds" in " ".join(args) else "rows"
-    assert field in lines[0]
+    field = next(f for f in ("seeds", "results-dir", "rows") if f in " ".join(args))
+    assert field.replace("-", "_") in lines[0] or field in lines[0]
 
 
 def test_retry_of_a_cancelled_adapt_continues_from_its_checkpoint_unless_fresh(idle: Idle) -> None:
