@@ -116,11 +116,18 @@ class Store:
             return s.scalars(select(Job).where(Job.idempotency_key == key)).first()
 
     def live_retry(self, job_id: str) -> Job | None:
-        """The queued or running retry of `job_id`, if one is (at most one at a time: two
-        would continue from the same checkpoint side by side)."""
+        """The queued or running retry of `job_id`, or of a retry of it (and so on down the
+        chain), if one is: at most one continuation of a job runs at a time, since two
+        would train the same run twice, side by side."""
         with self.session() as s:
-            q = select(Job).where(Job.retry_of == job_id, Job.state.in_(["queued", "running"]))
-            return s.scalars(q.order_by(Job.created_at.desc()).limit(1)).first()
+            frontier = [job_id]
+            while frontier:  # one level of the retry chain per query
+                retries = list(s.scalars(select(Job).where(Job.retry_of.in_(frontier)).order_by(Job.created_at)))
+                live = [j for j in retries if j.state in ("queued", "running")]
+                if live:
+                    return live[-1]
+                frontier = [j.id for j in retries]
+        return None
 
     def list_jobs(
         self,

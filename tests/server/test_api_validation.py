@@ -161,7 +161,12 @@ def test_a_job_is_retried_once_at_a_time(client: TestClient) -> None:
     assert f"already being retried as '{first.json()['id']}' (queued)" in again.json()["detail"]
     assert _total(client) == 2
     client.post(f"/api/jobs/{first.json()['id']}/cancel")
-    assert client.post(f"/api/jobs/{job['id']}/retry").status_code == 201  # its retry ended: once more
+    second = client.post(f"/api/jobs/{first.json()['id']}/retry")  # the retry of the retry
+    assert second.status_code == 201
+    again = client.post(f"/api/jobs/{job['id']}/retry")  # the chain already runs on
+    assert again.status_code == 409 and f"'{second.json()['id']}' (queued)" in again.json()["detail"]
+    client.post(f"/api/jobs/{second.json()['id']}/cancel")
+    assert client.post(f"/api/jobs/{job['id']}/retry").status_code == 201  # nothing runs on: once more
 
 
 def test_an_adapt_cancelled_before_its_first_checkpoint_is_refused_as_a_policy(client: TestClient) -> None:

@@ -31,12 +31,17 @@ def _adapt_ready() -> bool:
 needs_adapt = pytest.mark.skipif(not _adapt_ready(), reason="cenav.rl.adapt (and its imports) not built")
 
 
+def _sqlite_store(tmp_path: Path) -> tuple[str, Store]:
+    """A migrated SQLite job store in `tmp_path`: (its URL, the store)."""
+    url = f"sqlite:///{tmp_path / 'jobs.db'}"
+    upgrade_schema(url)
+    return url, Store(url)
+
+
 def test_reconcile_fails_a_job_the_db_says_running_that_ray_does_not_run(
     ray_session: None, tmp_path: Path
 ) -> None:
-    url = f"sqlite:///{tmp_path / 'jobs.db'}"
-    upgrade_schema(url)
-    store = Store(url)
+    url, store = _sqlite_store(tmp_path)
     running, dispatched = store.create_jobs([JobDraft(kind="adapt", spec={}), JobDraft(kind="adapt", spec={})])
     store.mark_running(running.id, None)
     store.mark_dispatched(dispatched.id, "gone")
@@ -174,9 +179,7 @@ def test_a_worker_that_ignores_a_cancel_is_killed_after_the_grace_and_the_job_lo
 ) -> None:
     import ray
 
-    url = f"sqlite:///{tmp_path / 'jobs.db'}"
-    upgrade_schema(url)
-    store = Store(url)
+    url, store = _sqlite_store(tmp_path)
     (job,) = store.create_jobs([JobDraft(kind="evaluate", spec={})])
     jobs_dir = tmp_path / "jobs"
     dispatcher = Dispatcher(store, ray.remote(_deaf_worker()), (url,), jobs_dir=jobs_dir,
