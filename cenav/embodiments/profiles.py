@@ -45,6 +45,7 @@ __all__ = [
     "load_profile",
     "profile_to_dict",
     "resolve_profile",
+    "robot_label",
 ]
 
 PROFILE_DIR = Path(__file__).parent / "profiles"
@@ -242,6 +243,17 @@ def get_profile(name_or_path: str | Path) -> RobotProfile:
     raise ConfigError(f"unknown robot '{key}'; known: {', '.join([*builtins, *user_profiles()])}, or a profile "
                       "file (.yaml/.json); a robot added to the service is known to its jobs only "
                       "(`cenav-cli robots add FILE --local` stores it for these commands)")
+
+
+def robot_label(robot: str | Path) -> str:
+    """The robot as a person names it: "ideal", or its profile's name (a profile file, e.g.
+    a service user robot handed to its worker as `<job>/out/robot_<name>.yaml`, by the name
+    inside it); `robot` as given when it names no readable profile."""
+    try:
+        profile = resolve_profile(robot)
+    except ConfigError:
+        return str(robot)
+    return "ideal" if profile is None else profile.name
 
 
 def resolve_profile(robot: str | Path | RobotProfile) -> RobotProfile | None:

@@ -37,7 +37,7 @@ from torch import Tensor
 from cenav.embodiments.controller import make_plant
 from cenav.embodiments.ideal import IdealPlant
 from cenav.embodiments.plant import Plant
-from cenav.embodiments.profiles import resolve_profile
+from cenav.embodiments.profiles import resolve_profile, robot_label
 from cenav.errors import ConfigError
 from cenav.expert.dataset import DatasetWriter, ShardedDataset
 from cenav.expert.dwa import EXECUTE, DWAParams, DWAPlanner, executed_command
@@ -370,19 +370,6 @@ def _keep_stored_target(out_dir: Path, params: dict[str, object]) -> dict[str, o
     return stored if same_but_target else params
 
 
-def _robot_label(robot: str) -> str:
-    """A robot as a person names it: a profile file's `name` (the service hands a user robot
-    to its worker as `<job>/out/robot_<name>.yaml`), else `robot` as given."""
-    if Path(robot).suffix.lower() in (".yaml", ".yml", ".json"):
-        try:
-            from cenav.embodiments.profiles import load_profile
-
-            return load_profile(robot).name
-        except ConfigError:
-            return robot
-    return robot
-
-
 def generate_dataset(
     preset: DatasetPreset,
     out_dir: Path | str,
@@ -429,7 +416,7 @@ def generate_dataset(
         if len(roll.action) == 0:
             raise ConfigError(
                 f"shard {k}: no successful DWA episode in {roll.steps} steps "
-                f"({roll.episodes} episodes, robot {_robot_label(robot)}); the preset's worlds may be too "
+                f"({roll.episodes} episodes, robot {robot_label(robot)}); the preset's worlds may be too "
                 "dense for it, or its episodes too short (a larger preset has more of both)"
             )
         writer.write_shard(roll.scan, roll.state, roll.action, roll.action_state, s)

@@ -19,6 +19,7 @@ from pathlib import Path
 
 import torch
 
+from cenav.embodiments.profiles import robot_label
 from cenav.errors import ConfigError
 from cenav.expert.dataset import ShardedDataset
 from cenav.expert.generate import (
@@ -228,15 +229,6 @@ class _Scaled:
         return self.parent.should_stop()
 
 
-def _robot_name(robot: str) -> str:
-    """The robot a checkpoint was trained for: "ideal", or the profile's name (a profile
-    file, e.g. a service user robot, is recorded by the name inside it)."""
-    from cenav.embodiments.profiles import resolve_profile
-
-    profile = resolve_profile(robot)
-    return "ideal" if profile is None else str(profile.name)
-
-
 def _split(ds: ShardedDataset, heldout: int) -> tuple[list[int], list[int]]:
     """(train shards, held-out shards); with one shard it serves both (logged)."""
     n = len(ds.shards)
@@ -386,7 +378,7 @@ def pretrain(config: PretrainConfig, out_dir: Path | str, reporter: Reporter | N
     metrics["train/best_step"] = float(best.step)
     (out_dir / "val_history.json").write_text(json.dumps(
         {"loss": f"val/{name}", "columns": ["step", "train_seconds", "loss"], "rows": history}, indent=0))
-    extra = {"config": asdict(config), "metrics": metrics, "baseline": config.baseline, "robot": _robot_name(config.robot),
+    extra = {"config": asdict(config), "metrics": metrics, "baseline": config.baseline, "robot": robot_label(config.robot),
              "velocity_dropout": config.dropout, "execute": config.execution}
     expert_path = save_expert(out_dir / "expert.pt", model, extra)
     (out_dir / "metrics.json").write_text(json.dumps(metrics, indent=2, sort_keys=True))

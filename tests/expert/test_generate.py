@@ -69,7 +69,7 @@ def test_the_target_size_alone_may_change_a_dataset_is_reused_or_grown(tiny_data
 
 
 def test_a_robot_given_as_a_profile_file_is_named_by_its_profile_in_messages(tmp_path: Path) -> None:
-    from cenav.expert.generate import _robot_label
+    from cenav.embodiments.profiles import robot_label as _robot_label
 
     profile = tmp_path / "robot_crate-bot.yaml"  # as the service hands a user robot to its worker
     profile.write_text("name: crate-bot\nradius: 0.25\nlimits: {vx: 1.0, vy: 0.5, vyaw: 1.0}\n")
