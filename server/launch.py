@@ -19,7 +19,7 @@ from typing import IO, Any
 from server.api.public import mlflow_public_url
 from server.settings import Settings
 
-__all__ = ["DataDirInUse", "PortInUse", "StackInUse", "hold_data_dir", "main", "run_stack"]
+__all__ = ["DataDirInUse", "PortInUse", "StackInUse", "check_data_dir_free", "check_ports", "hold_data_dir", "main", "run_stack"]
 
 _log = logging.getLogger("cenav.launch")
 
@@ -85,13 +85,36 @@ def hold_data_dir(settings: Settings) -> IO[str]:
         fh.seek(0)
         holder = fh.read().strip() or "unknown"
         fh.close()
-        raise DataDirInUse(f"data folder {settings.data_dir.resolve()} is in use by another `cenav-cli up` "
-                           f"(pid {holder}); stop it, or set CENAV_DATA_DIR to another folder") from None
+        raise _in_use(settings, holder) from None
     fh.seek(0)
     fh.truncate()
     fh.write(f"{os.getpid()}\n")
     fh.flush()
     return fh
+
+
+def _in_use(settings: Settings, holder: str) -> DataDirInUse:
+    return DataDirInUse(f"data folder {settings.data_dir.resolve()} is in use by another `cenav-cli up` "
+                        f"(pid {holder}); stop it, or set CENAV_DATA_DIR to another folder")
+
+
+def check_data_dir_free(settings: Settings) -> None:
+    """Raise `DataDirInUse` when another stack holds `<data_dir>/up.lock`, writing nothing:
+    the lock file, if there is one, is opened read-only and probed with a shared `flock`
+    that is dropped at once. A second `up` on the same folder and the same ports used to
+    report the port, as the ports are checked before `hold_data_dir` writes anything."""
+    import fcntl
+
+    path = settings.data_dir / LOCK_NAME
+    try:
+        fh = path.open("r", encoding="utf-8")
+    except OSError:
+        return  # no lock file (or no folder): nobody holds it; `hold_data_dir` decides
+    with fh:
+        try:
+            fcntl.flock(fh, fcntl.LOCK_SH | fcntl.LOCK_NB)
+        except OSError:
+            raise _in_use(settings, fh.read().strip() or "unknown") from None
 
 
 def check_ports(settings: Settings) -> None:
@@ -121,6 +144,7 @@ def run_stack(settings: Settings) -> None:
     from server.app import create_app
     from server.mlflow_server import start_mlflow_server, stop_process, wait_healthy
 
+    check_data_dir_free(settings)
     check_ports(settings)
     lock = hold_data_dir(settings)  # noqa: F841 (held open until this process ends)
     mlflow_proc = None

@@ -157,3 +157,37 @@ def test_up_on_a_data_folder_another_stack_holds_is_one_error_line_and_status_2(
     assert errors == [f"error: data folder {data.resolve()} is in use by another `cenav-cli up` (pid 4242); "
                       "stop it, or set CENAV_DATA_DIR to another folder"]
     assert sorted(p.name for p in data.iterdir()) == [LOCK_NAME]  # nothing started, nothing written
+
+
+@pytest.mark.parametrize("held", [True, False])
+def test_up_on_a_held_folder_and_its_ports_names_the_folder_and_writes_nothing(tmp_path: Path, held: bool) -> None:
+    """A second `up` of the same stack (same folder, same ports) is told the folder is in
+    use, not the port; a lock file left by a stopped stack (not held) does not count, and
+    then the taken port is what is reported."""
+    import fcntl
+    import socket
+
+    from server.launch import LOCK_NAME
+
+    ports = {name: free_port() for name in ("CENAV_PORT", "CENAV_MLFLOW_PORT", "CENAV_VIEWER_PORT")}
+    env = {k: v for k, v in os.environ.items() if k not in ("RAY_ADDRESS", "CENAV_RAY_ADDRESS", "CENAV_MLFLOW_URI")}
+    data = tmp_path / "data"
+    env.update({k: str(v) for k, v in ports.items()}, CENAV_DATA_DIR=str(data))
+    data.mkdir()
+    (data / LOCK_NAME).write_text("4242\n")
+    cli = Path(sys.executable).parent / "cenav-cli"
+    with (data / LOCK_NAME).open("r") as lock, socket.socket() as api:
+        if held:
+            fcntl.flock(lock, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        api.bind(("127.0.0.1", ports["CENAV_PORT"]))
+        api.listen()
+        proc = subprocess.run([str(cli), "up"], env=env, capture_output=True, text=True, timeout=120)
+    errors = [ln for ln in (proc.stdout + proc.stderr).splitlines() if ln.strip()]
+    assert proc.returncode == 2, errors
+    if held:
+        assert errors == [f"error: data folder {data.resolve()} is in use by another `cenav-cli up` (pid 4242); "
+                          "stop it, or set CENAV_DATA_DIR to another folder"]
+    else:
+        assert len(errors) == 1 and errors[0].startswith(f"error: port {ports['CENAV_PORT']} on 127.0.0.1 (CENAV_PORT)")
+    assert sorted(p.name for p in data.iterdir()) == [LOCK_NAME]
+    assert (data / LOCK_NAME).read_text() == "4242\n"  # nothing written
