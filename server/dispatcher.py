@@ -108,18 +108,20 @@ def checkpoint_path(jobs_dir: Path, job_id: str) -> Path:
     return Path(jobs_dir) / job_id / "out" / "checkpoints" / "last.pt"
 
 
-def note_in_job_log(jobs_dir: Path, job_id: str, text: str, level: str = "WARNING") -> None:
-    """Append one line, `<UTC time> <level> server.dispatcher: <text>`, to the job's log
+def note_in_job_log(jobs_dir: Path, job_id: str, text: str, level: str = "WARNING",
+                    source: str = "server.dispatcher") -> None:
+    """Append one line, `<UTC time> <level> <source>: <text>`, to the job's log
     (`<jobs_dir>/<id>/job.log`, the file `cenav-cli logs` and the job page show): what the
     dispatcher decided about a job (killed after a cancel, worker lost, requeued, failed on a
-    dependency; an experiment's progress and its table, which no worker logs) is read where
-    the worker's own lines are, not only in the job's message."""
+    dependency; an experiment's progress and its table, which no worker logs), and a cancel
+    the API received (`source` "server.api"), is read where the worker's own lines are, not
+    only in the job's message."""
     path = Path(jobs_dir) / job_id / "job.log"
     stamp = dt.datetime.now(dt.UTC).strftime("%Y-%m-%d %H:%M:%S,%f")[:-3]
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
         with path.open("a", encoding="utf-8") as fh:  # O_APPEND: whole lines beside a live worker's
-            fh.write(f"{stamp} {level} server.dispatcher: {text}\n")
+            fh.write(f"{stamp} {level} {source}: {text}\n")
     except OSError as exc:
         _log.warning("job %s: could not write to its log: %s", job_id, exc)
 

@@ -257,8 +257,10 @@ class Store:
                            data={"state": state, "error": error}))
         return True
 
-    def request_cancel(self, job_id: str) -> Job | None:
+    def request_cancel(self, job_id: str, flagged: dict[str, str] | None = None) -> Job | None:
         """Flag a cancel; a queued job that no worker has started is cancelled at once.
+        `flagged`, when given, receives each job whose cancel flag this call set, with its
+        state afterwards ("cancelled" for one cancelled at once).
 
         The cancel reaches the job's unfinished children too (an experiment's runs and the
         pretrains chained for them), and theirs: cancelling an experiment stops the work it
@@ -292,19 +294,23 @@ class Store:
                       if other.id not in seen for dep in other.depends_on or ()}
             for current in tree:
                 if current is job or current.id not in needed:
-                    self._flag_cancel(s, current)
+                    if self._flag_cancel(s, current) and flagged is not None:
+                        flagged[current.id] = current.state
         return self.get_job(job_id)
 
     @staticmethod
-    def _flag_cancel(s: Session, job: Job) -> None:
+    def _flag_cancel(s: Session, job: Job) -> bool:
         """Set `job`'s cancel flag (once), cancel it at once when no worker has it yet, and
-        record the state event; inside the caller's transaction `s`."""
-        if job.cancel_requested_at is None:
+        record the state event; inside the caller's transaction `s`. True when the flag was
+        not set before."""
+        first = job.cancel_requested_at is None
+        if first:
             job.cancel_requested_at = utcnow()
         if job.state == "queued" and job.dispatched_at is None:
             job.state, job.finished_at, job.message = "cancelled", utcnow(), "cancelled before start"
         s.add(JobEvent(job_id=job.id, type="state", created_at=utcnow(),
                        data={"state": job.state, "cancel_requested": True}))
+        return first
 
     def cancel_requested(self, job_id: str) -> bool:
         """True once a cancel was asked for (workers poll this)."""

@@ -124,6 +124,12 @@ def test_the_pretrains_chained_for_an_experiment_are_its_children_and_cancel_wit
     assert client.post(f"/api/jobs/{exp}/cancel").json()["state"] == "cancelled"
     states = {j["id"]: j["state"] for j in client.get("/api/jobs", params={"parent_id": exp}).json()["items"]}
     assert set(states.values()) == {"cancelled"} and len(states) == len(children) == 4
+    # no worker ran any of them, yet each log says why it ended (`cenav-cli logs` showed nothing)
+    for jid in [exp, *states]:
+        lines = client.get(f"/api/jobs/{jid}/logs").json()["lines"]
+        why = "cancel requested" if jid == exp else f"cancel requested through {exp}"
+        assert len(lines) == 1 and lines[0].endswith(
+            f"INFO server.api: {why}; cancelled before start: no worker had started it"), lines
 
 
 def test_a_retried_cancelled_experiment_is_planned_again_with_new_children(client: TestClient) -> None:

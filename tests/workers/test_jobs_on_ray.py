@@ -88,7 +88,10 @@ def test_cancel_of_a_running_job_ends_it_cancelled_within_10_s_keeping_its_logs(
     done = _wait_state(live, job["id"], {"cancelled", "failed", "succeeded"}, 15)
     assert done["state"] == "cancelled"
     assert time.monotonic() - asked < 10.0
-    assert live.get(f"/api/jobs/{job['id']}/logs").json()["lines"]
+    lines = live.get(f"/api/jobs/{job['id']}/logs").json()["lines"]
+    said = [ln for ln in lines if " server.api: " in ln]  # the request is in the log, beside the worker's lines
+    assert len(said) == 1 and said[0].endswith("INFO server.api: cancel requested; it stops at its next check"), lines
+    assert lines.index(said[0]) > 0  # after the worker's own first lines: the job had started
 
 
 @needs_adapt

@@ -19,7 +19,7 @@ from server.api.deps import DispatcherDep, PlannerDep, SettingsDep, StoreDep, To
 from server.api.public import job_public
 from server.db.models import FINAL_STATES, Job
 from server.db.store import JobDraft, Store, new_id
-from server.dispatcher import Dispatcher, checkpoint_path
+from server.dispatcher import Dispatcher, checkpoint_path, note_in_job_log
 from server.planning import Planner, RefusedError
 from server.schemas import (
     ArtifactList,
@@ -142,7 +142,13 @@ def show_job(job_id: str, store: StoreDep, settings: SettingsDep) -> JobPublic:
 def cancel_job(job_id: str, store: StoreDep, settings: SettingsDep, dispatcher: DispatcherDep) -> JobPublic:
     """Ask a job to stop: a queued job is cancelled at once, a running one within seconds."""
     _get(store, job_id)
-    job = store.request_cancel(job_id)
+    flagged: dict[str, str] = {}
+    job = store.request_cancel(job_id, flagged)
+    for jid, state in flagged.items():  # the log says when and why, also for a job no worker ran
+        why = "cancel requested" if jid == job_id else f"cancel requested through {job_id}"
+        what = "cancelled before start: no worker had started it" if state == "cancelled" else \
+            "it stops at its next check"
+        note_in_job_log(settings.jobs_dir, jid, f"{why}; {what}", level="INFO", source="server.api")
     if dispatcher is not None:
         dispatcher.wake()
     return job_public(job, settings)  # type: ignore[arg-type]
