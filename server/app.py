@@ -61,7 +61,7 @@ def create_app(settings: Settings | None = None, viewer: Any = None) -> FastAPI:
         app.state.store = store
         app.state.settings = settings
         app.state.planner = Planner(store, lambda: robots.known_robots(store), settings.chain_pretrain_preset,
-                                    settings.jobs_dir)
+                                    settings.jobs_dir, lambda name: robots.robot_radius(store, name))
         app.state.dispatcher = None
         # separate thread budgets: reads (GET /api/jobs, SSE polls) never queue behind a burst of
         # submissions, and a burst of submissions (SQLite serialises writers anyway) does not

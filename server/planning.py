@@ -74,11 +74,12 @@ class Planner:
     """Resolve references (robots, experts, policies) and expand chains and experiments."""
 
     def __init__(self, store: Store, known_robots: Callable[[], set[str]], chain_preset: str,
-                 jobs_dir: Path | None = None) -> None:
+                 jobs_dir: Path | None = None, robot_radius: Callable[[str], float | None] | None = None) -> None:
         self.store = store
         self.known_robots = known_robots
         self.chain_preset = chain_preset
         self.jobs_dir = jobs_dir  # where a stopped adapt's last checkpoint lies (None: not looked for)
+        self.robot_radius = robot_radius  # [m] of a known robot (None: user-world pairs not checked here)
 
     def plan(self, kind: str, spec: Any, submitted_by: str | None, idempotency_key: str | None) -> Plan:
         """The jobs for one submission; raises `RefusedError` when it cannot run."""
@@ -172,8 +173,28 @@ class Planner:
         return JobDraft(kind="adapt", spec=spec.model_dump(), id=new_id(), robot=spec.robot,
                         submitted_by=submitted_by, depends_on=tuple(deps), inputs=inputs)
 
+    def _check_user_pairs(self, spec: EvaluateSpec) -> None:
+        """Refuse a user world's pairs whose start or goal lies outside the world or inside
+        an obstacle for the robot's disc (`cenav.eval.user_suite.check_placement`), naming
+        them, whichever robot it is (a robot added through the API included). Whether each
+        pair has a collision-free path is the worker's check: its shortest paths can take
+        minutes for thousands of pairs."""
+        radius = None if self.robot_radius is None or spec.world is None else self.robot_radius(spec.robot)
+        if radius is None or spec.pairs is None:
+            return
+        from cenav.errors import ConfigError
+        from cenav.eval.user_suite import check_placement
+        from cenav.world.io import world_from_document
+
+        world = world_from_document(spec.world.model_dump())
+        try:
+            check_placement(world, [p.start for p in spec.pairs], [p.goal for p in spec.pairs], radius)
+        except ConfigError as exc:
+            raise RefusedError(("pairs",), str(exc)) from None
+
     def _evaluate(self, plan: Plan, spec: EvaluateSpec, submitted_by: str | None) -> JobDraft:
         self._check_robot(spec.robot)
+        self._check_user_pairs(spec)
         inputs: dict[str, Any] = {}
         deps: list[str] = []
         policy = spec.policy

@@ -26,7 +26,7 @@ from cenav.eval.suite import Suite, suite_checksum
 from cenav.world.paths import shortest_path_lengths
 from cenav.world.world import World
 
-__all__ = ["MAX_PAIRS", "USER_SUITE_VERSION", "load_pairs", "load_user_suite", "parse_pairs", "suite_from_world"]
+__all__ = ["MAX_PAIRS", "USER_SUITE_VERSION", "check_placement", "load_pairs", "load_user_suite", "parse_pairs", "suite_from_world"]
 
 MAX_PAIRS = 10_000  # a user suite runs in one batch by default; more pairs need --num-envs
 USER_SUITE_VERSION = 1
@@ -77,6 +77,34 @@ def _refuse(count: int, bad: list[str], radius: float) -> ConfigError:
     return ConfigError(f"{count} start-goal pair(s) refused for a robot of radius {radius:.2f} m: {shown}")
 
 
+def _placement(world: World, start: np.ndarray, goal: np.ndarray, radius: float) -> tuple[np.ndarray, dict[int, list[str]]]:
+    """(ok (N,) bool, {pair index: reasons}) for start and goal (N, 2) [m] of world 0: a
+    start or goal outside [0, x] x [0, y], or whose disc of `radius` touches a box."""
+    n = start.shape[0]
+    extent = world.extent[0].cpu().numpy().astype(np.float64)
+    points = np.concatenate([start, goal])  # (2N, 2)
+    outside = ((points < 0) | (points > extent)).any(1)
+    blocked = world.collides(torch.from_numpy(points).to(world.boxes.device), radius,
+                             torch.zeros(2 * n, dtype=torch.long, device=world.boxes.device)).cpu().numpy()
+    ex, ey = extent
+    reasons: dict[int, list[str]] = {}
+    for k in np.flatnonzero(outside | blocked):  # the refused points only, to name them
+        i, label = (int(k), "start") if k < n else (int(k) - n, "goal")
+        where = (f"lies outside the world [0, {ex:g}] x [0, {ey:g}]" if outside[k] else "is inside an obstacle")
+        reasons.setdefault(i, []).append(f"pair {i}: {label} {_xy(points[k])} {where}")
+    return ~(outside | blocked).reshape(2, n).any(0), reasons
+
+
+def check_placement(world: World, start: np.ndarray, goal: np.ndarray, radius: float) -> None:
+    """Raise ConfigError, naming each pair as `suite_from_world` does, whose start or goal
+    (N, 2) [m] lies outside world 0 or inside an obstacle for a disc of `radius` [m]: the
+    checks of `suite_from_world` without the shortest paths, quick enough for the API."""
+    ok, reasons = _placement(world, np.asarray(start, np.float32).reshape(-1, 2),
+                             np.asarray(goal, np.float32).reshape(-1, 2), radius)
+    if reasons:
+        raise _refuse(int((~ok).sum()), [r for i in sorted(reasons) for r in reasons[i]], radius)
+
+
 def suite_from_world(
     world: World,
     start: np.ndarray,
@@ -107,23 +135,14 @@ def suite_from_world(
     yaw = np.asarray(yaw, dtype=np.float32).reshape(-1)
     n = start.shape[0]
     extent = world.extent[0].cpu().numpy().astype(np.float64)
-    points = np.concatenate([start, goal])  # (2N, 2)
-    outside = ((points < 0) | (points > extent)).any(1)
-    blocked = world.collides(torch.from_numpy(points).to(world.boxes.device), radius,
-                             torch.zeros(2 * n, dtype=torch.long, device=world.boxes.device)).cpu().numpy()
+    ok, placement = _placement(world, start, goal, radius)
     ell = np.full(n, np.inf)
-    ok = ~(outside | blocked).reshape(2, n).any(0)
     if ok.any():
         ell[ok] = shortest_path_lengths(world, 0, start[ok], goal[ok], radius)
     bad = []
-    ex, ey = extent
     refused = np.flatnonzero(~np.isfinite(ell))
     for i in refused:  # the refused pairs only, to name them
-        for label, k in (("start", i), ("goal", n + i)):
-            if outside[k]:
-                bad.append(f"pair {i}: {label} {_xy(points[k])} lies outside the world [0, {ex:g}] x [0, {ey:g}]")
-            elif blocked[k]:
-                bad.append(f"pair {i}: {label} {_xy(points[k])} is inside an obstacle")
+        bad += placement.get(int(i), [])
         if ok[i]:
             bad.append(f"pair {i}: no collision-free path from {_xy(start[i])} to {_xy(goal[i])}")
     if bad:

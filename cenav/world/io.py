@@ -20,7 +20,7 @@ from cenav.errors import ConfigError
 from cenav.world.walls import boundary_walls
 from cenav.world.world import World
 
-__all__ = ["grid_to_boxes", "grid_world", "load_world", "save_world", "world_document"]
+__all__ = ["grid_to_boxes", "grid_world", "load_world", "save_world", "world_document", "world_from_document"]
 
 
 def grid_to_boxes(occupied: np.ndarray, resolution: float) -> np.ndarray:
@@ -88,9 +88,23 @@ def _load_json(path: Path) -> World:
         raise ConfigError(f"{path}: 'boxes' must be a non-empty list of [cx, cy, hx, hy, yaw]")
     if not np.all(np.isfinite(boxes)) or np.any(boxes[:, 2:4] < 0):
         raise ConfigError(f"{path}: boxes must be finite with non-negative half-sizes")
+    return _box_world(extent, boxes)
+
+
+def _box_world(extent: np.ndarray, boxes: np.ndarray) -> World:
+    """World (W = 1) of `boxes` (B, 5) float32 in a field of `extent` (2,) float32 [m]."""
     return World(
         torch.from_numpy(boxes)[None], torch.ones(1, len(boxes), dtype=torch.bool), torch.from_numpy(extent)[None]
     )
+
+
+def world_from_document(document: dict[str, Any]) -> World:
+    """The World (W = 1) of a world in the service's JSON form (`world_document`'s output,
+    already validated by the API's schema): {"extent", "boxes"} or {"grid", "resolution"}."""
+    if document.get("grid") is not None:
+        return grid_world(np.asarray(document["grid"], dtype=bool), float(document["resolution"]))
+    return _box_world(np.asarray(document["extent"], dtype=np.float32),
+                      np.asarray(document["boxes"], dtype=np.float32).reshape(-1, 5))
 
 
 def _load_png(path: Path) -> np.ndarray:

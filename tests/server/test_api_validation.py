@@ -274,3 +274,32 @@ def test_a_form_encoded_body_is_a_422_that_says_the_body_must_be_json(client: Te
     (detail,) = resp.json()["detail"]
     assert "the body must be JSON, sent as Content-Type: application/json" in detail["msg"]
     assert "application/x-www-form-urlencoded" in detail["msg"]
+
+
+@pytest.mark.parametrize("robot", ["go2", "wide"])  # built in, and a robot only the service knows
+def test_a_user_world_pair_inside_a_box_or_outside_the_world_is_refused_at_submission(
+    client: TestClient, robot: str
+) -> None:
+    """REST checks placement for the robot's own disc, as the CLI does locally; before, the
+    job was queued and its worker failed it. A wider robot's disc touches a box that a
+    narrower one clears."""
+    wide = {"name": "wide", "radius": 0.6, "limits": {"vx": 1.0, "vy": 0.5, "vyaw": 1.0}}
+    assert client.post("/api/robots", json=wide).status_code == 201
+    world = {"extent": [10.0, 6.0], "boxes": [[5.0, 3.0, 0.5, 0.5, 0.0]]}
+    fine = {"start": [1.0, 1.0], "goal": [9.0, 1.0]}
+    near = {"start": [1.0, 3.0], "goal": [5.0, 3.9]}  # goal 0.4 m above the box: clear for 0.25 m, not 0.6 m
+    bad = [fine, {"start": [5.0, 3.2], "goal": [9.0, 3.0]}, {"start": [1.0, 1.0], "goal": [11.0, 1.0]}, near]
+    resp = client.post("/api/jobs", json={"kind": "evaluate",
+                                          "spec": {"robot": robot, "policy": "dwa", "world": world, "pairs": bad}})
+    assert resp.status_code == 422, resp.text
+    (detail,) = resp.json()["detail"]
+    assert detail["loc"] == ["body", "spec", "pairs"]
+    radius = {"go2": 0.25, "wide": 0.6}[robot]
+    assert detail["msg"].startswith(f"{2 if robot == 'go2' else 3} start-goal pair(s) refused for a robot of "
+                                    f"radius {radius:.2f} m: pair 1: start (5.00, 3.20) is inside an obstacle; "
+                                    "pair 2: goal (11.00, 1.00) lies outside the world [0, 10] x [0, 6]"), detail
+    assert ("pair 3: goal (5.00, 3.90) is inside an obstacle" in detail["msg"]) == (robot == "wide")
+    assert _total(client) == 0
+    ok = client.post("/api/jobs", json={"kind": "evaluate",
+                                        "spec": {"robot": robot, "policy": "dwa", "world": world, "pairs": [fine]}})
+    assert ok.status_code == 201, ok.text

@@ -166,11 +166,16 @@ def test_an_evaluate_job_on_an_uploaded_user_world_reports_its_pairs(stack: dict
     assert "sr_no1" in out["run"].data.metrics
     assert out["job"]["spec"]["suite"] is None  # it ran on the user's world, not on a suite
     client = stack["client"]
-    bad = client.post("/api/jobs", json={"kind": "evaluate", "spec": {
+    inside = client.post("/api/jobs", json={"kind": "evaluate", "spec": {
         "robot": "go2", "world": world, "pairs": [{"start": [4.0, 3.0], "goal": [7.0, 3.0]}]}})
-    job = stack["finished"](client, bad.json()["id"])
+    assert inside.status_code == 422  # placement is checked at submission
+    assert "pair 0: start (4.00, 3.00) is inside an obstacle" in inside.json()["detail"][0]["msg"]
+    wall = {"extent": [8.0, 6.0], "boxes": [[4.0, 3.0, 0.2, 3.0, 0.0]]}  # splits the field: no way across
+    bad = client.post("/api/jobs", json={"kind": "evaluate", "spec": {
+        "robot": "go2", "world": wall, "pairs": [{"start": [1.0, 3.0], "goal": [7.0, 3.0]}]}})
+    job = stack["finished"](client, bad.json()["id"])  # paths are the worker's check
     assert job["state"] == "failed"
-    assert "pair 0: start (4.00, 3.00) is inside an obstacle" in job["error"]
+    assert "pair 0: no collision-free path from (1.00, 3.00) to (7.00, 3.00)" in job["error"]
 
 
 def test_a_user_world_spec_is_refused_with_422_naming_the_field(stack: dict) -> None:

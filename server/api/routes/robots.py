@@ -48,6 +48,23 @@ def known_robots(store: Store) -> set[str]:
     return set(builtin_profiles()) | {r.name for r in store.list_robots() if _safe_name(r.name)}
 
 
+def robot_radius(store: Store, name: str) -> float | None:
+    """Radius [m] of a built-in robot or one added through the API; None if unknown."""
+    builtin = builtin_profiles().get(name)
+    if builtin is not None:
+        return float(builtin.radius)
+    row = store.get_robot(name) if _safe_name(name) else None
+    if row is None:
+        return None
+    from cenav.embodiments.profiles import load_profile
+    from cenav.errors import ConfigError
+
+    try:
+        return float(load_profile(row.document).radius)
+    except ConfigError:
+        return None
+
+
 def _public(profile: Any, builtin: bool, tracking_error_m: float | None) -> RobotPublic:
     return RobotPublic(
         name=profile.name, limits=profile.limits.to_document(),  # type: ignore[arg-type]
