@@ -268,8 +268,9 @@ def _check_user_pairs(robot: str, world: Path, pairs: Path, resolution: float | 
     """Refuse, before submitting, the pairs of a user world that the worker would refuse
     (outside the world, inside an obstacle, no collision-free path for the robot's disc:
     `cenav.eval.user_suite.load_user_suite`), when the robot's radius is known here (a
-    built-in robot, one of the local store, or a profile file). A robot only the service
-    knows is checked by its worker, and the job fails naming the pairs."""
+    built-in robot, one of the local store, or a profile file). For a robot only the service
+    knows, the service refuses misplaced pairs at submission and its worker the pairs with
+    no path (the job fails naming them)."""
     from cenav.embodiments.profiles import get_profile
 
     try:
