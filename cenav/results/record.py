@@ -34,6 +34,7 @@ __all__ = [
     "FORMAT",
     "FORMAT_VERSION",
     "METHODS",
+    "SEPARATE",
     "SUPERSEDED",
     "CurvePoint",
     "ExpertInfo",
@@ -371,12 +372,14 @@ class ResultRecord:
 
 
 SUPERSEDED = "SUPERSEDED.md"  # a folder holding this file keeps records of an earlier release
+SEPARATE = "SEPARATE.md"  # a folder holding this file keeps a separate measurement (another machine)
 
 
 def load_records(folder: Path | str) -> list[tuple[Path, ResultRecord]]:
     """Every `*.json` record below `folder` (recursively, sorted by path), validated, except
-    those in a sub-folder marked superseded (`SUPERSEDED.md`; read that folder itself with
-    `--from` to see them).
+    those in a sub-folder marked superseded (`SUPERSEDED.md`) or separate (`SEPARATE.md`: a
+    measurement that must not share cells with the rest, e.g. the same table on another
+    machine); read that folder itself with `--from` to see them.
 
     Raises ConfigError when `folder` is not a directory, a file is malformed (naming the
     file and field), or two files hold the same evaluate job."""
@@ -385,7 +388,7 @@ def load_records(folder: Path | str) -> list[tuple[Path, ResultRecord]]:
         raise ConfigError(f"--from {folder}: not a directory")
     out: list[tuple[Path, ResultRecord]] = []
     seen: dict[str, Path] = {}
-    marked = {m.parent for m in folder.rglob(SUPERSEDED) if m.parent != folder}
+    marked = {m.parent for marker in (SUPERSEDED, SEPARATE) for m in folder.rglob(marker) if m.parent != folder}
     for path in sorted(folder.rglob("*.json")):
         if marked.intersection(path.parents):  # below a folder marked superseded
             continue

@@ -81,13 +81,14 @@ def test_a_folder_skips_other_json_and_refuses_one_job_in_two_files(
         load_records(tmp_path / "missing")
 
 
-def test_a_folder_marked_superseded_is_skipped_below_and_read_when_named(
-        make: Callable[..., ResultRecord], tmp_path: Path) -> None:
+@pytest.mark.parametrize("marker", ["SUPERSEDED.md", "SEPARATE.md"])
+def test_a_folder_marked_superseded_or_separate_is_skipped_below_and_read_when_named(
+        make: Callable[..., ResultRecord], tmp_path: Path, marker: str) -> None:
     today, old = make("cenav", (0.9, 0.6, 0.3, 0.2)), make("cenav", (0.8, 0.5, 0.2, 0.1), seed=1)
     today.save(tmp_path / "ablation" / "today.json")
     old.save(tmp_path / "first-release" / "ablation" / "old.json")
     assert [r for _, r in load_records(tmp_path)] == [today, old]  # unmarked: both, by path
-    (tmp_path / "first-release" / "SUPERSEDED.md").write_text("an earlier expert release\n")
+    (tmp_path / "first-release" / marker).write_text("an earlier expert release, or another machine\n")
     assert [r for _, r in load_records(tmp_path)] == [today]
     assert [r for _, r in load_records(tmp_path / "first-release")] == [old]  # the folder itself
     assert [r for _, r in load_records(tmp_path / "first-release" / "ablation")] == [old]
