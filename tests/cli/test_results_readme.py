@@ -106,3 +106,27 @@ def test_the_readme_check_finds_a_pasted_table_and_a_stale_one(tmp_path: Path) -
     readme.write_text("# x\n")
     with pytest.raises(AssertionError, match="no <!-- results:ablation -->"):
         check_readme_table(readme, results, "ablation")
+
+
+def _separate_sections() -> list[tuple[str, str]]:
+    """(folder, table) of every sub-folder of results/ marked separate (`SEPARATE.md`) and
+    every table it holds rows of: the README reports each as section `FOLDER/TABLE`."""
+    from cenav.results.record import SEPARATE
+
+    found = []
+    for marker in sorted((ROOT / "results").glob(f"*/{SEPARATE}")):
+        found += [(marker.parent.name, t) for t in ROWS if has_rows(marker.parent, t)]
+    return found
+
+
+@pytest.mark.parametrize(("folder", "table"), _separate_sections())
+def test_the_readme_table_of_a_separate_measurement_is_its_results_command_output(folder: str, table: str) -> None:
+    """`<!-- results:FOLDER/TABLE -->` is `cenav-cli results --from results/FOLDER/ --table TABLE`."""
+    readme = ROOT / "README.md"
+    name = f"{folder}/{table}"
+    section = readme_section(readme.read_text(), name)
+    assert section is not None, (f"README.md has no <!-- results:{name} --> section; paste the output of "
+                                 f"`cenav-cli results --from results/{folder}/ --table {table} --format md` there")
+    assert section == table_output(ROOT / "results" / folder, table), (
+        f"README.md's {name} table differs from `cenav-cli results --from results/{folder}/ --table {table} "
+        "--format md`; paste the command's output again")
