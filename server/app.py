@@ -7,6 +7,7 @@ jobs left running by a previous instance.
 
 from __future__ import annotations
 
+import asyncio
 import logging
 from collections.abc import AsyncIterator
 from contextlib import asynccontextmanager
@@ -32,7 +33,7 @@ from server.planning import Planner
 from server.settings import Settings, get_settings
 from server.tracking import TrackingErrors
 
-__all__ = ["create_app"]
+__all__ = ["begin_stop", "create_app"]
 
 _log = logging.getLogger("server.app")
 
@@ -41,6 +42,22 @@ def _static_dir() -> Path | None:
     """`web/static` of the installed `web` package (it sits beside `server/`)."""
     d = Path(__file__).resolve().parent.parent / "web" / "static"
     return d if (d / "index.html").exists() else None
+
+
+def begin_stop(app: FastAPI) -> None:
+    """End the app's open streams (`/api/events` and every job's events) because a stop has
+    begun; safe from a signal handler or another thread. uvicorn stops accepting, then waits
+    for open connections to close before the app's shutdown runs: an open dashboard tab held
+    a Ctrl-C of `cenav-cli up` for as long as it stayed open."""
+    loop = getattr(app.state, "loop", None)
+    if loop is None or loop.is_closed():
+        return
+
+    def stop() -> None:
+        app.state.stopping.set()
+        app.state.event_hub.end_streams()
+
+    loop.call_soon_threadsafe(stop)
 
 
 def create_app(settings: Settings | None = None, viewer: Any = None) -> FastAPI:
@@ -69,6 +86,8 @@ def create_app(settings: Settings | None = None, viewer: Any = None) -> FastAPI:
         app.state.read_limiter = anyio.CapacityLimiter(settings.read_threads)
         app.state.write_limiter = anyio.CapacityLimiter(settings.write_threads)
         app.state.event_hub = EventHub(store, settings, limiter=lambda: app.state.read_limiter)
+        app.state.stopping = asyncio.Event()  # set by `begin_stop`: streams end, so the stop is not held up
+        app.state.loop = asyncio.get_running_loop()
         app.state.tracking = TrackingErrors(store)  # measured off the request path (server/tracking.py)
         app.state.tracking.start(robots.builtin_profiles())
         if settings.dispatch:

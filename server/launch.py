@@ -23,6 +23,8 @@ __all__ = ["DataDirInUse", "PortInUse", "StackInUse", "check_data_dir_free", "ch
 
 _log = logging.getLogger("cenav.launch")
 
+_CONNECTION_GRACE_S = 5  # [s] open HTTP connections get this long to finish once a stop begins
+
 
 def _start_viewer(settings: Settings) -> Any:
     try:
@@ -141,7 +143,7 @@ def run_stack(settings: Settings) -> None:
     """Run MLflow, viewer, Ray and the API until interrupted, then stop each cleanly."""
     import uvicorn
 
-    from server.app import create_app
+    from server.app import begin_stop, create_app
     from server.mlflow_server import start_mlflow_server, stop_process, wait_healthy
 
     check_data_dir_free(settings)
@@ -162,8 +164,18 @@ def run_stack(settings: Settings) -> None:
             start_embedded_ray(settings.ray_num_cpus)  # the API's start-up finds it running
         if mlflow_proc is not None:
             wait_healthy(settings.tracking_uri, mlflow_proc)
-        server = uvicorn.Server(uvicorn.Config(create_app(settings, viewer=viewer), host=settings.host,
-                                               port=settings.port, log_level="warning"))
+        app = create_app(settings, viewer=viewer)
+
+        class StoppingServer(uvicorn.Server):
+            """uvicorn that ends the app's streams as soon as a stop signal comes."""
+
+            def handle_exit(self, sig: int, frame: Any) -> None:
+                super().handle_exit(sig, frame)
+                begin_stop(app)
+
+        # a connection that outlives the streams' end (a slow download) is cut after the grace
+        server = StoppingServer(uvicorn.Config(app, host=settings.host, port=settings.port, log_level="warning",
+                                               timeout_graceful_shutdown=_CONNECTION_GRACE_S))
         threading.Thread(target=_announce_when_up, args=(server, settings, viewer is not None),
                          name="cenav-announce", daemon=True).start()
         server.run()  # returns after SIGINT / SIGTERM (uvicorn re-raises SIGINT as KeyboardInterrupt)

@@ -372,6 +372,32 @@ def submit_experiment(
     _submit("experiment", spec, server, json_, key, wait)
 
 
+def _kill_tree_groups(pid: int) -> None:
+    """SIGKILL the process group of `pid` and every group of its descendants (from /proc).
+    MLflow runs in a session of its own (the launcher stops its group cleanly), so killing
+    the launcher's group alone left it holding its port, and the next `up` refused to start."""
+    parent: dict[int, int] = {}
+    group: dict[int, int] = {}
+    for entry in Path("/proc").iterdir() if Path("/proc").is_dir() else ():
+        if entry.name.isdigit():
+            try:
+                fields = (entry / "stat").read_text().rsplit(")", 1)[1].split()
+            except OSError:
+                continue
+            parent[int(entry.name)], group[int(entry.name)] = int(fields[1]), int(fields[2])
+    below, todo = {pid}, [pid]
+    while todo:
+        current = todo.pop()
+        children = [p for p, pp in parent.items() if pp == current and p not in below]
+        below.update(children)
+        todo += children
+    for pgid in ({group.get(p, p) for p in below} | {pid}) - {os.getpgrp()}:
+        try:
+            os.killpg(pgid, signal.SIGKILL)
+        except (ProcessLookupError, PermissionError):
+            pass
+
+
 def up(
     host: Annotated[str | None, typer.Option(help="bind address (default 127.0.0.1)")] = None,
     port: Annotated[int | None, typer.Option(help="API port (default 8765)")] = None,
@@ -398,8 +424,8 @@ def up(
     previous = {s: signal.signal(s, forward) for s in (signal.SIGINT, signal.SIGTERM)}
     try:
         while proc.poll() is None:
-            if asked and time.monotonic() - asked[0] > _STOP_TIMEOUT_S:  # the launcher hangs: kill its group
-                os.killpg(proc.pid, signal.SIGKILL)
+            if asked and time.monotonic() - asked[0] > _STOP_TIMEOUT_S:  # the launcher hangs: kill its tree
+                _kill_tree_groups(proc.pid)
             time.sleep(0.2)
     finally:
         for s, handler in previous.items():

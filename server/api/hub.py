@@ -78,12 +78,18 @@ class EventHub:
         """Forget `sub` (the poll task ends with the last subscriber)."""
         self._subs.discard(sub)
 
-    async def close(self) -> None:
-        """End every stream and the poll task (app shutdown)."""
+    def end_streams(self) -> None:
+        """End every subscriber's stream (`CLOSED`); on the event loop's thread. The server
+        calls it when a stop begins: uvicorn waits for open connections to close before the
+        app's shutdown, so a dashboard tab's stream would hold the stop up."""
         for sub in list(self._subs):
             with contextlib.suppress(asyncio.QueueFull):
                 sub.queue.put_nowait(CLOSED)
         self._subs.clear()
+
+    async def close(self) -> None:
+        """End every stream and the poll task (app shutdown)."""
+        self.end_streams()
         if self._task is not None:
             self._task.cancel()
             with contextlib.suppress(asyncio.CancelledError, Exception):

@@ -6,6 +6,7 @@ import os
 import signal
 import subprocess
 import sys
+import threading
 import time
 from pathlib import Path
 
@@ -96,10 +97,28 @@ def test_up_serves_dashboard_api_mlflow_and_viewer_and_sigint_stops_the_whole_tr
         opened = httpx.post(f"http://127.0.0.1:{port}/api/viewer", json={"run": "j-none"}, timeout=10)
         assert opened.status_code == 404  # loading a run is a (token-checked) POST
 
+        # a dashboard tab's live stream stays open across the Ctrl-C: the stop must end it
+        # (it used to hold the launcher until the wrapper SIGKILLed it after 60 s, orphaning MLflow)
+        ended: list[float] = []
+
+        def watch() -> None:
+            with httpx.stream("GET", f"http://127.0.0.1:{port}/api/events", timeout=None) as resp:
+                for _ in resp.iter_lines():
+                    pass
+            ended.append(time.monotonic())
+
+        watcher = threading.Thread(target=watch, daemon=True)
+        watcher.start()
+        time.sleep(1.0)
+        assert not ended and watcher.is_alive()  # connected, waiting for events
         tree = _descendants(proc.pid)
         assert len(tree) >= 3, f"expected launcher, MLflow and Ray processes below cenav-cli, got {tree}"
+        asked = time.monotonic()
         proc.send_signal(signal.SIGINT)
         proc.wait(timeout=_STOP_TIMEOUT_S)
+        watcher.join(timeout=5)
+        assert ended and ended[0] - asked < _STOP_TIMEOUT_S, "the open stream was not ended by the stop"
+        assert "stopped" in log.read_text(), log.read_text()[-3000:]  # a clean stop, not the wrapper's kill
         assert proc.returncode == 0, log.read_text()[-3000:]
         deadline = time.monotonic() + 5.0  # reparented grandchildren finish exiting
         while _alive(tree) and time.monotonic() < deadline:
@@ -191,3 +210,29 @@ def test_up_on_a_held_folder_and_its_ports_names_the_folder_and_writes_nothing(t
         assert len(errors) == 1 and errors[0].startswith(f"error: port {ports['CENAV_PORT']} on 127.0.0.1 (CENAV_PORT)")
     assert sorted(p.name for p in data.iterdir()) == [LOCK_NAME]
     assert (data / LOCK_NAME).read_text() == "4242\n"  # nothing written
+
+
+def test_the_hard_stop_kills_every_process_group_below_the_launcher_not_only_its_own() -> None:
+    """`up`'s last resort after its stop timeout: MLflow lives in a session of its own, so a
+    kill of the launcher's group alone left it running, holding its port."""
+    from cenav.cli.service import _kill_tree_groups
+
+    launcher = subprocess.Popen([sys.executable, "-c", (
+        "import subprocess, sys, time\n"
+        "subprocess.Popen([sys.executable, '-c', 'import time; time.sleep(120)'], start_new_session=True)\n"
+        "time.sleep(120)\n")], start_new_session=True)
+    try:
+        deadline = time.monotonic() + 30
+        while not _descendants(launcher.pid) and time.monotonic() < deadline:
+            time.sleep(0.1)
+        (own_session,) = _descendants(launcher.pid)
+        assert os.getpgid(own_session) == own_session != launcher.pid  # the MLflow-like child
+        _kill_tree_groups(launcher.pid)
+        launcher.wait(timeout=10)
+        deadline = time.monotonic() + 10
+        while _alive({own_session}) and time.monotonic() < deadline:
+            time.sleep(0.1)
+        assert not _alive({own_session})
+    finally:
+        for pid in _alive(_descendants(launcher.pid) | {launcher.pid}):
+            os.kill(pid, signal.SIGKILL)

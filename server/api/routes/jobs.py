@@ -304,8 +304,8 @@ async def job_events(job_id: str, request: Request, store: StoreDep, settings: S
             if now - last_beat > _SSE_HEARTBEAT_S:
                 last_beat = now
                 yield ": keepalive\n\n"
-            if await request.is_disconnected():
-                return
+            if await request.is_disconnected() or request.app.state.stopping.is_set():
+                return  # the client left, or the server is stopping (`server.app.begin_stop`)
             await asyncio.sleep(_SSE_POLL_S)
 
     return StreamingResponse(stream(), media_type="text/event-stream",
