@@ -98,7 +98,7 @@ def export(
     out: Annotated[str, typer.Option("--out", help="the .json file to write, or a folder (then "
                                                    "<method>-<robot>-seed<seed>-<job>.json in it)")],
     method: Annotated[str | None, typer.Option(help="the table row's method when the job does not tell it "
-                                                    "(e.g. bc, dp)")] = None,
+                                                    "(e.g. bc, dp); another than the job's is refused")] = None,
     server: ServerOpt = None, json_: JsonOpt = False,
 ) -> None:
     """Write the results record of a finished job (read from the service) to a file."""

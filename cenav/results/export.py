@@ -117,8 +117,19 @@ def build_record(source: Mapping[str, Any], method: str | None = None,
     variant = ad_spec.get("variant") if ad is not None else None
     kind = source.get("policy_expert_kind")  # the policy is a pretrain job's expert: GE-only
     baseline = source.get("policy_baseline")  # the policy is a baseline pretrain job's model: bc | dp
-    method = (method or method_of(str(ev_spec.get("policy")), variant) or baseline
-              or (f"ge-{kind}" if kind else None))
+    own = method_of(str(ev_spec.get("policy")), variant) or baseline or (f"ge-{kind}" if kind else None)
+    if method is not None and own is not None and method != own:
+        raise ConfigError(f"job {ev['id']} is an evaluation of {own}; method {method!r} would file it under "
+                          "another method's row (a method is given only for a policy whose method the job "
+                          "does not say)")
+    partial = ev_spec.get("pairs_per_level")
+    if partial is not None:
+        raise ConfigError(f"job {ev['id']} evaluated only the first {partial} pair(s) of each level "
+                          "(pairs_per_level); a results cell is an evaluation of the whole suite")
+    if ev_spec.get("engine", "fast") != "fast":
+        raise ConfigError(f"job {ev['id']} ran on engine {ev_spec['engine']!r}; the paper's tables are "
+                          "evaluations on the fast engine (its report holds the MuJoCo episodes)")
+    method = method or own
     if method is None:
         raise ConfigError(f"job {ev['id']}: cannot tell the method of policy {ev_spec.get('policy')!r}; "
                           f"pass --method ({' | '.join(METHODS)})")

@@ -102,10 +102,18 @@ def _expert_sha(r: ResultRecord) -> str:
 
 
 def check_comparable(chosen: Sequence[tuple[Path, ResultRecord]], what: str, same_expert: bool = True) -> None:
-    """Refuse records of one cell that differ in suite checksum, training budget or (with
-    `same_expert`) stage-1 expert sha256: a re-shipped General Expert starts new cells and
-    never joins old ones. Records of two methods compared with each other pass False."""
-    keys = [(lambda r: r.suite.checksum, "suite checksum"), (_budget, "training budget")]
+    """Refuse records of one cell that differ in suite checksum, training budget, episodes
+    per level or (with `same_expert`) stage-1 expert sha256: a re-shipped General Expert
+    starts new cells and never joins old ones. Records of two methods compared with each
+    other pass False. A record of a partial evaluation (`pairs_per_level`) is refused
+    outright: averaged with whole-suite runs it passed for another seed."""
+    for p, r in chosen:  # a file made by hand or by an older export: not a cell
+        partial = (r.spec.get("evaluate") or {}).get("pairs_per_level")
+        if partial is not None:
+            raise ConfigError(f"{what}: {p} evaluated only {partial} pair(s) per level (pairs_per_level); "
+                              "a cell holds evaluations of the whole suite: move it out of the folder")
+    keys = [(lambda r: r.suite.checksum, "suite checksum"), (_budget, "training budget"),
+            (lambda r: "/".join(str(lv.episodes) for lv in r.levels), "episodes per level")]
     if same_expert:
         keys.append((_expert_sha, "expert checksum"))
     for key, name in keys:

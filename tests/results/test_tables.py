@@ -86,6 +86,24 @@ def test_records_of_one_cell_with_different_budgets_are_refused(make: Make, writ
         build_table("main", load_records(folder))
 
 
+def test_a_partial_evaluation_never_joins_a_cell(make: Make, write_records) -> None:
+    """A record of the first N pairs per level passed for another seed of the cell (the GE-only
+    row went from n=3 to n=4 with a 2-pair evaluation among them)."""
+    from dataclasses import replace
+
+    from cenav.results.record import LevelResult
+
+    whole = make("dwa", (0.5, 0.5, 0.5, 0.5), seed=0)
+    few = replace(make("dwa", (1.0, 0.5, 0.5, 0.0), seed=1),
+                  levels=tuple(LevelResult(lv.num_obstacles, 2, lv.sr, lv.spl) for lv in whole.levels))
+    folder = write_records([whole, few])
+    with pytest.raises(ConfigError, match=r"row 'DWA'.*episodes per level: 100/100/100/100 .*2/2/2/2"):
+        build_table("main", load_records(folder))
+    marked = replace(few, spec={"evaluate": {"pairs_per_level": 2}, "adapt": None})
+    with pytest.raises(ConfigError, match=r"row 'DWA': alone.json evaluated only 2 pair\(s\) per level"):
+        build_table("main", [(Path("alone.json"), marked)])
+
+
 def test_records_of_one_cell_with_different_experts_are_refused(make: Make, write_records) -> None:
     from dataclasses import replace
 

@@ -159,3 +159,29 @@ def test_a_later_mujoco_evaluation_of_an_adapt_job_does_not_become_its_record(cl
                                           "metrics": {"msr": 0.3, "mspl": 0.15}},
             result={"metrics": {}, "provenance": {**PROV, "expert": None}})
     assert client.get(f"/api/results/records/{adapt_id}").json()["job_id"] == ev_id  # the fast-engine one
+
+
+def test_a_partial_or_relabelled_evaluation_is_refused_as_a_record(client: TestClient) -> None:
+    """A 2-pair evaluation used to export as a whole-suite cell, and `method=dwa` filed a
+    GE-only evaluation under DWA's row."""
+    store: Store = client.app.state.store  # type: ignore[attr-defined]
+    jobs_dir = client.app.state.settings.jobs_dir  # type: ignore[attr-defined]
+    report = {"suite": "paper", "suite_checksum": "c" * 64, "levels": LEVELS, "metrics": {"msr": 0.3}}
+    few, mj, ge = store.create_jobs([
+        JobDraft(kind="evaluate", robot="go2", spec={"robot": "go2", "policy": "ge-velflow", "suite": "paper",
+                                                     "seed": 0, "pairs_per_level": 2}),
+        JobDraft(kind="evaluate", robot="go2", spec={"robot": "go2", "policy": "dwa", "suite": "paper",
+                                                     "seed": 0, "engine": "mujoco"}),
+        JobDraft(kind="evaluate", robot="go2", spec={"robot": "go2", "policy": "ge-velflow", "suite": "paper", "seed": 0}),
+    ])
+    for job in (few, mj, ge):
+        _finish(store, jobs_dir, job.id, report, result={"metrics": {}, "provenance": {**PROV, "expert": None}})
+    resp = client.get(f"/api/results/records/{few.id}")
+    assert resp.status_code == 422, resp.text
+    assert f"job {few.id} evaluated only the first 2 pair(s) of each level" in resp.json()["detail"]
+    assert "engine 'mujoco'" in client.get(f"/api/results/records/{mj.id}").json()["detail"]
+    relabelled = client.get(f"/api/results/records/{ge.id}", params={"method": "dwa"})
+    assert relabelled.status_code == 422
+    assert f"job {ge.id} is an evaluation of ge-velflow; method 'dwa' would" in relabelled.json()["detail"]
+    same = client.get(f"/api/results/records/{ge.id}", params={"method": "ge-velflow"})
+    assert same.status_code == 200 and same.json()["method"] == "ge-velflow"
