@@ -267,16 +267,17 @@ def submit_eval(
 def _check_user_pairs(robot: str, world: Path, pairs: Path, resolution: float | None) -> None:
     """Refuse, before submitting, the pairs of a user world that the worker would refuse
     (outside the world, inside an obstacle, no collision-free path for the robot's disc:
-    `cenav.eval.user_suite.load_user_suite`), when the robot's radius is known here (a
-    built-in robot, one of the local store, or a profile file). For a robot only the service
-    knows, the service refuses misplaced pairs at submission and its worker the pairs with
-    no path (the job fails naming them)."""
-    from cenav.embodiments.profiles import get_profile
+    `cenav.eval.user_suite.load_user_suite`), for a built-in robot: the one robot of that
+    name here and on the service. Any other name is the service's robot, whatever the local
+    store holds under it (a local `widebot` of 0.5 m refused pairs that the service's 0.4 m
+    one drives): the service refuses misplaced pairs at submission and its worker the pairs
+    with no path (the job fails naming them)."""
+    from cenav.embodiments.profiles import builtin_profiles
 
-    try:
-        radius = get_profile(robot).radius
-    except ConfigError:
+    profile = builtin_profiles().get(robot)
+    if profile is None:
         return
+    radius = profile.radius
     from cenav.eval.user_suite import load_user_suite
 
     load_user_suite(world, pairs, radius, resolution)

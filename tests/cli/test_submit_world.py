@@ -27,9 +27,11 @@ def test_box_and_grid_files_become_the_services_world_document(tmp_path: Path) -
         world_document(tmp_path / "g.npy")
 
 
-def _cli(*args: str) -> subprocess.CompletedProcess[str]:
+def _cli(*args: str, env: dict[str, str] | None = None) -> subprocess.CompletedProcess[str]:
+    import os
+
     return subprocess.run([sys.executable, "-c", "from cenav.cli.main import app; app()", *args],
-                          capture_output=True, text=True, timeout=60)
+                          capture_output=True, text=True, timeout=60, env={**os.environ, **(env or {})})
 
 
 def test_world_without_pairs_and_an_unreadable_pairs_file_are_refused_before_any_request(tmp_path: Path) -> None:
@@ -89,3 +91,19 @@ def test_a_pair_inside_a_box_is_refused_before_any_request(tmp_path: Path) -> No
     assert proc.returncode == 2, proc.stderr
     assert proc.stderr.strip() == ("error: 1 start-goal pair(s) refused for a robot of radius 0.25 m: "
                                    "pair 1: start (5.00, 5.00) is inside an obstacle"), proc.stderr
+
+
+def test_a_robot_of_the_local_store_is_not_used_to_check_the_services_pairs(tmp_path: Path) -> None:
+    """A name that is not built in means the service's robot: a local profile of that name
+    (here 0.5 m, wider than the gap) must not refuse pairs the service's robot can drive."""
+    robots = tmp_path / "robots"
+    robots.mkdir()
+    (robots / "widebot.yaml").write_text("name: widebot\nradius: 0.5\nlimits: {vx: 1.0, vy: 0.5, vyaw: 1.0}\n")
+    world = tmp_path / "gap.json"  # a wall across the field with a 0.95 m gap
+    world.write_text(json.dumps({"extent": [10, 10], "boxes": [[5, 2.25, 0.1, 2.25, 0.0], [5, 7.725, 0.1, 2.275, 0.0]]}))
+    pairs = tmp_path / "p.json"
+    pairs.write_text(json.dumps([{"start": [2, 5], "goal": [8, 5]}]))
+    proc = _cli("submit", "eval", "--robot", "widebot", "--world", str(world), "--pairs", str(pairs),
+                "--server", "http://127.0.0.1:9", env={"CENAV_ROBOTS_DIR": str(robots)})
+    assert proc.returncode != 0
+    assert "refused for a robot" not in proc.stderr and "127.0.0.1:9" in proc.stderr, proc.stderr  # it was sent
