@@ -77,7 +77,7 @@ def _mujoco_rows(trials: int, seed: int) -> list[dict[str, Any]]:
     rows: list[dict[str, Any]] = []
     for name, robot in mujoco_robots().items():
         if not robot.available:
-            rows.append({"name": name, "engine": "mujoco", "available": False,
+            rows.append({"name": name, "engine": "mujoco", "where": "built-in", "available": False,
                          "reason": robot.reason})
             continue
         plant = make_mujoco_plant(name, trials, seed=seed)
@@ -85,6 +85,7 @@ def _mujoco_rows(trials: int, seed: int) -> list[dict[str, Any]]:
         rows.append({
             "name": name,
             "engine": "mujoco",
+            "where": "built-in",
             "available": True,
             "limits": plant.limits.to_document(),
             "radius_m": plant.radius,
@@ -102,12 +103,13 @@ def _table(rows: list[dict[str, Any]], title: str) -> Table:
     )
     engines = len({r.get("engine", "fast") for r in rows}) > 1  # the column only when mixed
     table.add_column("robot", no_wrap=True)
+    table.add_column("where", no_wrap=True)  # built-in | local | service
     if engines:
         table.add_column("engine", no_wrap=True)
     for col in ("vx", "vy", "vyaw", "radius", "error", "paper", "vs paper"):
         table.add_column(col, justify="right", no_wrap=True)
     for r in rows:
-        first = [r["name"], r["engine"]] if engines else [r["name"]]
+        first = [r["name"], r.get("where", "built-in")] + ([r["engine"]] if engines else [])
         if not r.get("available", True):
             table.add_row(*first, f"unavailable: {r['reason']}")
             continue
@@ -158,28 +160,41 @@ def robots(
     from cenav.embodiments.tracking import tracking_error
     from cenav.embodiments.user_profiles import find_user_profile, user_profiles
 
-    profiles = [*builtin_profiles().values()]
-    profiles += [p for n in user_profiles() if (p := find_user_profile(n)) is not None]
+    builtins = builtin_profiles()
+    profiles = [(p, "built-in") for p in builtins.values()]
+    profiles += [(p, "local") for n in user_profiles() if (p := find_user_profile(n)) is not None]
     rows = [
-        _row(p, tracking_error(p, num_trials=trials, seed=seed))
-        for p in profiles  # a few profiles, each batched over trials
+        _row(p, tracking_error(p, num_trials=trials, seed=seed)) | {"where": where}
+        for p, where in profiles  # a few profiles, each batched over trials
     ]
-    rows += [] if local else _service_rows(server, {r["name"] for r in rows})
+    rows += [] if local else _service_rows(server)
     physical = _mujoco_rows(mujoco_trials, seed) if mujoco else []
     if json_out:
         emit_json({"robots": rows} | ({"mujoco": physical} if mujoco else {}))
         return
     title = "Robots: tracking error vs Table tab:controller_details"
     table_console().print(_table(rows + physical, title))
-    for line in _rest_notes(rows + physical):
+    for line in _rest_notes(rows + physical) + _clash_notes(rows):
         typer.echo(line)
 
 
-def _service_rows(server: str | None, listed: set[str]) -> list[dict[str, Any]]:
-    """The user robots the service holds (GET /api/robots) that are not `listed`, as rows
-    named "NAME (service)" with the tracking error the service measured (None while it
-    measures). None answering at the default address: no rows; an explicit --server that
-    does not answer is an error."""
+def _clash_notes(rows: list[dict[str, Any]]) -> list[str]:
+    """A line for each name both the local store and the service hold: library commands
+    (eval, adapt) use the local profile, jobs on the service the service's."""
+    local = {r["name"]: r for r in rows if r.get("where") == "local"}
+    return [
+        f"{r['name']}: the local store's profile (radius {local[r['name']]['radius_m']:.2f} m) and the service's "
+        f"(radius {r['radius_m']:.2f} m) share the name; library commands use the local one, jobs on the "
+        "service the service's"
+        for r in rows if r.get("where") == "service" and r["name"] in local
+    ]
+
+
+def _service_rows(server: str | None) -> list[dict[str, Any]]:
+    """The user robots the service holds (GET /api/robots), as rows with `where` "service"
+    and the tracking error the service measured (None while it measures); also one whose
+    name the local store holds too (they are two robots). None answering at the default
+    address: no rows; an explicit --server that does not answer is an error."""
     try:
         resp = httpx.get(f"{_base(server)}/api/robots", headers=_headers(), timeout=5.0)
     except httpx.HTTPError as exc:
@@ -190,10 +205,10 @@ def _service_rows(server: str | None, listed: set[str]) -> list[dict[str, Any]]:
         raise ServiceError(f"the service's robots: {resp.status_code}: {_detail(resp)}")
     rows = []
     for r in resp.json()["items"]:
-        if r["builtin"] or r["name"] in listed:
+        if r["builtin"]:
             continue
         paper, err = r["paper_tracking_error_m"], r["tracking_error_m"]
-        rows.append({"name": f"{r['name']} (service)", "engine": "fast", "where": "service",
+        rows.append({"name": r["name"], "engine": "fast", "where": "service",
                      "limits": r["limits"], "radius_m": r["radius"], "tracking_error_m": err,
                      "paper_tracking_error_m": paper,
                      "relative_to_paper": None if paper is None or err is None else err / paper - 1.0})

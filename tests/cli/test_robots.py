@@ -7,6 +7,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import pytest
 import yaml
 from typer.testing import CliRunner
 
@@ -86,5 +87,27 @@ def test_robots_lists_the_robots_the_service_holds_and_add_says_when_it_replaced
     assert first.exit_code == 0 and first.output.startswith("added robot 'cart' on the service"), first.output
     assert again.exit_code == 0 and again.output.startswith("replaced robot 'cart' on the service"), again.output
     rows = json.loads(listed.output)["robots"]
-    assert [r["name"] for r in rows][-1] == "cart (service)" and rows[-1]["where"] == "service"
+    assert [r["name"] for r in rows][-1] == "cart" and rows[-1]["where"] == "service"
+    assert {r["where"] for r in rows[:-1]} == {"built-in"}  # every row says where it lives
     assert rows[-1]["radius_m"] == get_profile("go2").radius
+
+
+def test_a_local_and_a_service_robot_of_one_name_are_both_listed_with_a_note(
+    idle_api, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The service's robot used to be hidden behind the local one of its name, though it is the
+    one the service's jobs use."""
+    monkeypatch.setenv("CENAV_ROBOTS_DIR", str(tmp_path / "robots"))
+    doc = profile_to_dict(get_profile("go2")) | {"name": "cart"}
+    service, mine = tmp_path / "service.yaml", tmp_path / "mine.yaml"
+    service.write_text(yaml.safe_dump(doc | {"radius": 0.4}))
+    mine.write_text(yaml.safe_dump(doc | {"radius": 0.5}))
+    with idle_api(tmp_path / "data") as api:
+        assert runner.invoke(_app, ["robots", "add", str(service), "--server", api.url]).exit_code == 0
+        assert runner.invoke(_app, ["robots", "add", str(mine), "--local"]).exit_code == 0
+        listed = runner.invoke(_app, ["robots", "--json", "--trials", "8", "--server", api.url])
+        shown = runner.invoke(_app, ["robots", "--trials", "8", "--server", api.url])
+    carts = [(r["where"], r["radius_m"]) for r in json.loads(listed.output)["robots"] if r["name"] == "cart"]
+    assert carts == [("local", 0.5), ("service", 0.4)]
+    assert ("cart: the local store's profile (radius 0.50 m) and the service's (radius 0.40 m) share the name; "
+            "library commands use the local one, jobs on the service the service's") in shown.output, shown.output
