@@ -21,6 +21,7 @@ from fastapi_offline import FastAPIOffline
 from starlette.exceptions import HTTPException as StarletteHTTPException
 from starlette.middleware.trustedhost import TrustedHostMiddleware
 
+from server.api.body_limit import BodyLimit
 from server.api.errors import http_error_handler, validation_error_handler
 from server.api.hub import EventHub
 from server.api.routes import events, experts, health, jobs, results, robots, vocabulary
@@ -121,6 +122,7 @@ def create_app(settings: Settings | None = None, viewer: Any = None) -> FastAPI:
                          description="Jobs (pretrain, adapt, evaluate, experiment), robots, experts, results.")
     # only the configured Host names (loopback by default): a DNS-rebinding page gets 400
     app.add_middleware(TrustedHostMiddleware, allowed_hosts=settings.trusted_hosts)
+    app.add_middleware(BodyLimit)  # 413 over 16 MiB, before the body is parsed (server/api/body_limit.py)
     app.add_exception_handler(RequestValidationError, validation_error_handler)  # NaN-safe 422
     app.add_exception_handler(StarletteHTTPException, http_error_handler)  # 405: the true Allow
     app.state.viewer = viewer

@@ -37,28 +37,56 @@ def finite_json(value: Any) -> Any:
 _ECHO_LIMIT = 1000  # [chars] of JSON: a larger refused input is summarised, not echoed back
 
 
+def _leaves_over(value: Any, budget: int) -> bool:
+    """Whether `value` holds more than `budget` leaves (scalars), counting no further than
+    that: a 3000 x 3000 grid is told large after ~1000 steps, not after 9 M."""
+    todo, seen = [value], 0
+    while todo:
+        item = todo.pop()
+        if isinstance(item, dict):
+            todo += item.values()
+        elif isinstance(item, list | tuple):
+            todo += item
+        else:
+            seen += 1
+        if seen + len(todo) > budget:
+            return True
+    return False
+
+
 def _echo(value: Any) -> Any:
     """The refused input as the error shows it: itself, or a short summary when large (a
-    20,000-box world gave a 320 KB error body)."""
-    size = len(json.dumps(value, default=str))
-    if size <= _ECHO_LIMIT:
-        return value
+    20,000-box world gave a 320 KB error body). Sized before it is encoded."""
+    if not _leaves_over(value, _ECHO_LIMIT // 4):
+        size = len(json.dumps(jsonable_encoder(finite_json(value)), default=str))
+        if size <= _ECHO_LIMIT:
+            return value
     what = f"a list of {len(value)} items" if isinstance(value, list) else (
         f"an object with {len(value)} keys" if isinstance(value, dict) else f"a {type(value).__name__}")
-    return f"<{what}, {size} characters of JSON: not echoed>"
+    return f"<{what}: too large to echo>"
+
+
+def _errors(exc: Exception, request: Request) -> list[dict[str, Any]]:
+    """The 422's error list (see `validation_error_handler`); in a worker thread."""
+    raw = exc.errors() if isinstance(exc, RequestValidationError) else []
+    # summarise each input before encoding: encoding a 9 M-cell grid took 30 s
+    errors = [{**e, "input": _echo(e["input"])} if "input" in e else dict(e) for e in raw]
+    errors = finite_json(jsonable_encoder(errors))
+    json_body = request.headers.get("content-type", "").split(";")[0].strip().endswith("json")
+    for e in errors:
+        if not json_body and list(e.get("loc", [])) == ["body"] and request.method in ("POST", "PUT", "PATCH"):
+            e["msg"] += f" (the body must be JSON, sent as Content-Type: application/json; got " \
+                        f"{request.headers.get('content-type') or 'none'!r})"
+    return errors
 
 
 async def validation_error_handler(request: Request, exc: Exception) -> JSONResponse:
     """422 with FastAPI's usual `{"detail": [{loc, msg, type, input}, ...]}`, JSON-safe; a
-    large input is summarised, and a body that is not JSON says so."""
-    errors = finite_json(jsonable_encoder(exc.errors() if isinstance(exc, RequestValidationError) else []))
-    json_body = request.headers.get("content-type", "").split(";")[0].strip().endswith("json")
-    for e in errors:
-        if "input" in e:
-            e["input"] = _echo(e["input"])
-        if not json_body and list(e.get("loc", [])) == ["body"] and request.method in ("POST", "PUT", "PATCH"):
-            e["msg"] += f" (the body must be JSON, sent as Content-Type: application/json; got " \
-                        f"{request.headers.get('content-type') or 'none'!r})"
+    large input is summarised, and a body that is not JSON says so. Built in a worker thread,
+    so that a large refused body does not stop the event loop."""
+    import anyio
+
+    errors = await anyio.to_thread.run_sync(_errors, exc, request)
     return JSONResponse(status_code=422, content={"detail": errors})
 
 

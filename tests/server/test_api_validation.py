@@ -303,3 +303,34 @@ def test_a_user_world_pair_inside_a_box_or_outside_the_world_is_refused_at_submi
     ok = client.post("/api/jobs", json={"kind": "evaluate",
                                         "spec": {"robot": robot, "policy": "dwa", "world": world, "pairs": [fine]}})
     assert ok.status_code == 201, ok.text
+
+
+def test_a_body_over_the_cap_is_a_413_before_it_is_read(client: TestClient) -> None:
+    from server.api.body_limit import MAX_BODY_BYTES
+
+    grid = "[" + ",".join(["[" + ",".join("0" * 3000) + "]"] * 3000) + "]"  # 3000 x 3000: 18 MB of JSON
+    body = '{"kind": "evaluate", "spec": {"robot": "go2", "world": {"grid": ' + grid + \
+        ', "resolution": 0.1}, "pairs": [{"start": [1, 1], "goal": [2, 2]}]}}'
+    assert len(body) > MAX_BODY_BYTES
+    resp = client.post("/api/jobs", content=body, headers={"Content-Type": "application/json"})
+    assert resp.status_code == 413 and "larger than 16 MiB" in resp.json()["detail"]
+
+    def chunks():  # no Content-Length: refused once the cap is passed
+        for i in range(0, len(body), 1 << 20):
+            yield body[i:i + (1 << 20)].encode()
+
+    resp = client.post("/api/jobs", content=chunks(), headers={"Content-Type": "application/json"})
+    assert resp.status_code == 413
+    assert _total(client) == 0
+
+
+def test_a_large_refused_grid_under_the_cap_is_summarised() -> None:
+    """The 422 of a 2000 x 2000 grid (8 MB, under the cap) names the field and echoes no
+    grid: the error list is summarised before it is encoded (encoding a 9 M-cell grid
+    held the event loop for 30 s)."""
+    from server.api.errors import _echo
+
+    big = [[0] * 2000 for _ in range(2000)]
+    assert _echo(big) == "<a list of 2000 items: too large to echo>"
+    assert _echo([[0, 1], [1, 0]]) == [[0, 1], [1, 0]]
+    assert _echo(float("nan")) != _echo  # a scalar stays itself (made JSON-safe later)
