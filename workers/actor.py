@@ -28,6 +28,12 @@ from workers.reporter import ServiceReporter
 __all__ = ["JobActor", "JobActorImpl"]
 
 
+
+def _spent(t0: float, reopen: str | None) -> str:
+    """Seconds since `t0` (this attempt's start), said as this attempt's when the job resumed
+    an earlier one (`reopen`: the MLflow run it continues)."""
+    return f"{time.monotonic() - t0:.1f} s" + (" of this attempt, which resumed an earlier one" if reopen else "")
+
 class _SuspendableReporter(ServiceReporter):
     """A job's reporter whose `should_stop()` also turns true once the actor is suspended."""
 
@@ -175,9 +181,7 @@ class JobActorImpl:
                     return self._suspend_job(job_id, job.kind, store, run, ckpt, entered, time.monotonic() - t0)
                 log.info("job %s cancelled: %s", job_id, exc)
                 run.end("KILLED")
-                spent = f"{time.monotonic() - t0:.1f} s" + (" of this attempt, which resumed an earlier one" if reopen
-                                                            else "")
-                store.finish(job_id, "cancelled", message=f"cancelled after {spent} ({exc})")
+                store.finish(job_id, "cancelled", message=f"cancelled after {_spent(t0, reopen)} ({exc})")
                 return "cancelled"
             except Exception as exc:
                 from cenav.errors import ConfigError
@@ -201,7 +205,7 @@ class JobActorImpl:
             run.end("FAILED" if outcome.error else "FINISHED")
             state = "failed" if outcome.error else "succeeded"
             store.finish(job_id, state, error=outcome.error, result=outcome.result, metrics=final,
-                         ett_s=outcome.ett_s, message=f"{state} in {time.monotonic() - t0:.1f} s")
+                         ett_s=outcome.ett_s, message=f"{state} in {_spent(t0, reopen)}")
             log.info("job %s %s", job_id, state)
             return state
 

@@ -188,10 +188,12 @@ class Store:
         )
 
     def mark_running(self, job_id: str, mlflow_run_id: str | None) -> bool:
-        """queued → running (the worker started the entry point)."""
+        """queued → running (the worker started the entry point). `started_at` is the first
+        start: a job resumed after a restart keeps it (it used to become the resume's time)."""
         return self._update(
             job_id, ["queued"], {"type": "state", "state": "running"},
-            state="running", started_at=utcnow(), message="running", mlflow_run_id=mlflow_run_id,
+            state="running", started_at=func.coalesce(Job.started_at, utcnow()), message="running",
+            mlflow_run_id=mlflow_run_id,
         )
 
     def set_progress(self, job_id: str, fraction: float, message: str,

@@ -158,3 +158,19 @@ def test_an_experiment_parent_and_its_children_insert_together(store: Store) -> 
     rows = store.create_jobs([child, parent])
     assert [r.id for r in rows] == ["j-child", "j-parent"]
     assert store.list_jobs(parent_id="j-parent")[1] == 1
+
+
+def test_a_resumed_job_keeps_the_time_it_first_started(store: Store) -> None:
+    """A requeue (the service stopped) and the resume's `running` left `started_at` at the
+    resume, so the job page's duration left out the time before the restart."""
+    import time
+
+    (job,) = store.create_jobs([JobDraft(kind="adapt", spec={}, id="j-resumed")])
+    assert store.mark_dispatched(job.id, "w1") and store.mark_running(job.id, None)
+    first = store.get_job(job.id).started_at  # type: ignore[union-attr]
+    assert first is not None
+    time.sleep(0.01)
+    assert store.requeue(job.id, "service stopped: resumes from its checkpoint")
+    assert store.mark_dispatched(job.id, "w2") and store.mark_running(job.id, None)
+    again = store.get_job(job.id)
+    assert again is not None and again.state == "running" and again.started_at == first
