@@ -372,6 +372,12 @@ class HistoryEntry(BaseModel):
     at: dt.datetime
     detail: str | None = None
 
+    @field_validator("at")
+    @classmethod
+    def _utc(cls, at: dt.datetime) -> dt.datetime:
+        """The database's naive times are UTC: say so (`...Z`, as in JobPublic)."""
+        return at.replace(tzinfo=dt.UTC) if at.tzinfo is None else at
+
 
 class JobHistory(BaseModel):
     items: list[HistoryEntry]

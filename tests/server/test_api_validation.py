@@ -334,3 +334,11 @@ def test_a_large_refused_grid_under_the_cap_is_summarised() -> None:
     assert _echo(big) == "<a list of 2000 items: too large to echo>"
     assert _echo([[0, 1], [1, 0]]) == [[0, 1], [1, 0]]
     assert _echo(float("nan")) != _echo  # a scalar stays itself (made JSON-safe later)
+
+
+def test_the_history_says_its_times_are_utc_as_the_job_does(client: TestClient) -> None:
+    job = client.post("/api/jobs", json=_adapt()).json()
+    client.post(f"/api/jobs/{job['id']}/cancel")
+    items = client.get(f"/api/jobs/{job['id']}/history").json()["items"]
+    assert [i["state"] for i in items] == ["queued", "cancelled"], items
+    assert all(i["at"].endswith("Z") for i in items) and job["created_at"].endswith("Z"), items  # not local time
