@@ -67,6 +67,15 @@ _MAY_BE_INF = ("controller.accel_limit.*",)
 _OPTIONAL = ("controller", "source")
 
 
+_SHOWN = 60  # [chars] of a refused value in a message
+
+
+def _shown(value: Any) -> str:
+    """repr(value), cut to `_SHOWN` characters: a text file given as a profile printed whole."""
+    text = repr(value)
+    return text if len(text) <= _SHOWN else f"{text[:_SHOWN]}... ({len(text)} characters)"
+
+
 def _matches(path: str, patterns: tuple[str, ...]) -> bool:
     return any(fnmatch.fnmatchcase(path, p) for p in patterns)
 
@@ -79,18 +88,18 @@ def _number(value: Any, path: str, integer: bool) -> float | int:
     """Validate one scalar: type, finiteness and sign (see _POSITIVE, _MAY_BE_INF)."""
     kind = "an integer" if integer else "a number"
     if isinstance(value, bool) or not isinstance(value, int | float):
-        raise _fail(path, f"must be {kind}, got {value!r}")
+        raise _fail(path, f"must be {kind}, got {_shown(value)}")
     if integer and isinstance(value, float) and value.is_integer():
         value = int(value)  # 4.0 is the integer 4 (JSON Schema's "integer" admits it)
     if integer and not isinstance(value, int):
-        raise _fail(path, f"must be {kind}, got {value!r}")
+        raise _fail(path, f"must be {kind}, got {_shown(value)}")
     if math.isnan(value) or (math.isinf(value) and not _matches(path, _MAY_BE_INF)):
-        raise _fail(path, f"must be finite, got {value!r}")
+        raise _fail(path, f"must be finite, got {_shown(value)}")
     if _matches(path, _POSITIVE):
         if value <= 0:
-            raise _fail(path, f"must be > 0, got {value!r}")
+            raise _fail(path, f"must be > 0, got {_shown(value)}")
     elif value < 0:
-        raise _fail(path, f"must be >= 0, got {value!r}")
+        raise _fail(path, f"must be >= 0, got {_shown(value)}")
     return int(value) if integer else float(value)
 
 
@@ -100,39 +109,39 @@ def _limit_axis(value: Any, path: str) -> float | tuple[float, float]:
     forward = path.endswith(".vx")
     if isinstance(value, list | tuple):
         if len(value) != 2:
-            raise _fail(path, f"must be a number or a [min, max] pair, got {value!r}")
+            raise _fail(path, f"must be a number or a [min, max] pair, got {_shown(value)}")
         lo = _signed(value[0], f"{path}[0]")
         hi = _signed(value[1], f"{path}[1]")
         if lo > 0:
-            raise _fail(path, f"min must be <= 0 (the robot must be able to stop), got {value!r}")
+            raise _fail(path, f"min must be <= 0 (the robot must be able to stop), got {_shown(value)}")
         if hi < 0:
-            raise _fail(path, f"max must be >= 0 (the robot must be able to stop), got {value!r}")
+            raise _fail(path, f"max must be >= 0 (the robot must be able to stop), got {_shown(value)}")
         if forward and hi <= 0:
-            raise _fail(path, f"max must be > 0 (forward motion), got {value!r}")
+            raise _fail(path, f"max must be > 0 (forward motion), got {_shown(value)}")
         return (lo, hi)
     if isinstance(value, bool) or not isinstance(value, int | float):
-        raise _fail(path, f"must be a number or a [min, max] pair, got {value!r}")
+        raise _fail(path, f"must be a number or a [min, max] pair, got {_shown(value)}")
     s = _signed(value, path)
     if forward and s <= 0:
-        raise _fail(path, f"must be > 0, got {value!r}")
+        raise _fail(path, f"must be > 0, got {_shown(value)}")
     if s < 0:
-        raise _fail(path, f"must be >= 0 (or a [min, max] pair), got {value!r}")
+        raise _fail(path, f"must be >= 0 (or a [min, max] pair), got {_shown(value)}")
     return s
 
 
 def _signed(value: Any, path: str) -> float:
     """A finite number of either sign."""
     if isinstance(value, bool) or not isinstance(value, int | float):
-        raise _fail(path, f"must be a number, got {value!r}")
+        raise _fail(path, f"must be a number, got {_shown(value)}")
     if not math.isfinite(value):
-        raise _fail(path, f"must be finite, got {value!r}")
+        raise _fail(path, f"must be finite, got {_shown(value)}")
     return float(value)
 
 
 def _limits(data: Any, path: str) -> VelocityLimits:
     """`limits` mapping {vx, vy, vyaw} -> VelocityLimits (see `_limit_axis`)."""
     if not isinstance(data, dict):
-        raise _fail(path, f"must be a mapping, got {data!r}")
+        raise _fail(path, f"must be a mapping, got {_shown(data)}")
     for key in data:
         if key not in AXIS_NAMES:
             raise _fail(f"{path}.{key}", f"is unknown; known: {', '.join(AXIS_NAMES)}")
@@ -147,7 +156,7 @@ def _build(cls: type, data: Any, prefix: str) -> Any:
     """Construct dataclass `cls` from mapping `data`, validating every field recursively."""
     if not isinstance(data, dict):
         where = f"profile field '{prefix}'" if prefix else "a profile"
-        raise ConfigError(f"{where} must be a mapping, got {data!r}")
+        raise ConfigError(f"{where} must be a mapping, got {_shown(data)}")
     hints = typing.get_type_hints(cls)
     fields = {f.name: f for f in dataclasses.fields(cls)}
     for key in data:
@@ -172,7 +181,7 @@ def _build(cls: type, data: Any, prefix: str) -> Any:
             values[name] = _build(hint, value, path)
         elif hint is str:
             if not isinstance(value, str):
-                raise _fail(path, f"must be a string, got {value!r}")
+                raise _fail(path, f"must be a string, got {_shown(value)}")
             values[name] = value
         else:
             values[name] = _number(value, path, integer=hint is int)

@@ -147,3 +147,13 @@ def test_scalar_limits_of_todays_profiles_mean_the_symmetric_range() -> None:
         assert lim.symmetric and lim.lower == tuple(-v for v in lim.upper)
         assert lim.upper == (lim.vx, lim.vy, lim.vyaw)
         assert profile_to_dict(p)["limits"] == {"vx": lim.vx, "vy": lim.vy, "vyaw": lim.vyaw}
+
+
+def test_a_text_file_given_as_a_profile_is_named_not_printed_whole(tmp_path: Path) -> None:
+    from cenav.embodiments.profiles import load_profile
+
+    text = tmp_path / "passwd"
+    text.write_text("root:x:0:0:root:/root:/bin/bash\n" * 40)
+    with pytest.raises(ConfigError) as err:
+        load_profile(text)
+    assert len(str(err.value)) < 200 and "(1281 characters)" in str(err.value), str(err.value)
