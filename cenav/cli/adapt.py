@@ -13,6 +13,7 @@ from cenav import vocabulary as vocab
 from cenav.cli.bench import bench_app
 from cenav.cli.checks import check_device, check_seed
 from cenav.cli.output import emit_json
+from cenav.errors import ConfigError
 from cenav.rl.ppo_config import PPOConfig
 
 __all__ = ["register"]
@@ -20,8 +21,6 @@ __all__ = ["register"]
 
 def _set_threads(threads: int) -> None:
     if threads < 0:
-        from cenav.errors import ConfigError
-
         raise ConfigError(f"--threads must be >= 0, got {threads}")
     if threads:
         import torch
@@ -29,15 +28,31 @@ def _set_threads(threads: int) -> None:
         torch.set_num_threads(threads)
 
 
+def _shipped_default(variant: str) -> str | None:
+    """The shipped General Expert a guided `variant` uses when no --expert is given (its
+    kind's `ge-<kind>`, as the service's planner picks it); None for pure RL, an unknown
+    variant (refused by the config's validation) or a kind nothing is shipped of."""
+    from cenav.models.shipped import shipped_experts
+    from cenav.rl.variants import get_variant
+
+    try:
+        kind = get_variant(variant).expert_kind
+    except ConfigError:
+        return None
+    return next((e.name for e in shipped_experts() if kind is not None and e.kind == kind), None)
+
+
 def _adapt(
     robot: Annotated[str, typer.Option(help="robot profile name or profile file")] = "go2",
-    expert: Annotated[str | None, typer.Option(help="stage-1 expert checkpoint (guided variants)")] = None,
+    expert: Annotated[str | None, typer.Option(help="stage-1 expert: a shipped name or a checkpoint (guided "
+                                                    "variants; default the variant's shipped ge-<kind>, as "
+                                                    "`submit adapt`)")] = None,
     variant: Annotated[str, typer.Option(help=vocab.choices(vocab.VARIANTS))] = "cenav",
     minutes: Annotated[float, typer.Option(help="training budget in minutes of training wall-clock "
                                                 "(or --iterations)")] = 0.0,
     iterations: Annotated[int, typer.Option(help="training budget in PPO iterations (or --minutes)")] = 0,
     out: Annotated[Path, typer.Option(help="run folder; an existing run there is resumed")] = Path("runs/adapt"),
-    envs: Annotated[int, typer.Option(help="parallel environments")] = 1024,
+    envs: Annotated[int, typer.Option("--envs", "--num-envs", help="parallel environments")] = 1024,
     steps: Annotated[int, typer.Option(help="rollout steps per env per iteration")] = 24,
     seed: Annotated[int, typer.Option(help="seed of worlds, starts, policy init and sampling")] = 0,
     device: Annotated[str, typer.Option(help="torch device")] = "cpu",
@@ -56,8 +71,8 @@ def _adapt(
     from cenav.rl.adapt import AdaptConfig, adapt
 
     config = AdaptConfig(
-        robot=robot, variant=variant, expert=expert, minutes=minutes, iterations=iterations,
-        num_envs=envs, steps_per_iteration=steps, seed=seed, device=device,
+        robot=robot, variant=variant, expert=expert or _shipped_default(variant), minutes=minutes,
+        iterations=iterations, num_envs=envs, steps_per_iteration=steps, seed=seed, device=device,
         validation_suite=validation_suite, validation_every=validation_every, final_suite=final_suite,
         ppo=PPOConfig(num_epochs=epochs),
     )

@@ -211,7 +211,7 @@ def submit_adapt(
                                                     "else the newest of that kind, else a chained pretrain)")] = None,
     minutes: Annotated[float | None, typer.Option(help="wall-clock budget \\[min]")] = None,
     iterations: Annotated[int | None, typer.Option(help="PPO iterations (instead of --minutes)")] = None,
-    seed: int = 0, num_envs: Annotated[int, typer.Option("--num-envs")] = 1024,
+    seed: int = 0, num_envs: Annotated[int, typer.Option("--num-envs", "--envs", help="parallel envs")] = 1024,
     threads: Annotated[int, typer.Option(help="torch threads, and the service's CPUs the run holds")] = 1,
     server: ServerOpt = None, json_: JsonOpt = False, key: KeyOpt = None, wait: WaitOpt = False,
 ) -> None:
@@ -364,7 +364,7 @@ def submit_experiment(
         help="comma-separated seeds, one run of every row each (default 0), e.g. 0,1,2")] = None,
     rows: Annotated[str | None, typer.Option(
         help='comma-separated row labels of the table to run (default all), e.g. "CE-Nav,CE-Nav pure-rl"')] = None,
-    num_envs: Annotated[int | None, typer.Option("--num-envs", help="parallel envs of each adapt run "
+    num_envs: Annotated[int | None, typer.Option("--num-envs", "--envs", help="parallel envs of each adapt run "
                                                                     "(default 1024)")] = None,
     server: ServerOpt = None, json_: JsonOpt = False, key: KeyOpt = None, wait: WaitOpt = False,
 ) -> None:

@@ -182,3 +182,17 @@ def test_results_format_json_without_from_prints_the_services_table_as_its_help_
 def test_a_negative_wait_timeout_is_one_error_line(capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:
     code, err = _run(["wait", "j-1", "--timeout", "-5", "--server", "http://127.0.0.1:9"], capsys, tmp_path)
     assert code == 2 and _one_error_line(err) == "error: --timeout must be >= 0 seconds, got -5.0"
+
+
+def test_a_local_adapt_without_expert_uses_the_shipped_one_and_takes_num_envs_as_the_service_does(
+        tmp_path: Path) -> None:
+    """`cenav-cli adapt` refused a guided variant without --expert, and took only --envs,
+    where `submit adapt` defaults to the shipped ge-velflow and takes --num-envs."""
+    import torch
+
+    out = CliRunner().invoke(_app, ["adapt", "--robot", "go2", "--iterations", "1", "--num-envs", "8", "--steps", "4",
+                                    "--validation-suite", "", "--out", str(tmp_path / "run"), "--json"])
+    assert out.exit_code == 0, out.output
+    ckpt = torch.load(tmp_path / "run" / "checkpoints" / "last.pt", weights_only=False)
+    assert ckpt["config"]["expert"] == "ge-velflow" and ckpt["expert_kind"] == "velflow"
+    assert ckpt["config"]["num_envs"] == 8
