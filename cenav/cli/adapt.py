@@ -77,7 +77,9 @@ def _adapt(
         ppo=PPOConfig(num_epochs=epochs),
     )
     config.validate()
-    with ProgressReporter(f"adapt {robot}/{variant}", quiet=json_out) as rep:
+    from cenav.embodiments.profiles import robot_label
+
+    with ProgressReporter(f"adapt {robot_label(robot)}/{variant}", quiet=json_out) as rep:
         result = adapt(config, out, rep)
     payload = {"checkpoint": str(result.checkpoint), "ett_s": result.ett_s,
                "time_to_90_s": result.time_to_90_s, "iterations": result.iterations,

@@ -44,7 +44,10 @@ class _ProgressReporter(NullReporter):
 def _table(report: EvalReport) -> Table:
     engine = " (MuJoCo)" if report.engine == "mujoco" else ""
     cut = "" if report.pairs_per_level is None else f", first {report.pairs_per_level} pairs per level"
-    table = Table(title=f"{report.policy} on {report.robot}{engine} — suite {report.suite}{cut}")
+    from cenav.embodiments.profiles import robot_label
+
+    robot = robot_label(report.robot)  # a profile file by the name inside it
+    table = Table(title=f"{report.policy} on {robot}{engine} — suite {report.suite}{cut}")
     for col in ("N_o", "episodes", "success", "collision", "timeout", "SR", "SPL"):
         table.add_column(col, justify="right")
     for lv in report.levels:

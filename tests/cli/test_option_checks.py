@@ -196,3 +196,12 @@ def test_a_local_adapt_without_expert_uses_the_shipped_one_and_takes_num_envs_as
     ckpt = torch.load(tmp_path / "run" / "checkpoints" / "last.pt", weights_only=False)
     assert ckpt["config"]["expert"] == "ge-velflow" and ckpt["expert_kind"] == "velflow"
     assert ckpt["config"]["num_envs"] == 8
+
+
+def test_a_profile_file_robot_is_titled_by_the_name_inside_it(tmp_path: Path) -> None:
+    profile = tmp_path / "my-robot-v3.yaml"
+    profile.write_text("name: widebot\nradius: 0.3\nlimits: {vx: 1.0, vy: 0.5, vyaw: 1.0}\n")
+    out = CliRunner().invoke(_app, ["eval", "--policy", "dwa", "--robot", str(profile), "--suite", "smoke"],
+                             env={"COLUMNS": "200"})
+    assert out.exit_code == 0, out.output
+    assert "dwa on widebot — suite smoke" in out.output and "my-robot-v3" not in out.output, out.output
