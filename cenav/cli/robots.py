@@ -266,10 +266,15 @@ def add_robot(
                "limits": profile.limits.to_document()}
         why = "" if local else f" (no service at {_base(server)})"
         line = f"added robot '{profile.name}' to the local store: {path}{why}"
+    from cenav.eval.suite import radius_warning
+
+    out["warning"] = radius_warning("paper", profile.radius)  # the suite its jobs are evaluated on
     if json_out:
         emit_json(out)
         return
     typer.echo(line)
+    if out["warning"]:
+        typer.echo(f"warning: {out['warning']}", err=True)
 
 
 def tracking_error_cmd(

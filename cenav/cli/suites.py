@@ -28,7 +28,7 @@ def suite_check(
     """Passable fraction of the suite's pairs, per level, at the robot's radius."""
     from cenav.embodiments.profiles import get_profile
     from cenav.eval.calibration import suite_passability
-    from cenav.eval.suite import get_suite
+    from cenav.eval.suite import get_suite, radius_warning
 
     profile = get_profile(robot)
     s = get_suite(suite)
@@ -39,11 +39,7 @@ def suite_check(
         "levels": [{"num_obstacles": n, "passable": f} for n, f in zip(s.levels, fractions, strict=True)],
         "warning": None,
     }
-    if profile.radius > s.pair_radius:
-        payload["warning"] = (
-            f"robot radius {profile.radius:.2f} m is wider than the {s.pair_radius:.2f} m disc "
-            f"the suite's pairs were selected for: some pairs may be impassable for it"
-        )
+    payload["warning"] = radius_warning(s, profile.radius)
     if json_out:
         emit_json(payload)
         return

@@ -30,7 +30,7 @@ from cenav.errors import ConfigError
 from cenav.world.forest import V1_FOREST, ForestParams, forest_boxes, forest_side
 from cenav.world.world import World
 
-__all__ = ["SUITES", "SUITE_DIR", "Suite", "SuiteSpec", "generate_suite", "get_suite"]
+__all__ = ["SUITES", "SUITE_DIR", "Suite", "SuiteSpec", "generate_suite", "get_suite", "radius_warning"]
 
 log = logging.getLogger(__name__)
 
@@ -346,6 +346,26 @@ def save_suite(suite: Suite, path: Path) -> None:
     """Write `suite.to_json()` to `path`."""
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps(suite.to_json(), separators=(",", ":")))
+
+
+def radius_warning(suite: str | Suite, radius: float) -> str | None:
+    """The warning for a robot of `radius` [m] wider than the disc the suite's pairs were
+    selected for (`pair_radius`): some of its pairs may be impassable for that robot, so a
+    low SR there says little. `suite`: a loaded Suite, or a built-in suite's name (read from
+    its spec, nothing loaded). None when the robot fits, or for a name that is no built-in
+    suite (a suite file: `cenav-cli suite check --suite FILE` loads it)."""
+    if isinstance(suite, str):
+        spec = SUITES.get(suite)
+        if spec is None:
+            return None
+        name, pair_radius = suite, spec.pair_radius
+    else:
+        name, pair_radius = suite.name, suite.pair_radius
+    if radius <= pair_radius:
+        return None
+    return (f"robot radius {radius:.2f} m is wider than the {pair_radius:.2f} m disc the {name} suite's pairs "
+            "were selected for: some pairs may be impassable for it (`cenav-cli suite check --robot ...` "
+            "prints the passable fraction per level)")
 
 
 @functools.cache

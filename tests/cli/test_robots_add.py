@@ -62,6 +62,7 @@ def test_robots_add_without_a_service_stores_the_robot_locally_for_library_comma
     assert out.exit_code == 0, out.output
     added = json.loads(out.output)
     assert added["where"] == "local" and Path(added["path"]) == no_service / "diffdrive.yaml"
+    assert added["warning"] is None  # 0.30 m fits the paper suite's 0.35 m selection
     assert added["limits"] == {"vx": [-0.5, 1.0], "vy": 0.0, "vyaw": 1.0}
     # the library finds it by name now
     assert get_profile("diffdrive").limits.lower == (-0.5, 0.0, -1.0)
@@ -169,3 +170,10 @@ def test_a_differential_drive_robot_added_by_post_adapts_and_evaluates_within_it
     assert achieved["vy"] == [0.0, 0.0]
     assert -0.5 <= achieved["vx"][0] <= achieved["vx"][1] <= 1.0
     assert achieved["vx"][1] > 0.0  # the robot moved
+
+
+def test_adding_a_robot_wider_than_the_paper_suites_pairs_warns(no_service: Path, tmp_path: Path) -> None:
+    out = runner.invoke(_app, ["robots", "add", str(_profile_file(tmp_path, DIFF_DRIVE | {"radius": 0.45})), "--json"])
+    assert out.exit_code == 0, out.output
+    said = json.loads(out.output)["warning"]
+    assert said.startswith("robot radius 0.45 m is wider than the 0.35 m disc the paper suite's pairs"), said

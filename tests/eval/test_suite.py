@@ -89,3 +89,14 @@ def test_first_pairs_keeps_the_first_n_pairs_of_every_level_in_suite_order() -> 
     assert suite.first_pairs(1000).checksum == suite.checksum  # more than a level holds: all of it
     with pytest.raises(ConfigError, match="pairs per level must be >= 1"):
         suite.first_pairs(0)
+
+
+def test_a_robot_wider_than_the_pairs_selection_is_warned_about_by_name_or_suite() -> None:
+    from cenav.eval.suite import radius_warning
+
+    assert radius_warning("paper", 0.35) is None and radius_warning("paper", 0.30) is None
+    said = radius_warning("paper", 0.40)
+    assert said is not None and said.startswith("robot radius 0.40 m is wider than the 0.35 m disc the paper suite's")
+    assert radius_warning("smoke", 0.25) is not None  # v1-style: selected for the 0.2 m agent
+    assert radius_warning("my-suite.json", 9.0) is None  # a file: `suite check` loads it
+    assert radius_warning(get_suite("smoke"), 0.25) == radius_warning("smoke", 0.25)
