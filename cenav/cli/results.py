@@ -79,6 +79,8 @@ def _from_files(folder: Path, table: str | None, fmt: str, claims: bool) -> None
         if fmt == "md":
             typer.echo(table_markdown(built), nl=False)
         payload["table"] = table_json(built)
+        if not any(row.files for row in built.rows):
+            typer.echo(_nothing_used(folder, table, records), err=True)
     if claims:
         checked = check_claims(records)
         if fmt == "md":
@@ -90,6 +92,17 @@ def _from_files(folder: Path, table: str | None, fmt: str, claims: bool) -> None
                              for c in checked]
     if fmt == "json":
         emit_json(payload if table is not None and claims else payload.get("table", payload.get("claims")))
+
+
+def _nothing_used(folder: Path, table: str, records: list[Any]) -> str:
+    """The note for a table none of whose cells a file in `folder` fills: how many files were
+    read, and what they hold, so an empty table does not read as "nothing measured"."""
+    if not records:
+        return f"note: {folder} holds no results file; every cell is 'not measured'"
+    held = sorted({f"{r.method} on {r.config.robot}, suite {r.suite.name}" for _, r in records})
+    shown = "; ".join(held[:5]) + (f"; and {len(held) - 5} more" if len(held) > 5 else "")
+    return (f"note: {len(records)} results file(s) read from {folder}, none of them a cell of table {table} "
+            f"(its rows are paper-suite runs of the paper's methods and robots); they hold: {shown}")
 
 
 @results_app.command("export")

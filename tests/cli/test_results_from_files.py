@@ -100,3 +100,27 @@ def test_a_malformed_file_is_one_error_line_naming_file_and_field(
 def test_bad_options_are_one_error_line(folder: Path, capsys: pytest.CaptureFixture[str], argv: list[str]) -> None:
     code, err = _run_main(["results", *(a.format(f=folder) for a in argv)], capsys)
     assert code == 2 and len(err.strip().splitlines()) == 1 and err.startswith("error: "), err
+
+
+def test_a_table_no_file_fills_says_what_the_files_hold(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """It printed an all-'not measured' table, as for an empty folder, and said nothing."""
+    import dataclasses
+
+    from cenav.cli.main import app
+
+    rec = _record("dwa", 0.5)
+    rec = dataclasses.replace(rec, config=dataclasses.replace(rec.config, robot="widebot"))
+    rec.save(tmp_path / "res" / "w.json")
+    (tmp_path / "empty").mkdir()
+    for folder, said in ((tmp_path / "res", "note: 1 results file(s) read from "), (tmp_path / "empty", "holds no results file")):
+        sys.argv = ["cenav-cli", "results", "--from", str(folder), "--table", "main"]
+        with pytest.raises(SystemExit) as done:
+            app()
+        out = capsys.readouterr()
+        assert done.value.code in (0, None) and "| DWA |" in out.out
+        assert said in out.err, out.err
+    sys.argv = ["cenav-cli", "results", "--from", str(tmp_path / "res"), "--table", "main"]
+    with pytest.raises(SystemExit):
+        app()
+    err = capsys.readouterr().err
+    assert "none of them a cell of table main" in err and "they hold: dwa on widebot, suite paper" in err, err
