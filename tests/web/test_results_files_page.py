@@ -36,7 +36,11 @@ def test_the_results_page_shows_the_tables_of_the_results_files(files_server: st
     page.wait_for_selector("table.results-files[data-table='main'] tbody tr")
     texts = page.locator("table.results-files[data-table='main'] tbody tr").all_inner_texts()
     rows = {t.split("\t")[0].strip(): t for t in texts}
-    assert "0.4 ± 0.141 (n=2)" in rows["Ours"] and "paper 0.8575" in rows["Ours"]
+    assert "0.400 ± 0.141 (n=2)" in rows["Ours"] and "paper 0.8575" in rows["Ours"]  # as the CLI prints it
+    headers = page.locator("table.results-files[data-table='main'] thead th").all_inner_texts()
+    assert headers == ["method", "n", "mSR", "mSPL", "ETT"], headers  # the CLI's names, not the JSON keys
+    ablation = page.locator("table.results-files[data-table='ablation'] thead th").all_inner_texts()
+    assert ablation[2:4] == ["SR 100", "SPL 100"], ablation
     assert "not measured" in rows["BC"] and "paper 0.0275" in rows["BC"]
     assert "N/A" in rows["DWA"]  # no ETT without training
     assert page.inner_text("table.results[data-table='main']")  # the live table is still there, first

@@ -93,3 +93,11 @@ def test_a_json_profile_file_fills_the_form_and_keeps_its_controller(api_url: st
     page.wait_for_selector("#robot-status:has-text('refused by the server')")
     assert "substeps" in page.inner_text("#robot-status")
     assert "slow" not in _robots(api_url)
+    # a built-in name is a 409: the sentence names the reason, without the status code in it
+    builtin = tmp_path / "go2.json"
+    builtin.write_text(json.dumps(doc | {"name": "go2"}))
+    page.set_input_files("#r-file", str(builtin))
+    page.wait_for_selector("#robot-status:has-text('loaded go2.json')")
+    page.click("#robot-submit")
+    page.wait_for_selector("#robot-status:has-text('refused by the server')")
+    assert page.inner_text("#robot-status") == "refused by the server: robot 'go2' is built in"

@@ -14,11 +14,16 @@ const TITLES = {
 /** Column -> how its values read: ETT is a duration in hours ("14.4 s", "1.50 h"), the
  * rest are rates shown with `digits` decimals. */
 const isDuration = (column) => column === "ett_h";
-const columnHeader = (column) => (isDuration(column) ? "ETT" : column);
+const HEADERS = { msr: "mSR", mspl: "mSPL", ett_h: "ETT" };
+/** A column's header as `cenav-cli results` prints it: "SR 100", "SPL 700", "mSR", "ETT". */
+const columnHeader = (column) =>
+  HEADERS[column] ?? column.replace(/^(sr|spl)_no(\d+)$/, (_, m, n) => `${m.toUpperCase()} ${n}`);
 
-/** `value` (and `std`) of `column` as text: a duration in the mean's unit, else a number. */
-function fmtValue(column, value, digits, like = value) {
-  return isDuration(column) ? fmtHours(value, like) : fmtNum(value, digits);
+/** `value` (and `std`) of `column` as text: a duration in the mean's unit, else a number
+ * (`fixed`: always `digits` decimals, as the CLI's tables print them). */
+function fmtValue(column, value, digits, like = value, fixed = false) {
+  if (isDuration(column)) return fmtHours(value, like);
+  return fixed && Number.isFinite(Number(value)) ? Number(value).toFixed(digits) : fmtNum(value, digits);
 }
 
 /**
@@ -83,8 +88,8 @@ export function resultsTable(data, labelId) {
 export function fileCellStatus(c, column = "") {
   if (c && c.applicable === false) return { text: "N/A", status: "na" };
   if (!c || c.mean === null || c.mean === undefined) return { text: "not measured", status: "missing" };
-  const std = c.std === null || c.std === undefined ? "" : ` ± ${fmtValue(column, c.std, 3, c.mean)}`;
-  return { text: `${fmtValue(column, c.mean, 3)}${std} (n=${c.n})`, status: "measured" };
+  const std = c.std === null || c.std === undefined ? "" : ` ± ${fmtValue(column, c.std, 3, c.mean, true)}`;
+  return { text: `${fmtValue(column, c.mean, 3, c.mean, true)}${std} (n=${c.n})`, status: "measured" };
 }
 
 function fileCell(c, column) {

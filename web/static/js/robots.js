@@ -154,8 +154,9 @@ function addForm(onAdded) {
       await onAdded(robot);
     } catch (e) {
       if (e instanceof ApiError && (e.status === 422 || e.status === 409)) {
-        showErrors(e.status === 422 ? e.fieldErrors() : { name: e.message });
-        status.textContent = `refused by the server: ${e.message}`;
+        const why = typeof e.detail === "string" ? e.detail : e.message;  // no "409: " in a sentence
+        showErrors(e.status === 422 ? e.fieldErrors() : { name: why });
+        status.textContent = `refused by the server: ${why}`;
       } else {
         showBanner(`adding the robot failed: ${e.message}`);
       }
