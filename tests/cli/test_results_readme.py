@@ -110,12 +110,13 @@ def test_the_readme_check_finds_a_pasted_table_and_a_stale_one(tmp_path: Path) -
 
 def _separate_sections() -> list[tuple[str, str]]:
     """(folder, table) of every sub-folder of results/ marked separate (`SEPARATE.md`) and
-    every table it holds rows of: the README reports each as section `FOLDER/TABLE`."""
+    every table it was run for (its `<table>/` sub-folder, where an experiment writes, holds
+    rows of that table): the README reports each as section `FOLDER/TABLE`."""
     from cenav.results.record import SEPARATE
 
     found = []
     for marker in sorted((ROOT / "results").glob(f"*/{SEPARATE}")):
-        found += [(marker.parent.name, t) for t in ROWS if has_rows(marker.parent, t)]
+        found += [(marker.parent.name, t) for t in ROWS if has_rows(marker.parent / t, t)]
     return found
 
 
