@@ -103,13 +103,15 @@ def _table(rows: list[dict[str, Any]], title: str) -> Table:
     )
     engines = len({r.get("engine", "fast") for r in rows}) > 1  # the column only when mixed
     table.add_column("robot", no_wrap=True)
-    table.add_column("where", no_wrap=True)  # built-in | local | service
     if engines:
         table.add_column("engine", no_wrap=True)
     for col in ("vx", "vy", "vyaw", "radius", "error", "paper", "vs paper"):
         table.add_column(col, justify="right", no_wrap=True)
     for r in rows:
-        first = [r["name"], r.get("where", "built-in")] + ([r["engine"]] if engines else [])
+        # a service robot says so (jobs on the service use it); local rows stay as named, so the
+        # table fits 80 columns (a shared name gets a note below it)
+        name = f"{r['name']} (service)" if r.get("where") == "service" else r["name"]
+        first = [name, r["engine"]] if engines else [name]
         if not r.get("available", True):
             table.add_row(*first, f"unavailable: {r['reason']}")
             continue

@@ -14,7 +14,8 @@ CLI = str(Path(sys.executable).with_name("cenav-cli"))
     [
         (["--variant", "bogus", "--iterations", "1"], "unknown variant"),
         (["--variant", "pure-rl"], "exactly one training budget"),
-        (["--variant", "cenav", "--iterations", "3"], "expert"),
+        # no --expert takes the shipped ge-velflow, as `submit adapt` does; a wrong kind is refused
+        (["--variant", "cenav", "--expert", "ge-regression", "--iterations", "3"], "needs a velflow expert"),
     ],
 )
 def test_adapt_rejects_bad_input_with_one_line_error(args, needle, tmp_path):
