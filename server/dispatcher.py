@@ -257,16 +257,17 @@ class Dispatcher:
         if job is None or job.state in FINAL_STATES:
             return None
         if job.cancel_requested_at is not None:
+            # the log line first: whoever sees the new state finds the line (MLflow is slow)
+            note_in_job_log(self.jobs_dir, job_id, f"cancelled: {reason}")
             _set_run_status(self.tracking_uri, job.mlflow_run_id, "KILLED")
             self.store.finish(job_id, "cancelled", message=f"cancelled ({reason})")
-            note_in_job_log(self.jobs_dir, job_id, f"cancelled: {reason}")
             return "cancelled"
         deaths = self._deaths[job_id] = self._deaths.get(job_id, 0) + int(died)
         if deaths >= MAX_WORKER_DEATHS:
             error = f"worker lost: {reason}; its worker died {deaths} times, so it is not resumed again; retry it"
+            note_in_job_log(self.jobs_dir, job_id, f"failed: {error}")
             self.store.finish(job_id, "failed", error=error)
             _set_run_status(self.tracking_uri, job.mlflow_run_id, "FAILED")
-            note_in_job_log(self.jobs_dir, job_id, f"failed: {error}")
             return "failed"
         if job.kind in RESUMABLE_KINDS and checkpoint_path(self.jobs_dir, job_id).is_file():
             self.store.requeue(job_id, f"{reason}; it resumes from its checkpoint")
@@ -276,10 +277,10 @@ class Dispatcher:
             return "queued"
         why = ("an evaluation cannot resume" if job.kind not in RESUMABLE_KINDS
                else "it had written no checkpoint to resume from")
+        note_in_job_log(self.jobs_dir, job_id, f"failed: worker lost: {reason}; {why}; retry it")
         self.store.finish(job_id, "failed", error=f"worker lost: {reason}; {why}; retry it")
         _set_run_status(self.tracking_uri, job.mlflow_run_id, "FAILED")
         _log.warning("job %s: %s; failed (%s)", job_id, reason, why)
-        note_in_job_log(self.jobs_dir, job_id, f"failed: worker lost: {reason}; {why}; retry it")
         return "failed"
 
     # ---- one pass ---------------------------------------------------------------------
