@@ -417,18 +417,6 @@ def assemble_report(
     )
 
 
-def _warn_if_wider(robot: str | None, suite: Suite) -> None:
-    """Log `cenav.eval.suite.radius_warning` for a robot wider than the suite's pairs were
-    selected for (a user world is selected at the robot's own radius: never)."""
-    from cenav.embodiments.profiles import resolve_profile
-    from cenav.eval.suite import radius_warning
-
-    profile = resolve_profile(robot) if robot is not None else None
-    warning = radius_warning(suite, profile.radius) if profile is not None else None
-    if warning:
-        log.warning(warning)
-
-
 def run_evaluation(request: EvalRequest, out_dir: Path, reporter: Reporter | None = None) -> EvalReport:
     """Service entry point: build the policy and suite of `request`, evaluate, and save
     `report.json` + `trajectories.npz` in `out_dir` (reported as artifacts)."""
@@ -436,7 +424,12 @@ def run_evaluation(request: EvalRequest, out_dir: Path, reporter: Reporter | Non
 
     reporter = reporter or NullReporter()
     suite = request.load_suite()
-    _warn_if_wider(request.robot if request.engine == "fast" else None, suite)
+    from cenav.eval.suite import robot_radius_warning
+
+    # a user world is selected at the robot's own radius: it never warns
+    warning = robot_radius_warning(suite, request.robot) if request.engine == "fast" else None
+    if warning:
+        log.warning(warning)
     if request.engine == "mujoco":
         from cenav.eval.mujoco_runner import evaluate_mujoco
 

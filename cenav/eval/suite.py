@@ -30,7 +30,7 @@ from cenav.errors import ConfigError
 from cenav.world.forest import V1_FOREST, ForestParams, forest_boxes, forest_side
 from cenav.world.world import World
 
-__all__ = ["SUITES", "SUITE_DIR", "Suite", "SuiteSpec", "generate_suite", "get_suite", "radius_warning"]
+__all__ = ["SUITES", "SUITE_DIR", "Suite", "SuiteSpec", "generate_suite", "get_suite", "radius_warning", "robot_radius_warning"]
 
 log = logging.getLogger(__name__)
 
@@ -366,6 +366,14 @@ def radius_warning(suite: str | Suite, radius: float) -> str | None:
     return (f"robot radius {radius:.2f} m is wider than the {pair_radius:.2f} m disc the {name} suite's pairs "
             "were selected for: some pairs may be impassable for it (`cenav-cli suite check --robot ...` "
             "prints the passable fraction per level)")
+
+
+def robot_radius_warning(suite: str | Suite, robot: object) -> str | None:
+    """`radius_warning` for `robot` (a name, profile file or profile; None for "ideal")."""
+    from cenav.embodiments.profiles import resolve_profile
+
+    profile = resolve_profile(robot)  # type: ignore[arg-type]
+    return None if profile is None else radius_warning(suite, profile.radius)
 
 
 @functools.cache

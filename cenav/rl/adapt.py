@@ -426,18 +426,6 @@ class TrainingRun:
         return res
 
 
-def _warn_if_wider(config: AdaptConfig, suites: tuple[str, ...]) -> None:
-    """Log `cenav.eval.suite.radius_warning` for each named built-in suite the run validates
-    or ends on that the robot is wider than."""
-    from cenav.embodiments.profiles import resolve_profile
-    from cenav.eval.suite import radius_warning
-
-    profile = resolve_profile(config.robot)
-    for name in dict.fromkeys(s for s in suites if s):
-        warning = radius_warning(name, profile.radius) if profile is not None else None
-        if warning:
-            _log.warning(warning)
-
 
 def adapt(config: AdaptConfig, out_dir: Path | str, reporter: Reporter | None = None,
           expert: torch.nn.Module | None = None) -> AdaptResult:
@@ -464,7 +452,11 @@ def adapt(config: AdaptConfig, out_dir: Path | str, reporter: Reporter | None = 
         _log.info("resumed at iteration %d (%.1f s trained)", run.iteration, run.elapsed_s)
         reporter.metric("resumed_at", float(run.iteration), step=run.iteration)
     val_on = bool(config.validation_suite)
-    _warn_if_wider(config, (config.validation_suite, config.final_suite))
+    from cenav.eval.suite import robot_radius_warning
+
+    for name in dict.fromkeys(n for n in (config.validation_suite, config.final_suite) if n):
+        if warning := robot_radius_warning(name, config.robot):
+            _log.warning(warning)
     while not run.finished():
         metrics = run.train_iteration(reporter.should_stop)
         it = run.iteration
