@@ -426,7 +426,6 @@ class TrainingRun:
         return res
 
 
-
 def adapt(config: AdaptConfig, out_dir: Path | str, reporter: Reporter | None = None,
           expert: torch.nn.Module | None = None) -> AdaptResult:
     """Train (or resume training) a refiner for `config.robot`; see the module docstring.
