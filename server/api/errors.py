@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import json
 import math
+import sys
 from typing import Any
 
 from fastapi import Request
@@ -110,15 +111,27 @@ def _allowed_methods(request: Request) -> list[str]:
     return allowed
 
 
+def _unparsable_reason(cause: BaseException | None) -> str:
+    """Why FastAPI could not decode the body (it raises its 400 `from` json.loads' error):
+    bytes that are not UTF-8, or an integer longer than Python's int-from-string limit
+    (`sys.get_int_max_str_digits()`, 4300 digits), which is valid JSON that Python refuses."""
+    if isinstance(cause, UnicodeDecodeError):
+        return "the body is not valid JSON: it is not UTF-8 text"
+    if isinstance(cause, ValueError) and "integer string conversion" in str(cause):
+        return (f"the body holds an integer of more than {sys.get_int_max_str_digits()} digits, "
+                "which the service does not read (no field takes such a number)")
+    return "the body is not valid JSON"
+
+
 async def http_error_handler(request: Request, exc: Exception) -> Response:
     """FastAPI's handler, with a 422 (as for any other malformed body) where FastAPI answers
     400 to bytes it cannot decode, and a 405 whose `Allow` lists all of the path's methods, also
     where the static mount answered 404 for a method an API route does not take (GET of a
     POST-only route)."""
     assert isinstance(exc, HTTPException)
-    if exc.status_code == 400 and exc.detail == _UNPARSABLE:  # bytes that are not UTF-8 JSON
+    if exc.status_code == 400 and exc.detail == _UNPARSABLE:  # bytes json.loads refused
         return JSONResponse(status_code=422, content={"detail": [
-            {"loc": ["body"], "msg": "the body is not valid JSON", "type": "json_invalid"}]})
+            {"loc": ["body"], "msg": _unparsable_reason(exc.__cause__), "type": "json_invalid"}]})
     if exc.status_code in (404, 405):
         allowed = _allowed_methods(request)
         if allowed and request.method not in allowed:

@@ -276,6 +276,18 @@ def test_a_form_encoded_body_is_a_422_that_says_the_body_must_be_json(client: Te
     assert "application/x-www-form-urlencoded" in detail["msg"]
 
 
+@pytest.mark.parametrize(("content", "says"), [
+    (b'{"kind": "evaluate", "spec": {"seed": ' + b"9" * 5000 + b"}}", "an integer of more than 4300 digits"),
+    (b'{"kind": "evaluate", "spec": {"robot": "\xff"}}', "it is not UTF-8 text"),
+])
+def test_a_body_json_loads_refuses_is_a_422_that_says_why(client: TestClient, content: bytes, says: str) -> None:
+    resp = client.post("/api/jobs", content=content, headers={"Content-Type": "application/json"})
+    assert resp.status_code == 422, resp.text  # FastAPI's own answer: 400 "error parsing the body"
+    (detail,) = resp.json()["detail"]
+    assert detail["loc"] == ["body"] and says in detail["msg"], detail
+    assert _total(client) == 0
+
+
 @pytest.mark.parametrize("robot", ["go2", "wide"])  # built in, and a robot only the service knows
 def test_a_user_world_pair_inside_a_box_or_outside_the_world_is_refused_at_submission(
     client: TestClient, robot: str
