@@ -203,8 +203,20 @@ def main(argv: list[str] | None = None) -> int:
     logging.basicConfig(level=logging.INFO, format="%(message)s", stream=sys.stderr)
     for noisy in ("httpx", "alembic", "mlflow"):
         logging.getLogger(noisy).setLevel(logging.WARNING)
+    from pydantic import ValidationError
+
     try:
-        run_stack(Settings())
+        settings = Settings()
+    except ValidationError as exc:  # e.g. CENAV_PORT=70000: one line per field, no traceback
+        for err in exc.errors():
+            field = "CENAV_" + "_".join(str(x) for x in err["loc"]).upper()
+            _log.error("error: %s=%s: %s", field, err.get("input"), err["msg"])
+        return 2
+    if settings.data_dir.exists() and not settings.data_dir.is_dir():
+        _log.error("error: data folder %s is a file, not a folder (CENAV_DATA_DIR / --data-dir)", settings.data_dir)
+        return 2
+    try:
+        run_stack(settings)
     except KeyboardInterrupt:
         pass
     except StackInUse as exc:

@@ -166,6 +166,12 @@ class Planner:
             expert = self.store.get_expert(spec.expert)
             if expert is None:
                 raise RefusedError(("expert",), f"unknown expert '{spec.expert}' (see GET /api/experts)")
+            if expert_kind is None:
+                raise RefusedError(("expert",), f"variant '{spec.variant}' is trained without an expert; "
+                                                "leave 'expert' out")
+            if expert.kind != expert_kind:  # the worker refused it only after queueing and dispatch
+                raise RefusedError(("expert",), f"variant '{spec.variant}' needs a {expert_kind} expert; "
+                                                f"'{spec.expert}' is a {expert.kind} expert")
             inputs = {"expert_id": expert.id}
         elif expert_kind is not None:
             inputs, dep = self._expert_source(plan, expert_kind, spec.seed, submitted_by)

@@ -153,6 +153,18 @@ class UserWorld(_Spec):
             raise ValueError("a grid world needs both 'grid' and 'resolution'")
         if self.grid is not None and (len({len(r) for r in self.grid}) != 1 or not 1 <= len(self.grid[0]) <= 1000):
             raise ValueError("'grid' rows must all have the same length, 1 to 1000 cells")
+        from cenav.errors import ConfigError
+        from cenav.world.io import check_world_size
+
+        if self.grid is not None and self.resolution is not None:
+            size = (len(self.grid[0]) * self.resolution, len(self.grid) * self.resolution, "the grid world")
+        else:
+            assert self.extent is not None
+            size = (*self.extent, "the box world")
+        try:
+            check_world_size(*size)
+        except ConfigError as exc:
+            raise ValueError(str(exc)) from None
         return self
 
 

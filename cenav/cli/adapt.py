@@ -98,12 +98,16 @@ def _bench_train(
     iterations: Annotated[int, typer.Option(help="timed iterations (after one warm-up)")] = 3,
     steps: Annotated[int, typer.Option(help="rollout steps per env per iteration")] = 24,
     variant: Annotated[str, typer.Option()] = "cenav",
-    expert: Annotated[str | None, typer.Option(help="expert checkpoint (default: untrained VelFlow, same cost)")] = None,
+    expert: Annotated[str | None, typer.Option(
+        help="expert checkpoint (default: an untrained expert of the variant's kind, same cost)")] = None,
     epochs: Annotated[int, typer.Option(help="PPO epochs per iteration")] = PPOConfig().num_epochs,
     threads: Annotated[int, typer.Option(help="torch CPU threads (0 = torch default)")] = 0,
     json_out: Annotated[bool, typer.Option("--json")] = False,
 ) -> None:
     """Training throughput in env-steps/s, incl. expert sampling and the PPO update."""
+    if iterations < 1 or envs < 1 or steps < 1 or epochs < 1:
+        raise ConfigError(f"--iterations, --envs, --steps and --epochs must be >= 1, got {iterations}, {envs}, "
+                          f"{steps}, {epochs}")
     _set_threads(threads)
     from cenav.rl.adapt import AdaptConfig, TrainingRun
     from cenav.rl.variants import get_variant
@@ -146,12 +150,14 @@ def _bench_train(
 def _bench_policy(
     policy: Annotated[Path | None, typer.Option(help="refiner checkpoint (default: untrained go2 stack)")] = None,
     robot: Annotated[str, typer.Option(help="robot of the untrained stack")] = "go2",
-    threads: Annotated[int, typer.Option()] = 1,
-    repeats: Annotated[int, typer.Option()] = 200,
+    threads: Annotated[int, typer.Option(help="torch CPU threads (>= 1)")] = 1,
+    repeats: Annotated[int, typer.Option(help="timed steps (>= 1)")] = 200,
     export: Annotated[Path | None, typer.Option(help="also write the TorchScript module here")] = None,
     json_out: Annotated[bool, typer.Option("--json")] = False,
 ) -> None:
     """Single-step latency of the deployed stack (expert sample -> refiner) at batch 1."""
+    if threads < 1 or repeats < 1:
+        raise ConfigError(f"--threads and --repeats must be >= 1, got {threads} and {repeats}")
     from cenav.rl.deploy import DeployedPolicy, export_policy, load_deployed, measure_latency
 
     if policy is not None:

@@ -37,7 +37,7 @@ def pretrain_cmd(
     ] = None,
     robot: Annotated[
         str,
-        typer.Option(help="ideal (0.2 m disc) or a robot (go2, spot, ...): DWA tuned to it drives its plant to make the dataset."),
+        typer.Option(help="ideal (0.2 m disc) or a robot (go2, spot, ...): DWA tuned to it drives its plant to make the dataset; --baseline needs a robot."),
     ] = "ideal",
     seed: Annotated[int, typer.Option(help="Dataset and training seed.")] = 0,
     device: Annotated[str, typer.Option(help="torch device.")] = "cpu",
@@ -111,6 +111,8 @@ def modes_cmd(
     from cenav.expert.modes import decision_point_modes
 
     check_seed(seed)
+    if n < 2:
+        raise ConfigError(f"--n must be >= 2 samples (two clusters are looked for), got {n}")
     model = _load_any(str(expert))
     reg = _load_any(str(regression), "regression") if regression else None
     report = decision_point_modes(model, n=n, seed=seed, regression=reg)

@@ -96,7 +96,8 @@ def _numbers(option: str, raw: str, lo: float, hi: float, none_ok: bool = False)
 
 def dwa_tune(
     robot: Annotated[str, typer.Option(help="robot profile name or profile file")],
-    out: Annotated[Path | None, typer.Option(help="JSON file for the search (results/dwa_tuning/ROBOT.json)")] = None,
+    out: Annotated[Path | None, typer.Option(
+        help="JSON file for the search (the project's are results/dwa_tuning/ROBOT.json); none written without it")] = None,
     pairs: Annotated[int, typer.Option(help="tuning pairs per level")] = 25,
     margins: Annotated[str, typer.Option(help="safety margins to search \\[m], comma-separated")] = "0.05,0.1,0.15",
     caps: Annotated[str, typer.Option(
@@ -105,9 +106,13 @@ def dwa_tune(
 ) -> None:
     """Search DWA's safety margin, speed cap, motion model and window for a robot on the
     held-out tuning forests (never the evaluation suite); print every row and the best."""
+    from cenav.embodiments.profiles import resolve_profile
     from cenav.eval.suite import generate_suite
     from cenav.expert.dwa_tuning import tune_dwa, tuning_grid, tuning_suite_spec
 
+    if resolve_profile(robot) is None:  # a name or file it cannot read is a ConfigError there
+        raise ConfigError("--robot ideal: DWA is tuned to a robot's low-level controller, and the ideal agent "
+                          "has none (it executes every command exactly); give a robot")
     if pairs < 1:
         raise ConfigError(f"--pairs must be >= 1, got {pairs}")
     grid = tuning_grid(_numbers("--margins", margins, lo=0.0, hi=1.0),

@@ -8,6 +8,7 @@ profile is written to `--out` (load it with `--robot FILE`, register it with `ro
 
 from __future__ import annotations
 
+import re
 import tempfile
 from pathlib import Path
 from typing import Annotated
@@ -20,6 +21,19 @@ from cenav.cli.output import emit_json, table_console
 from cenav.errors import ConfigError
 
 __all__ = ["register"]
+
+
+def _check_output(flag: str, path: Path | None) -> None:
+    """Make `path`'s folder now (as other commands do for their outputs), so that a path that
+    cannot be written is refused before minutes of recording and fitting, not after."""
+    if path is None:
+        return
+    if path.is_dir():
+        raise ConfigError(f"{flag} {path} is a folder; give a file name")
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ConfigError(f"{flag} {path}: cannot make its folder ({exc.strerror or exc})") from None
 
 
 def sysid_cmd(
@@ -48,10 +62,17 @@ def sysid_cmd(
     from cenav.embodiments.mujoco_plant import mujoco_plant_type
     from cenav.embodiments.plant import AXIS_NAMES
     from cenav.embodiments.profiles import builtin_profiles
+    from cenav.embodiments.ranges import ROBOT_NAME_PATTERN
     from cenav.embodiments.sysid_runner import SysidRequest, run_sysid
 
+    if not re.fullmatch(ROBOT_NAME_PATTERN, name):  # the profile must load again (`--robot FILE`, `robots add`)
+        raise ConfigError(f"--name {name[:60]!r}: a robot name is 1-64 characters of a-z, 0-9, '_' or '-'")
     if name in builtin_profiles():
         raise ConfigError(f"--name '{name}' is a built-in robot; choose another name")
+    if log_out is not None and mujoco is None:
+        raise ConfigError("--log-out goes with --mujoco (a --csv log is already a file)")
+    for flag, target in (("--out", out), ("--log-out", log_out)):
+        _check_output(flag, target)
     if trials < 1 or source_trials < 1:
         raise ConfigError("--trials and --source-trials must be >= 1")
     if mujoco is not None:

@@ -207,9 +207,11 @@ def load_profile(source: str | Path | dict[str, Any]) -> RobotProfile:
         return _profile_from_dict(source)
     path = Path(source)
     try:
-        text = path.read_text()
+        text = path.read_text(encoding="utf-8")
     except OSError as exc:
         raise ConfigError(f"cannot read profile file '{path}': {exc.strerror}") from exc
+    except UnicodeDecodeError:
+        raise ConfigError(f"profile file '{path}' is not UTF-8 text (a profile is a YAML or JSON file)") from None
     try:
         data = json.loads(text) if path.suffix.lower() == ".json" else yaml.safe_load(text)
     except (json.JSONDecodeError, yaml.YAMLError) as exc:

@@ -90,6 +90,11 @@ class EvalRequest:
             raise ConfigError("workers and profile go with engine 'mujoco' (the fast engine batches all envs in one process)")
         if self.engine == "mujoco" and self.world is not None:
             raise ConfigError("engine 'mujoco' runs the benchmark suites, not a user world")
+        if self.engine == "mujoco" and self.device != "cpu":
+            raise ConfigError(f"engine 'mujoco' steps MuJoCo and its policies on the CPU, one process per worker; "
+                              f"device {self.device!r} is for the fast engine")
+        if self.workers is not None and self.workers < 1:
+            raise ConfigError(f"workers must be >= 1 processes, got {self.workers}")
         if self.pairs_per_level is not None and self.world is not None:
             raise ConfigError("pairs per level cut a benchmark suite, not a user world's pairs")
 
@@ -436,7 +441,8 @@ def run_evaluation(request: EvalRequest, out_dir: Path, reporter: Reporter | Non
         reporter.params({**asdict(request), "suite_name": suite.name, "suite_version": suite.version,
                          "suite_checksum": suite.checksum})
         report = evaluate_mujoco(
-            request.policy, request.robot, suite, seed=request.seed, workers=request.workers or 2,
+            request.policy, request.robot, suite, seed=request.seed,
+            workers=2 if request.workers is None else request.workers,
             num_envs=request.num_envs, reporter=reporter, profile=request.profile,
             pairs_per_level=request.pairs_per_level,
         )

@@ -30,7 +30,7 @@ from cenav.errors import ConfigError
 from cenav.world.forest import V1_FOREST, ForestParams, forest_boxes, forest_side
 from cenav.world.world import World
 
-__all__ = ["SUITES", "SUITE_DIR", "Suite", "SuiteSpec", "generate_suite", "get_suite", "radius_warning", "robot_radius_warning"]
+__all__ = ["SUITES", "SUITE_DIR", "Suite", "SuiteSpec", "generate_level_pairs", "generate_suite", "get_suite", "radius_warning", "robot_radius_warning"]
 
 log = logging.getLogger(__name__)
 
@@ -179,7 +179,10 @@ class Suite:
             agent_radius = float(data["agent_radius"])  # type: ignore[arg-type]
             pair_radius = float(data.get("pair_radius", agent_radius))  # type: ignore[arg-type]
             stored = str(data["checksum"])
-        except (KeyError, TypeError, ValueError) as exc:
+        except KeyError as exc:
+            raise ConfigError(f"invalid suite file: no field {exc} (the built-in suites' files in "
+                              "cenav/eval/suites/ show the format)") from exc
+        except (TypeError, ValueError, AttributeError) as exc:
             raise ConfigError(f"invalid suite file: {exc}") from exc
         digest = suite_checksum(name, version, size, levels, **arrays)
         if digest != stored:
@@ -316,14 +319,26 @@ def _level_pairs(
     raise ConfigError(f"suite '{spec.name}': level {w} has too few feasible start-goal pairs")
 
 
+def generate_level_pairs(spec: SuiteSpec, world: World, w: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Level `w`'s pairs as `generate_suite` draws them: its generator is seeded by (suite
+    seed, version, level) alone, so a level regenerates without the others.
+
+    Args:
+        world: `suite_worlds(spec)`.
+    Returns:
+        starts (P, 2), goals (P, 2) [m] float32, ℓ_i (P,) [m] float64; P = pairs_per_level.
+    """
+    rng = np.random.default_rng([spec.seed, spec.version, w, 1])
+    return _level_pairs(world, w, spec, rng)
+
+
 def generate_suite(spec: SuiteSpec) -> Suite:
     """Generate a suite from its spec (deterministic; see module docstring)."""
     world = suite_worlds(spec)
     boxes = world.boxes.numpy()
     s, g, ell, lv = [], [], [], []
     for i in range(len(spec.levels)):
-        rng = np.random.default_rng([spec.seed, spec.version, i, 1])
-        si, gi, li = _level_pairs(world, i, spec, rng)
+        si, gi, li = generate_level_pairs(spec, world, i)
         s.append(si)
         g.append(gi)
         ell.append(li)
@@ -386,7 +401,16 @@ def get_suite(name: str) -> Suite:
     if name not in SUITES:
         p = Path(name)
         if p.suffix == ".json" and p.is_file():
-            return Suite.from_json(json.loads(p.read_text()))
+            try:
+                data = json.loads(p.read_text(encoding="utf-8"))
+            except (OSError, UnicodeDecodeError, ValueError) as exc:
+                raise ConfigError(f"suite file {p}: not readable JSON ({exc})") from exc
+            if not isinstance(data, dict):
+                raise ConfigError(f"suite file {p}: invalid suite file: not a JSON object")
+            try:
+                return Suite.from_json(data)
+            except ConfigError as exc:
+                raise ConfigError(f"suite file {p}: {exc}") from exc
         raise ConfigError(f"unknown suite '{name}' (built-in: {', '.join(SUITES)}; or a .json file)")
     spec = SUITES[name]
     path = suite_path(spec.name, spec.version)

@@ -26,6 +26,7 @@ from dataclasses import asdict, dataclass, replace
 from typing import TYPE_CHECKING
 
 from cenav.embodiments.robot import RobotProfile
+from cenav.errors import ConfigError
 from cenav.expert.dwa import DWAParams
 
 if TYPE_CHECKING:
@@ -172,7 +173,7 @@ def tune_dwa(
     reporter = reporter or NullReporter()
     profile = resolve_profile(robot)
     if profile is None:
-        raise ValueError("tune_dwa needs a robot profile, not the ideal agent")
+        raise ConfigError("tune_dwa needs a robot profile, not the ideal agent (it has no controller to tune to)")
     grid = grid or tuning_grid()
     suite = suite or generate_suite(tuning_suite_spec())
     rows = []

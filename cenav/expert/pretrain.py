@@ -186,6 +186,11 @@ class PretrainConfig:
                     f"baseline {self.baseline!r} trains the {BASELINES[self.baseline]!r} expert, "
                     f"not {self.expert!r}"
                 )
+            if self.robot == "ideal":  # as the service refuses it (server/schemas.py)
+                raise ConfigError(f"baseline {self.baseline!r} needs a robot (--robot go2, ...): it imitates DWA "
+                                  "driving that robot's own plant (paper Table 2), not the ideal agent")
+        if self.num_threads is not None and self.num_threads < 1:
+            raise ConfigError(f"threads must be >= 1 (leave it out for all cores), got {self.num_threads}")
         if self.robot != "ideal":
             from cenav.embodiments.profiles import resolve_profile
 

@@ -154,9 +154,13 @@ def ship_expert(
 
 
 def expert_path(name_or_path: str | Path) -> Path:
-    """The checkpoint file of an expert given by shipped name ("ge-velflow") or by path."""
+    """The checkpoint file of an expert given by shipped name ("ge-velflow"), by path, or by
+    a pretrain folder (its expert.pt, as `load_expert_named` reads it)."""
     entry = find_shipped(str(name_or_path))
-    return entry.path if entry is not None else Path(name_or_path)
+    if entry is not None:
+        return entry.path
+    path = Path(name_or_path)
+    return path / "expert.pt" if str(name_or_path) and path.is_dir() else path
 
 
 def load_expert_named(name_or_path: str | Path, kind: str | None = None) -> tuple[nn.Module, Path]:

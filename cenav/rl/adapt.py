@@ -101,12 +101,13 @@ class AdaptConfig:
     def validate(self) -> Variant:
         """Check the user-facing fields before any training starts, in this order: robot,
         variant, expert (a shipped name or an existing file, of the variant's kind), the
-        suites (known names or existing .json files), budgets and counts. Cheap: reads a
-        profile file and the shipped manifest at most, never a checkpoint or a suite.
+        suites (known names, or .json files that parse as suites), budgets and counts. Cheap:
+        reads a profile file, the shipped manifest and a user's suite file at most, never a
+        checkpoint or a built-in suite.
         Returns the variant. Raises ConfigError."""
         from cenav.embodiments.profiles import resolve_profile
-        from cenav.eval.suite import SUITES
-        from cenav.models.shipped import find_shipped, shipped_experts
+        from cenav.eval.suite import SUITES, get_suite
+        from cenav.models.shipped import expert_path, find_shipped, shipped_experts
 
         resolve_profile(self.robot)  # "unknown robot 'x'; known: ..." or the profile file's error
         variant = get_variant(self.variant)
@@ -117,14 +118,21 @@ class AdaptConfig:
             if shipped is not None and shipped.kind != variant.expert_kind:
                 raise ConfigError(f"variant {variant.name!r} needs a {variant.expert_kind} expert; shipped expert "
                                   f"{shipped.name!r} is a {shipped.kind} expert")
-            if shipped is None and not Path(str(self.expert)).is_file():
+            if shipped is None and not expert_path(str(self.expert)).is_file():
                 known = ", ".join(e.name for e in shipped_experts()) or "none"
-                raise ConfigError(f"expert checkpoint {self.expert} does not exist (shipped experts: {known})")
+                what = "holds no expert.pt" if Path(str(self.expert)).is_dir() else "does not exist"
+                raise ConfigError(f"expert checkpoint {self.expert} {what} (a checkpoint file, a pretrain "
+                                  f"folder, or a shipped expert: {known})")
         for name in ("validation_suite", "final_suite"):
             suite = getattr(self, name)
             if suite and suite not in SUITES and not (Path(suite).suffix == ".json" and Path(suite).is_file()):
                 raise ConfigError(f"{name}: unknown suite {suite!r} (built-in: {', '.join(SUITES)}; "
                                   "or a suite .json file)")
+            if suite and suite not in SUITES:  # a file: parsed and its checksum checked now, not after training
+                try:
+                    get_suite(suite)
+                except ConfigError as exc:
+                    raise ConfigError(f"{name}: {exc}") from exc
         if math.isnan(self.minutes) or self.minutes < 0 or self.iterations < 0:
             raise ConfigError(f"the budget must be positive (minutes={self.minutes}, iterations={self.iterations})")
         if (self.minutes > 0) == (self.iterations > 0):

@@ -20,7 +20,24 @@ from cenav.errors import ConfigError
 from cenav.world.walls import boundary_walls
 from cenav.world.world import World
 
-__all__ = ["grid_to_boxes", "grid_world", "load_world", "save_world", "world_document", "world_from_document"]
+__all__ = ["MAX_WORLD_AREA_M2", "check_world_size", "grid_to_boxes", "grid_world", "load_world", "save_world", "world_document", "world_from_document"]
+
+
+# The largest user world [m^2]: 100 m x 100 m. Its shortest paths (cenav.world.paths, a
+# 0.05 m grid) then search 4 M cells, and its spatial index (cenav.world.index) holds 10^4
+# cells of 1 m. A 10 km x 10 km world, which the API once accepted in a 200-byte body, asked
+# for 4 * 10^10 path cells and 10^8 index cells (gigabytes at submission).
+MAX_WORLD_AREA_M2 = 10_000.0
+
+
+def check_world_size(width: float, height: float, where: str = "world") -> None:
+    """ConfigError unless width x height [m] <= MAX_WORLD_AREA_M2 (docs/DESIGN.md §3)."""
+    if width * height > MAX_WORLD_AREA_M2:
+        from cenav.world.paths import PATH_RESOLUTION
+
+        raise ConfigError(f"{where} is {width:g} m x {height:g} m = {width * height:,.0f} m^2; the largest "
+                          f"world is {MAX_WORLD_AREA_M2:,.0f} m^2 (e.g. 100 m x 100 m): the shortest paths "
+                          f"of its pairs are searched on a {PATH_RESOLUTION} m grid")
 
 
 def grid_to_boxes(occupied: np.ndarray, resolution: float) -> np.ndarray:
@@ -62,6 +79,7 @@ def grid_world(occupied: np.ndarray, resolution: float) -> World:
         raise ConfigError("an occupancy grid needs resolution > 0 (metres per cell)")
     H, W = occupied.shape
     ex, ey = W * resolution, H * resolution
+    check_world_size(ex, ey, f"the {W} x {H} grid at {resolution:g} m/cell")
     boxes = np.concatenate([grid_to_boxes(occupied.astype(bool), resolution), boundary_walls(ex, ey)])
     return World(
         torch.from_numpy(boxes)[None],
@@ -72,8 +90,8 @@ def grid_world(occupied: np.ndarray, resolution: float) -> World:
 
 def _load_json(path: Path) -> World:
     try:
-        data = json.loads(path.read_text())
-    except (OSError, json.JSONDecodeError) as exc:
+        data = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, ValueError) as exc:  # ValueError: JSONDecodeError, 4300+ digits
         raise ConfigError(f"cannot read world file {path}: {exc}") from exc
     if not isinstance(data, dict) or "extent" not in data or "boxes" not in data:
         raise ConfigError(f"{path}: world JSON needs keys 'extent' [x, y] and 'boxes' [[cx, cy, hx, hy, yaw], ...]")
@@ -93,6 +111,7 @@ def _load_json(path: Path) -> World:
 
 def _box_world(extent: np.ndarray, boxes: np.ndarray) -> World:
     """World (W = 1) of `boxes` (B, 5) float32 in a field of `extent` (2,) float32 [m]."""
+    check_world_size(float(extent[0]), float(extent[1]), "the box world")
     return World(
         torch.from_numpy(boxes)[None], torch.ones(1, len(boxes), dtype=torch.bool), torch.from_numpy(extent)[None]
     )

@@ -2,12 +2,15 @@
 
 from __future__ import annotations
 
+import json
+import math
 from pathlib import Path
+from typing import Any
 
 from sqlalchemy import Engine, create_engine, event
 from sqlalchemy.orm import Session, sessionmaker
 
-__all__ = ["make_engine", "make_session_factory", "upgrade_schema"]
+__all__ = ["make_engine", "make_session_factory", "postgres_json", "upgrade_schema"]
 
 _SQLITE_BUSY_TIMEOUT_MS = 30_000  # API and worker processes write the same file
 
@@ -30,7 +33,32 @@ def make_engine(url: str) -> Engine:
             cur.close()
 
         return engine
-    return create_engine(url, pool_pre_ping=True, pool_size=10, max_overflow=20)
+    return create_engine(url, pool_pre_ping=True, pool_size=10, max_overflow=20, json_serializer=postgres_json)
+
+
+_INF = "__cenav_infinity__"  # placeholder while encoding; never stored
+
+
+def postgres_json(value: Any) -> str:
+    """JSON text of `value` that PostgreSQL's json type accepts. Python writes an infinite
+    float as `Infinity` and NaN as `NaN`, which PostgreSQL refuses (a 500 when a robot
+    profile had the accepted `.inf` acceleration limit): ±inf is written as ±1e999, which
+    Python's json reads back as ±inf, and NaN as null."""
+    try:
+        return json.dumps(value, allow_nan=False)
+    except ValueError:  # a non-finite float somewhere: the slow path
+        pass
+
+    def finite(v: Any) -> Any:
+        if isinstance(v, float) and not math.isfinite(v):
+            return None if math.isnan(v) else (_INF if v > 0 else f"-{_INF}")
+        if isinstance(v, dict):
+            return {k: finite(x) for k, x in v.items()}
+        if isinstance(v, list | tuple):
+            return [finite(x) for x in v]
+        return v
+
+    return json.dumps(finite(value)).replace(f'"{_INF}"', "1e999").replace(f'"-{_INF}"', "-1e999")
 
 
 def make_session_factory(engine: Engine) -> sessionmaker[Session]:

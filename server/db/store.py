@@ -12,6 +12,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from sqlalchemy import Engine, func, select, update
+from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
 from server.db.models import FINAL_STATES, Expert, Job, JobEvent, RobotProfileRow, utcnow
@@ -128,6 +129,17 @@ class Store:
                     return live[-1]
                 frontier = [j.id for j in retries]
         return None
+
+    def newest_retry(self, job_id: str) -> Job | None:
+        """The newest job of `job_id`'s retry chain (its retry, that one's retry, ...), in
+        any state; None when it was never retried."""
+        with self.session() as s:
+            newest, frontier = None, [job_id]
+            while frontier:  # one level of the chain per query
+                retries = list(s.scalars(select(Job).where(Job.retry_of.in_(frontier)).order_by(Job.created_at)))
+                newest = retries[-1] if retries else newest
+                frontier = [j.id for j in retries]
+        return newest
 
     def list_jobs(
         self,
@@ -305,13 +317,14 @@ class Store:
         """Set `job`'s cancel flag (once), cancel it at once when no worker has it yet, and
         record the state event; inside the caller's transaction `s`. True when the flag was
         not set before."""
-        first = job.cancel_requested_at is None
+        first, before = job.cancel_requested_at is None, job.state
         if first:
             job.cancel_requested_at = utcnow()
         if job.state == "queued" and job.dispatched_at is None:
             job.state, job.finished_at, job.message = "cancelled", utcnow(), "cancelled before start"
-        s.add(JobEvent(job_id=job.id, type="state", created_at=utcnow(),
-                       data={"state": job.state, "cancel_requested": True}))
+        if first or job.state != before:  # a repeated cancel that changes nothing is not in the history
+            s.add(JobEvent(job_id=job.id, type="state", created_at=utcnow(),
+                           data={"state": job.state, "cancel_requested": True}))
         return first
 
     def cancel_requested(self, job_id: str) -> bool:
@@ -350,13 +363,21 @@ class Store:
     def add_robot(self, name: str, document: dict[str, Any]) -> bool:
         """Store (or replace) a validated user robot profile document; its tracking error
         is unknown (None) until `set_robot_tracking_error`. True when it replaced one."""
-        with self.session.begin() as s:
-            row = s.get(RobotProfileRow, name)
-            if row is None:
-                s.add(RobotProfileRow(name=name, document=document, created_at=utcnow()))
-                return False
-            row.document = document
-            row.tracking_error_m = None
+        try:
+            with self.session.begin() as s:
+                row = s.get(RobotProfileRow, name)
+                if row is None:
+                    s.add(RobotProfileRow(name=name, document=document, created_at=utcnow()))
+                    return False
+                row.document = document
+                row.tracking_error_m = None
+                return True
+        except IntegrityError:  # added by a concurrent request between the read and the insert
+            with self.session.begin() as s:
+                row = s.get(RobotProfileRow, name)
+                assert row is not None
+                row.document = document
+                row.tracking_error_m = None
             return True
 
     def set_robot_tracking_error(self, name: str, document: dict[str, Any], error_m: float) -> bool:

@@ -111,7 +111,7 @@ def no_training(monkeypatch: pytest.MonkeyPatch) -> None:
 
 @pytest.mark.parametrize(("extra", "message"), [
     (["--robot", "bogus"], "error: unknown robot 'bogus'; known: go2, spot, magicdog, h1, hummingbird"),
-    (["--expert", "/nope.pt"], "error: expert checkpoint /nope.pt does not exist (shipped experts: "),
+    (["--expert", "/nope.pt"], "error: expert checkpoint /nope.pt does not exist (a checkpoint file, a pretrain folder, or a shipped expert: "),
     (["--expert", "ge-regression"], "error: variant 'cenav' needs a velflow expert; shipped expert "
                                     "'ge-regression' is a regression expert"),
     (["--expert", "ge-velflow", "--final-suite", "bogus"], "error: final_suite: unknown suite 'bogus' (built-in: "),
@@ -205,3 +205,56 @@ def test_a_profile_file_robot_is_titled_by_the_name_inside_it(tmp_path: Path) ->
                              env={"COLUMNS": "200"})
     assert out.exit_code == 0, out.output
     assert "dwa on widebot — suite smoke" in out.output and "my-robot-v3" not in out.output, out.output
+
+
+@pytest.fixture
+def bad_files(tmp_path: Path) -> Path:
+    """Files a user may hand over by mistake: JSON that is no suite, broken JSON, a binary
+    file, an empty folder, and a file where a folder is expected."""
+    (tmp_path / "pairs.json").write_text('{"pairs": []}')
+    (tmp_path / "broken.json").write_text('{"boxes": [1, 2')
+    (tmp_path / "photo.png").write_bytes(b"\x89PNG\r\n\x1a\n\xff\xfe")
+    (tmp_path / "empty").mkdir()
+    (tmp_path / "a-file").write_text("x\n")
+    (tmp_path / "log.csv").write_text("timestamp,cmd_vx,cmd_vy,cmd_vyaw,x,y,yaw\n")
+    return tmp_path
+
+
+ADAPT = ["adapt", "--robot", "go2", "--iterations", "1", "--envs", "4", "--out", "{tmp}/run"]
+
+
+@pytest.mark.parametrize(("argv", "message"), [
+    ([*ADAPT, "--expert", "ge-velflow", "--final-suite", "{tmp}/pairs.json"],
+     "error: final_suite: suite file {tmp}/pairs.json: invalid suite file: no field 'boxes'"),
+    ([*ADAPT, "--expert", "ge-velflow", "--validation-suite", "{tmp}/broken.json"],
+     "error: validation_suite: suite file {tmp}/broken.json: not readable JSON"),
+    ([*ADAPT, "--expert", "{tmp}/empty"], "error: expert checkpoint {tmp}/empty holds no expert.pt"),
+    (["sysid", "--name", "Go2-ID", "--mujoco", "go2", "--duration", "1"],
+     "error: --name 'Go2-ID': a robot name is 1-64 characters of a-z, 0-9, '_' or '-'"),
+    (["sysid", "--name", "probe", "--csv", "{tmp}/log.csv", "--like", "go2", "--log-out", "{tmp}/l.csv"],
+     "error: --log-out goes with --mujoco"),
+    (["sysid", "--name", "probe", "--mujoco", "go2", "--duration", "1", "--out", "{tmp}/a-file/p.yaml"],
+     "error: --out {tmp}/a-file/p.yaml: cannot make its folder"),
+    (["pretrain", "--baseline", "bc", "--preset", "tiny", "--out", "{tmp}/run"],
+     "error: baseline 'bc' needs a robot (--robot go2, ...)"),
+    (["pretrain", "--preset", "tiny", "--threads", "-1", "--out", "{tmp}/run"], "error: threads must be >= 1"),
+    (["dwa", "tune", "--robot", "ideal", "--pairs", "1"], "error: --robot ideal: DWA is tuned to a robot's"),
+    (["bench", "policy", "--threads", "0"], "error: --threads and --repeats must be >= 1, got 0 and 200"),
+    (["bench", "train", "--iterations", "0", "--envs", "4"],
+     "error: --iterations, --envs, --steps and --epochs must be >= 1, got 0, 4"),
+    (["expert", "modes", "--expert", "ge-velflow", "--n", "1"], "error: --n must be >= 2 samples"),
+    (["robots", "add", "{tmp}/photo.png", "--local"], "error: profile file '{tmp}/photo.png' is not UTF-8 text"),
+    (["eval", "--policy", "dwa", "--robot", "go2", "--suite", "{tmp}/broken.json"],
+     "error: suite file {tmp}/broken.json: not readable JSON"),
+    (["eval", "--policy", "dwa", "--robot", "go2", "--engine", "mujoco", "--workers", "0"],
+     "error: workers must be >= 1 processes, got 0"),
+])
+def test_input_the_fifth_review_found_is_one_error_line_before_any_work(
+        argv: list[str], message: str, bad_files: Path, no_training: None,
+        capsys: pytest.CaptureFixture[str]) -> None:
+    """Each was a traceback, a late error (after a recording, a training or a suite's
+    generation) or a silent default before (docs/DESIGN.md §3, stop 29)."""
+    code, err = _run(argv, capsys, bad_files)
+    assert code == 2, err
+    assert _one_error_line(err).startswith(message.format(tmp=bad_files))
+    assert not (bad_files / "run").exists()

@@ -212,6 +212,25 @@ def test_up_on_a_held_folder_and_its_ports_names_the_folder_and_writes_nothing(t
     assert (data / LOCK_NAME).read_text() == "4242\n"  # nothing written
 
 
+@pytest.mark.parametrize(("args", "env_extra", "says"), [
+    (["--port", "70000"], {}, "error: CENAV_PORT=70000: Input should be less than or equal to 65535"),
+    ([], {"CENAV_VIEWER_PORT": "abc"}, "error: CENAV_VIEWER_PORT=abc: Input should be a valid integer"),
+    (["--data-dir", "{tmp}/a-file"], {}, "error: data folder {tmp}/a-file is a file, not a folder"),
+])
+def test_up_with_a_bad_port_or_a_file_for_a_data_folder_is_one_error_line_and_status_2(
+        tmp_path: Path, args: list[str], env_extra: dict[str, str], says: str) -> None:
+    (tmp_path / "a-file").write_text("not a folder\n")
+    env = {k: v for k, v in os.environ.items() if not k.startswith("CENAV_") and k != "RAY_ADDRESS"}
+    env.update(CENAV_DATA_DIR=str(tmp_path / "data"), **env_extra)
+    cli = Path(sys.executable).parent / "cenav-cli"
+    proc = subprocess.run([str(cli), "up", *(a.format(tmp=tmp_path) for a in args)], env=env,
+                          capture_output=True, text=True, timeout=120)
+    errors = [ln for ln in (proc.stdout + proc.stderr).splitlines() if ln.strip()]
+    assert proc.returncode == 2, errors
+    assert len(errors) == 1 and errors[0].startswith(says.format(tmp=tmp_path)), errors  # no traceback
+    assert not (tmp_path / "data").exists()
+
+
 def test_the_hard_stop_kills_every_process_group_below_the_launcher_not_only_its_own() -> None:
     """`up`'s last resort after its stop timeout: MLflow lives in a session of its own, so a
     kill of the launcher's group alone left it running, holding its port."""

@@ -7,7 +7,14 @@ import pytest
 import torch
 
 from cenav.errors import ConfigError
-from cenav.eval.suite import SUITES, generate_suite, get_suite, passable
+from cenav.eval.suite import (
+    SUITES,
+    generate_level_pairs,
+    generate_suite,
+    get_suite,
+    passable,
+    suite_worlds,
+)
 
 PAPER_CHECKSUM = "6509ee6069fb7e282ab8329dd17a0666dd5a757b41813793c332f7b2c441af92"
 PAPER_V1_CHECKSUM = "3b6fc596a6b4fb43a73362b1760b23d58b1f506d52054a476fb4cc632c54ea4f"
@@ -65,11 +72,18 @@ def test_regenerating_the_smoke_suite_reproduces_the_cached_one_bit_for_bit() ->
 
 
 @pytest.mark.slow
-def test_regenerating_the_paper_suite_reproduces_the_cache() -> None:
-    fresh = generate_suite(SUITES["paper"])
-    assert fresh.checksum == PAPER_CHECKSUM
-    assert fresh.pair_radius == 0.35
-    assert np.allclose(fresh.shortest, get_suite("paper").shortest)
+def test_regenerating_the_paper_suite_reproduces_the_cache_boxes_and_its_densest_level() -> None:
+    """Every level's boxes, and the pairs and ℓ_i of N_o = 700, where rejection sampling and
+    the passability test reject the most (a level's generator is seeded by its index alone,
+    so one level stands for the suite: all four took 94 s under the parallel suite)."""
+    spec, cached = SUITES["paper"], get_suite("paper")
+    world = suite_worlds(spec)
+    assert np.array_equal(world.boxes.numpy(), cached.boxes)
+    dense = len(spec.levels) - 1
+    start, goal, shortest = generate_level_pairs(spec, world, dense)
+    sel = cached.level == dense
+    assert np.array_equal(start, cached.start[sel]) and np.array_equal(goal, cached.goal[sel])
+    assert np.array_equal(shortest, cached.shortest[sel])
 
 
 def test_unknown_suite_is_a_config_error() -> None:

@@ -54,7 +54,7 @@ def test_guided_variant_without_expert_raises_config_error():
     [
         # the robot comes first: an unknown robot is named even when the expert is missing too
         ({"robot": "bogus", "variant": "cenav"}, "unknown robot 'bogus'; known: go2"),
-        ({"variant": "cenav", "expert": "/nope.pt"}, "expert checkpoint /nope.pt does not exist (shipped experts: "),
+        ({"variant": "cenav", "expert": "/nope.pt"}, "expert checkpoint /nope.pt does not exist (a checkpoint file, a pretrain folder, or a shipped expert: "),
         ({"variant": "cenav", "expert": "ge-regression"},
          "variant 'cenav' needs a velflow expert; shipped expert 'ge-regression' is a regression expert"),
         ({"validation_suite": "bogus"}, "validation_suite: unknown suite 'bogus' (built-in: paper, "),
@@ -69,15 +69,26 @@ def test_validate_refuses_robot_expert_and_suites_that_do_not_exist(kwargs, mess
     assert str(exc.value).startswith(message)
 
 
-def test_validate_accepts_known_names_and_existing_files_without_loading_them(tmp_path, monkeypatch):
+def test_validate_accepts_known_names_and_existing_files_loading_only_a_users_suite_file(tmp_path, monkeypatch):
+    """No checkpoint and no built-in suite is loaded; a suite file is parsed (a bad one used to
+    be refused only after the training, at its first validation or the final evaluation)."""
+    from cenav.eval import suite as suites
+
+    suite, expert = tmp_path / "mine.json", tmp_path / "expert.pt"
+    suites.save_suite(suites.get_suite("smoke"), suite)
+    expert.write_bytes(b"")
+    real, read = suites.get_suite, []
+
     def loaded(*_args, **_kwargs):
-        raise AssertionError("validate() loaded a checkpoint or a suite")
+        raise AssertionError("validate() loaded a checkpoint")
+
+    def only_files(name: str):
+        assert name not in suites.SUITES, f"validate() loaded the built-in suite {name!r}"
+        read.append(name)
+        return real(name)
 
     monkeypatch.setattr("cenav.models.checkpoint.load_expert_file", loaded)
-    monkeypatch.setattr("cenav.eval.suite.get_suite", loaded)
-    suite, expert = tmp_path / "mine.json", tmp_path / "expert.pt"
-    suite.write_text("{}")
-    expert.write_bytes(b"")
+    monkeypatch.setattr("cenav.eval.suite.get_suite", only_files)
     for kwargs in ({"variant": "cenav", "expert": "ge-velflow", "final_suite": "paper"},
                    {"variant": "regr-rl", "expert": "ge-regression"},
                    {"variant": "cenav", "expert": str(expert), "validation_suite": str(suite)},
@@ -85,6 +96,7 @@ def test_validate_accepts_known_names_and_existing_files_without_loading_them(tm
                    {"robot": "ideal", "validation_suite": "", "final_suite": "smoke"}):
         assert AdaptConfig(**{"variant": "pure-rl", "iterations": 1, **kwargs}).validate().name == kwargs.get(
             "variant", "pure-rl")
+    assert read == [str(suite)]
 
 
 def test_time_to_ninety_percent_of_final_sr():

@@ -137,6 +137,21 @@ def test_guided_adapt_uses_the_shipped_expert_and_chains_a_pretrain_only_without
     assert dep["kind"] == "pretrain" and dep["spec"]["expert"] == "velflow"
 
 
+@pytest.mark.parametrize(("variant", "says"), [
+    ("regr-rl", "variant 'regr-rl' needs a regression expert; 'ge-velflow' is a velflow expert"),
+    ("pure-rl", "variant 'pure-rl' is trained without an expert; leave 'expert' out"),
+])
+def test_an_adapt_given_an_expert_its_variant_cannot_use_is_a_422_on_expert(
+        client: TestClient, variant: str, says: str) -> None:
+    """Before, the job was queued (201) and its worker failed it, or, without an expert in the
+    variant, the expert was recorded in its inputs and silently unused."""
+    resp = client.post("/api/jobs", json=_adapt(variant=variant, expert="ge-velflow"))
+    assert resp.status_code == 422, resp.text
+    (detail,) = resp.json()["detail"]
+    assert detail["loc"][-1] == "expert" and says in detail["msg"], detail
+    assert _total(client) == 0
+
+
 def test_unknown_job_is_404_and_retry_of_a_queued_job_is_409(client: TestClient) -> None:
     assert client.get("/api/jobs/j-nothere").status_code == 404
     assert client.post("/api/jobs/j-nothere/cancel").status_code == 404
@@ -315,6 +330,23 @@ def test_a_user_world_pair_inside_a_box_or_outside_the_world_is_refused_at_submi
     ok = client.post("/api/jobs", json={"kind": "evaluate",
                                         "spec": {"robot": robot, "policy": "dwa", "world": world, "pairs": [fine]}})
     assert ok.status_code == 201, ok.text
+
+
+@pytest.mark.parametrize(("world", "says"), [
+    ({"extent": [200.0, 60.0], "boxes": [[50.0, 50.0, 1.0, 1.0, 0.0]]},
+     "the box world is 200 m x 60 m = 12,000 m^2; the largest world is 10,000 m^2"),
+    ({"grid": [[0] * 20] * 20, "resolution": 10.0}, "the grid world is 200 m x 200 m = 40,000 m^2"),
+])
+def test_a_world_too_large_to_search_is_a_422_on_world_in_a_small_body(
+        client: TestClient, world: dict[str, object], says: str) -> None:
+    """A 200-byte body once asked the API for gigabytes: a 10 km x 10 km world (its spatial
+    index of 10^8 cells of 1 m) took 24 GB and was killed for memory; its worker would have
+    searched 4 * 10^10 path cells. Worlds just over the cap are tried here."""
+    pairs = [{"start": [1.0, 1.0], "goal": [9.0, 9.0]}]
+    resp = client.post("/api/jobs", json={"kind": "evaluate", "spec": {"robot": "go2", "world": world, "pairs": pairs}})
+    assert resp.status_code == 422, resp.text
+    assert any("world" in d["loc"] and says in d["msg"] for d in resp.json()["detail"]), resp.text
+    assert _total(client) == 0
 
 
 def test_a_body_over_the_cap_is_a_413_before_it_is_read(client: TestClient) -> None:

@@ -75,3 +75,30 @@ def test_an_installed_baseline_is_evaluated_by_name_without_a_pretrain(
     assert ev["depends_on"] == []
     assert client.get("/api/jobs").json()["total"] == 1
 
+
+
+def test_a_retry_of_an_evaluation_whose_chained_pretrain_a_cancel_reached_runs_the_pretrain_again(
+    client: TestClient, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The cancel cascades to the chained pretrain; a retry of the evaluation used to be a 409
+    "dependency ... did not succeed; retry it first" for ever, as the retry of the pretrain
+    got a new id and the evaluation kept waiting on the cancelled one."""
+    monkeypatch.setenv("CENAV_EXPERTS", str(tmp_path / "experts"))  # none installed: one is chained
+    ev = _post(client, "evaluate", {"robot": "spot", "policy": "bc", "suite": "smoke"})
+    (pre,) = ev["depends_on"]
+    client.post(f"/api/jobs/{ev['id']}/cancel")
+    assert client.get(f"/api/jobs/{pre}").json()["state"] == "cancelled"
+    again = client.post(f"/api/jobs/{ev['id']}/retry")
+    assert again.status_code == 201, again.text
+    (pre2,) = again.json()["depends_on"]
+    retried = client.get(f"/api/jobs/{pre2}").json()
+    assert pre2 != pre and retried["retry_of"] == pre and retried["state"] == "queued"
+    store = client.app.state.store
+    assert store.get_job(again.json()["id"]).inputs == {"policy_from_job": pre2}
+    # once more: the pretrain's retry is cancelled with it, and a retry of the pretrain made
+    # by hand is what the next retry of the evaluation waits on
+    client.post(f"/api/jobs/{again.json()['id']}/cancel")
+    by_hand = client.post(f"/api/jobs/{pre2}/retry").json()
+    third = client.post(f"/api/jobs/{again.json()['id']}/retry").json()
+    assert third["depends_on"] == [by_hand["id"]]
+    assert store.get_job(third["id"]).inputs == {"policy_from_job": by_hand["id"]}

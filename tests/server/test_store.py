@@ -174,3 +174,57 @@ def test_a_resumed_job_keeps_the_time_it_first_started(store: Store) -> None:
     assert store.mark_dispatched(job.id, "w2") and store.mark_running(job.id, None)
     again = store.get_job(job.id)
     assert again is not None and again.state == "running" and again.started_at == first
+
+
+def test_a_repeated_cancel_of_a_running_job_is_one_entry_in_its_history(store: Store) -> None:
+    (job,) = store.create_jobs([JobDraft(kind="adapt", spec={})])
+    assert store.mark_dispatched(job.id, "w1") and store.mark_running(job.id, None)
+    for _ in range(3):
+        assert store.request_cancel(job.id).state == "running"  # type: ignore[union-attr]
+    asked = [e for e in store.events_after(0, job.id) if e.type == "state" and e.data.get("cancel_requested")]
+    assert len(asked) == 1
+
+
+def test_a_robot_added_by_two_requests_at_once_is_stored_once_with_the_later_document(
+    store: Store, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Both requests read "no such robot", then both inserted: the second insert's
+    IntegrityError was a 500 of POST /api/robots."""
+    from sqlalchemy.orm import Session
+
+    from server.db.models import RobotProfileRow
+
+    assert store.add_robot("twin", {"name": "twin", "radius": 0.3}) is False  # the other request
+    real_get, stale = Session.get, []
+
+    def read_before_the_other_commit(self: Session, entity: object, ident: object, **kw: object) -> object:
+        if entity is RobotProfileRow and not stale:
+            stale.append(ident)
+            return None
+        return real_get(self, entity, ident, **kw)  # type: ignore[arg-type]
+
+    monkeypatch.setattr(Session, "get", read_before_the_other_commit)
+    assert store.add_robot("twin", {"name": "twin", "radius": 0.4}) is True
+    assert stale == ["twin"]
+    assert [(r.name, r.document["radius"]) for r in store.list_robots()] == [("twin", 0.4)]
+
+
+def test_a_profile_with_an_infinite_acceleration_limit_is_stored_and_read_back(store: Store) -> None:
+    """`.inf` is an accepted acceleration limit (cenav/embodiments/ranges.py); PostgreSQL's
+    json type refused Python's `Infinity`, a 500 of POST /api/robots there."""
+    doc = {"name": "inf-bot", "radius": 0.3, "controller": {"accel_limit": {"vx": float("inf"), "vy": -float("inf")}}}
+    store.add_robot("inf-bot", doc)
+    (row,) = store.list_robots()
+    assert row.document["controller"]["accel_limit"] == {"vx": float("inf"), "vy": -float("inf")}
+
+
+def test_the_postgres_json_text_is_strict_json_and_reads_back_as_python_wrote_it() -> None:
+    import json
+
+    from server.db.session import postgres_json
+
+    value = {"a": [1.5, float("inf"), {"b": -float("inf")}], "c": float("nan"), "d": "Infinity"}
+    text = postgres_json(value)
+    assert "Infinity" not in text.replace('"Infinity"', "") and "NaN" not in text
+    assert json.loads(text) == {"a": [1.5, float("inf"), {"b": -float("inf")}], "c": None, "d": "Infinity"}
+    assert postgres_json({"x": [1, 2.5]}) == json.dumps({"x": [1, 2.5]})

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import numpy as np
@@ -81,3 +82,16 @@ def test_bad_grids_raise_config_errors(tmp_path: Path) -> None:
         load_world(tmp_path / "c.npy")
     with pytest.raises(ConfigError, match="not found"):
         load_world(tmp_path / "missing.json")
+
+
+def test_a_world_larger_than_the_path_search_holds_is_refused_naming_its_size(tmp_path: Path) -> None:
+    from cenav.world.io import MAX_WORLD_AREA_M2, grid_world
+
+    big = tmp_path / "big.json"
+    big.write_text(json.dumps({"extent": [200.0, 100.0], "boxes": [[5.0, 5.0, 1.0, 1.0, 0.0]]}))
+    with pytest.raises(ConfigError, match=r"the box world is 200 m x 100 m = 20,000 m\^2; the largest world"):
+        load_world(big)
+    with pytest.raises(ConfigError, match=r"the 101 x 100 grid at 1 m/cell is 101 m x 100 m"):
+        grid_world(np.zeros((100, 101), dtype=bool), 1.0)
+    assert grid_world(np.zeros((100, 100), dtype=bool), 1.0).extent[0].tolist() == [100.0, 100.0]
+    assert MAX_WORLD_AREA_M2 == 100.0 * 100.0

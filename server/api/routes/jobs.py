@@ -166,7 +166,9 @@ def retry_job(
     that left `last.pt` is continued from it (iteration, optimiser, λ schedule, training
     time), unless `fresh`. An experiment is planned again from its spec: new child jobs,
     except the cells its `results_dir` holds by now. A job whose earlier retry is still
-    queued or running is not retried again (409 naming that retry)."""
+    queued or running is not retried again (409 naming that retry). A dependency that failed
+    or was cancelled is replaced by its newest retry, or retried along with the job when
+    that retry failed too (or there is none)."""
     with _RETRY_LOCK:
         job = _get(store, job_id)
         if job.state not in ("failed", "cancelled"):
@@ -202,10 +204,23 @@ def _retry(job: Job, store: Store, settings: Settings, dispatcher: Dispatcher | 
         return job_public(rows[-1], settings)
     deps = [d for d in job.depends_on or []]
     dep_rows = {d.id: d for d in store.get_jobs(deps)}
-    bad = [d for d in deps if d not in dep_rows or dep_rows[d].state in ("failed", "cancelled")]
-    if bad:
-        raise HTTPException(status_code=409, detail=f"dependency {bad[0]} did not succeed; retry it first")
+    if missing := [d for d in deps if d not in dep_rows]:
+        raise HTTPException(status_code=409, detail=f"dependency {missing[0]} of '{job_id}' no longer exists; "
+                                                    "submit the job again")
     inputs = dict(job.inputs or {})
+    for dep in [dep_rows[d] for d in deps if dep_rows[d].state in ("failed", "cancelled")]:
+        # the job waits on the dependency's newest retry, or on a retry made now: the same
+        # work done again (a cancel that reached a chained pretrain cancelled both)
+        newest = store.newest_retry(dep.id)
+        if newest is None or newest.state in ("failed", "cancelled"):
+            again = _retry(newest or dep, store, settings, dispatcher, planner, fresh=False)
+            if isinstance(again, JSONResponse):
+                return again
+            replacement = again.id
+        else:
+            replacement = newest.id
+        deps = [replacement if d == dep.id else d for d in deps]
+        inputs = {k: replacement if v == dep.id else v for k, v in inputs.items()}
     if job.kind == "adapt":
         if fresh:
             inputs.pop("resume_from_job", None)
@@ -278,9 +293,12 @@ async def job_events(job_id: str, request: Request, store: StoreDep, settings: S
     log_path = _log_path(settings, job_id)
 
     async def stream():  # type: ignore[no-untyped-def]
+        # the cursor first, then the job: a change committed between the two is in the job
+        # read here or after the cursor (reading the job first lost a change made in between,
+        # and the stream waited for a final state it had already missed)
         cursor = await anyio.to_thread.run_sync(store.last_event_id)
+        current = await anyio.to_thread.run_sync(store.get_job, job_id) or job
         offset = 0
-        current = job
         yield _sse("job", job_public(current, settings).model_dump(mode="json"))
         last_beat = asyncio.get_running_loop().time()
         while True:
@@ -336,9 +354,14 @@ def job_artifacts(job_id: str, store: StoreDep, settings: SettingsDep) -> Artifa
     """Files the job left (log, outputs, checkpoints), relative to its folder."""
     _get(store, job_id)
     root = _job_files(settings, job_id)
-    files = sorted(p for p in root.rglob("*") if p.is_file()) if root.exists() else []
-    return ArtifactList(artifacts=[{"path": str(p.relative_to(root)), "size": p.stat().st_size}  # type: ignore[misc]
-                                   for p in files])
+    found = []
+    for p in sorted(root.rglob("*")) if root.exists() else []:
+        try:  # a running job renames its checkpoints into place (last.pt.tmp -> last.pt)
+            if p.is_file():
+                found.append({"path": str(p.relative_to(root)), "size": p.stat().st_size})
+        except FileNotFoundError:
+            continue
+    return ArtifactList(artifacts=found)  # type: ignore[arg-type]
 
 
 @router.get("/{job_id}/artifacts/{path:path}", response_class=FileResponse,
