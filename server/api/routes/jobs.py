@@ -211,7 +211,7 @@ def _retry(job: Job, store: Store, settings: Settings, dispatcher: Dispatcher | 
     for dep in [dep_rows[d] for d in deps if dep_rows[d].state in ("failed", "cancelled")]:
         # the job waits on the dependency's newest retry, or on a retry made now: the same
         # work done again (a cancel that reached a chained pretrain cancelled both)
-        newest = store.newest_retry(dep.id)
+        newest = store.live_retry(dep.id) or store.newest_retry(dep.id)
         if newest is None or newest.state in ("failed", "cancelled"):
             again = _retry(newest or dep, store, settings, dispatcher, planner, fresh=False)
             if isinstance(again, JSONResponse):
