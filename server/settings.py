@@ -21,9 +21,9 @@ class Settings(BaseSettings):
     model_config = SettingsConfigDict(env_prefix="CENAV_", extra="ignore")
 
     host: str = "127.0.0.1"  # bind address; loopback only by default (issue 6)
-    port: int = Field(default=8765, ge=1, le=65535)  # API + dashboard port
-    mlflow_port: int = Field(default=8766, ge=1, le=65535)  # embedded MLflow tracking server port
-    viewer_port: int = Field(default=8767, ge=1, le=65535)  # viser viewer port
+    port: int = Field(default=8765, ge=0, le=65535)  # API + dashboard port (0: any free port)
+    mlflow_port: int = Field(default=8766, ge=0, le=65535)  # embedded MLflow tracking server port
+    viewer_port: int = Field(default=8767, ge=0, le=65535)  # viser viewer port
     public_host: str | None = None  # host name put into URLs handed to browsers (default: host)
     data_dir: Path = Path(".cenav")  # jobs' logs, outputs, SQLite files, MLflow store
     database_url: str | None = None  # default: sqlite:///<data_dir>/cenav.db (WAL)
