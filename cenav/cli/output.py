@@ -3,12 +3,12 @@
 from __future__ import annotations
 
 import json
-import math
 import os
-from numbers import Integral, Real
 from typing import TYPE_CHECKING, Any
 
 import typer
+
+from cenav.json_safe import map_non_finite
 
 if TYPE_CHECKING:
     from rich.console import Console
@@ -35,18 +35,7 @@ def finite(value: Any) -> Any:
     """`value` with every NaN or ±inf number (Python or numpy) replaced by None, recursively
     through dicts, lists and tuples: an undefined metric (SR of a level without episodes)
     becomes JSON `null`, never the non-JSON `NaN`."""
-    if isinstance(value, bool | int | str) or value is None:
-        return value
-    if isinstance(value, Integral):
-        return int(value)
-    if isinstance(value, Real):
-        x = float(value)
-        return x if math.isfinite(x) else None
-    if isinstance(value, dict):
-        return {k: finite(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [finite(v) for v in value]
-    return value
+    return map_non_finite(value, lambda _x: None)
 
 
 def emit_json(payload: Any) -> None:

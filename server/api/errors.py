@@ -21,18 +21,14 @@ from fastapi.responses import JSONResponse, Response
 from starlette.exceptions import HTTPException
 from starlette.routing import Match, Mount
 
+from cenav.json_safe import map_non_finite
+
 __all__ = ["finite_json", "http_error_handler", "validation_error_handler"]
 
 
 def finite_json(value: Any) -> Any:
     """`value` (JSON-like) with every non-finite float replaced by its JSON-safe name."""
-    if isinstance(value, float) and not math.isfinite(value):
-        return "NaN" if math.isnan(value) else ("Infinity" if value > 0 else "-Infinity")
-    if isinstance(value, dict):
-        return {k: finite_json(v) for k, v in value.items()}
-    if isinstance(value, list | tuple):
-        return [finite_json(v) for v in value]
-    return value
+    return map_non_finite(value, lambda x: "NaN" if math.isnan(x) else ("Infinity" if x > 0 else "-Infinity"))
 
 
 _ECHO_LIMIT = 1000  # [chars] of JSON: a larger refused input is summarised, not echoed back

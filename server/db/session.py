@@ -10,6 +10,8 @@ from typing import Any
 from sqlalchemy import Engine, create_engine, event
 from sqlalchemy.orm import Session, sessionmaker
 
+from cenav.json_safe import map_non_finite
+
 __all__ = ["make_engine", "make_session_factory", "postgres_json", "upgrade_schema"]
 
 _SQLITE_BUSY_TIMEOUT_MS = 30_000  # API and worker processes write the same file
@@ -36,7 +38,7 @@ def make_engine(url: str) -> Engine:
     return create_engine(url, pool_pre_ping=True, pool_size=10, max_overflow=20, json_serializer=postgres_json)
 
 
-_INF = "__cenav_infinity__"  # placeholder while encoding; never stored
+_INF = "__cenav_infinity__"  # stands for +inf between the walk and the text; never stored
 
 
 def postgres_json(value: Any) -> str:
@@ -49,16 +51,8 @@ def postgres_json(value: Any) -> str:
     except ValueError:  # a non-finite float somewhere: the slow path
         pass
 
-    def finite(v: Any) -> Any:
-        if isinstance(v, float) and not math.isfinite(v):
-            return None if math.isnan(v) else (_INF if v > 0 else f"-{_INF}")
-        if isinstance(v, dict):
-            return {k: finite(x) for k, x in v.items()}
-        if isinstance(v, list | tuple):
-            return [finite(x) for x in v]
-        return v
-
-    return json.dumps(finite(value)).replace(f'"{_INF}"', "1e999").replace(f'"-{_INF}"', "-1e999")
+    finite = map_non_finite(value, lambda x: None if math.isnan(x) else (_INF if x > 0 else f"-{_INF}"))
+    return json.dumps(finite).replace(f'"{_INF}"', "1e999").replace(f'"-{_INF}"', "-1e999")
 
 
 def make_session_factory(engine: Engine) -> sessionmaker[Session]:
