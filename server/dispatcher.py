@@ -376,6 +376,36 @@ class Dispatcher:
                 if self.store.finish(job.id, "cancelled", message=msg):
                     note_in_job_log(self.jobs_dir, job.id, msg)
 
+    def _follow_retries(self, job: Job, deps: dict[str, Job]) -> Job:
+        """Experiment `job`, waiting on the retry of each child that failed or was cancelled
+        and has a retry that did not (queued, running or succeeded: `Store.replacements`):
+        its table then reads the retry, not the child it replaces. `deps` gains the retries."""
+        from server.experiments import relink_layout
+
+        ended = [d for d in job.depends_on if d in deps and deps[d].state in ("failed", "cancelled")]
+        swap = self.store.replacements(ended) if ended else {}
+        if not swap:
+            return job
+        ids = {d: n.id for d, n in swap.items()}
+        layout = relink_layout((job.inputs or {}).get("layout", []), ids)
+        updated = self.store.set_dependencies(job.id, [ids.get(d, d) for d in job.depends_on],
+                                              {**(job.inputs or {}), "layout": layout})
+        if updated is None:  # it ended meanwhile (a cancel)
+            return job
+        deps.update({n.id: n for n in swap.values()})
+        for d, n in swap.items():
+            note_in_job_log(self.jobs_dir, job.id, f"child {d} ({deps[d].state}) is replaced by its retry {n.id} "
+                            f"({n.state}): the table reads the retry", "INFO")
+        retried = set(ids.values())
+        for entry in layout:  # a retried training whose evaluation was not retried: the cell stays failed
+            ev = deps.get(entry.get("eval_job") or "")
+            if ev is not None and ev.state in ("failed", "cancelled") and entry.get("adapt_job") in retried:
+                note_in_job_log(self.jobs_dir, job.id, f"the training of row '{entry['method']}' seed "
+                                f"{entry['seed']} is retried but its evaluation {ev.id} ({ev.state}) is not: "
+                                f"retry {ev.id} (it waits on the training's retry) for the table to read the cell",
+                                "WARNING")
+        return updated
+
     def _fill_experiment(self, job: Job) -> None:
         """All children of experiment `job` are final: write its table and finish it."""
         from server.experiments import export_results, fill_table
@@ -396,7 +426,11 @@ class Dispatcher:
             result["results"] = exported
         message = "table partly filled" if failed else "table filled"
         self.store.set_progress(job.id, 1.0, message, states=("queued",))  # every run ended, failed or not
-        self.store.finish(job.id, state, error=error, result=result, message=message)
+        if not self.store.finish(job.id, state, error=error, result=result, message=message):
+            # a cancel ended it first (the store lets one of the two through, not both)
+            note_in_job_log(self.jobs_dir, job.id, f"{message} after the experiment ended: it stays "
+                            f"{getattr(self.store.get_job(job.id), 'state', 'gone')}", "WARNING")
+            return
         written = f"; results files: {', '.join(exported['files'])}" if exported and exported.get("files") else ""
         note_in_job_log(self.jobs_dir, job.id, f"{message} ({state}){f': {error}' if error else ''}{written}",
                         "WARNING" if failed else "INFO")
@@ -409,6 +443,12 @@ class Dispatcher:
         dep_ids = {d for j in waiting for d in j.depends_on}
         deps = {j.id: j for j in self.store.get_jobs(sorted(dep_ids))}
         for job in waiting:
+            if job.kind == "experiment":
+                try:
+                    job = self._follow_retries(job, deps)
+                except Exception:  # one experiment must not stall the queue; it is tried again next tick
+                    _log.exception("experiment %s: following its children's retries failed", job.id)
+                    continue
             states = [deps[d].state if d in deps else "missing" for d in job.depends_on]
             if job.kind == "experiment":
                 if all(s in FINAL_STATES or s == "missing" for s in states):

@@ -27,7 +27,7 @@ if TYPE_CHECKING:
     from server.db.store import Store
 
 __all__ = ["COLUMNS", "METHOD_OF_ROW", "PAPER", "ROWS", "ChildRow", "Covered", "covered_cells", "expand_experiment",
-           "export_results", "fill_table"]
+           "export_results", "fill_table", "relink_layout", "reusable_cells"]
 
 _LEVELS = (100, 300, 500, 700)  # obstacle counts N_o of the evaluation levels, paper §4
 COLUMNS: dict[str, list[str]] = {
@@ -144,6 +144,33 @@ def expand_experiment(spec: ExperimentSpec) -> list[ChildRow]:
                                   num_envs=spec.num_envs)
             rows.append(ChildRow(method, adapt, evaluate, seed))
     return rows
+
+
+def relink_layout(layout: list[dict[str, Any]], ids: Mapping[str, str]) -> list[dict[str, Any]]:
+    """`layout` with each entry's `adapt_job` / `eval_job` renamed by `ids` (old id: new id),
+    as when an experiment takes a child's retry for the child."""
+    return [{**e, **{k: ids[e[k]] for k in ("adapt_job", "eval_job") if e.get(k) in ids}} for e in layout]
+
+
+def reusable_cells(store: Store, layout: list[dict[str, Any]]) -> dict[tuple[str, int], tuple[str | None, str]]:
+    """The (row label, seed) cells of an ended experiment's `layout` whose evaluation
+    succeeded, or failed but has a retry that is queued, running or succeeded
+    (`Store.replacements`): {cell: (adapt job id or None, evaluate job id)}. A retry of the
+    experiment takes these jobs for those cells instead of running them again (and so never
+    runs a cell twice beside a child's retry). A cell a results file covered is not listed:
+    the retry's planner finds the file."""
+    entries = [e for e in layout if not e.get("covered_by") and e.get("eval_job")]
+    jobs = {j.id: j for j in store.get_jobs([e["eval_job"] for e in entries])}
+    ended = [i for i, j in jobs.items() if j.state != "succeeded"]
+    newer = store.replacements(ended) if ended else {}
+    done: dict[tuple[str, int], tuple[str | None, str]] = {}
+    for entry in entries:
+        ev = newer.get(entry["eval_job"]) or jobs.get(entry["eval_job"])
+        if ev is None or ev.state in ("failed", "cancelled"):
+            continue
+        adapt = (ev.inputs or {}).get("policy_from_job") if entry.get("adapt_job") else None
+        done[(str(entry["method"]), int(entry["seed"]))] = (adapt, ev.id)
+    return done
 
 
 def covered_cells(spec: ExperimentSpec, root: Path | None = None) -> dict[tuple[str, int], Covered]:

@@ -17,7 +17,7 @@ from cenav import vocabulary
 from cenav.errors import ConfigError
 from cenav.models.baselines import baseline_checkpoint
 from server.db.models import FINAL_STATES
-from server.db.store import CHAINED, JobDraft, Store, new_id
+from server.db.store import CHAINED, ROBOT_PROFILES, JobDraft, Store, new_id
 from server.dispatcher import checkpoint_path
 from server.experiments import covered_cells, expand_experiment
 from server.schemas import AdaptSpec, EvaluateSpec, ExperimentSpec, PretrainSpec, SysidSpec
@@ -81,8 +81,11 @@ class Planner:
         self.jobs_dir = jobs_dir  # where a stopped adapt's last checkpoint lies (None: not looked for)
         self.robot_radius = robot_radius  # [m] of a known robot (None: user-world pairs not checked here)
 
-    def plan(self, kind: str, spec: Any, submitted_by: str | None, idempotency_key: str | None) -> Plan:
-        """The jobs for one submission; raises `RefusedError` when it cannot run."""
+    def plan(self, kind: str, spec: Any, submitted_by: str | None, idempotency_key: str | None,
+             reuse: Mapping[tuple[str, int], tuple[str | None, str]] | None = None) -> Plan:
+        """The jobs for one submission; raises `RefusedError` when it cannot run. `reuse`
+        (an experiment's retry): cells whose (adapt, evaluate) jobs, succeeded or still
+        running, it takes as they are, `server.experiments.reusable_cells`."""
         plan = Plan()
         self._require(kind, ("kind",))
         if kind == "pretrain":
@@ -94,9 +97,18 @@ class Planner:
         elif kind == "sysid":
             main = self._sysid(spec, submitted_by)
         else:
-            main = self._experiment(plan, spec, submitted_by)
+            main = self._experiment(plan, spec, submitted_by, reuse or {})
         plan.drafts.append(_with(main, idempotency_key=idempotency_key))
+        plan.drafts[:] = [self._with_robot_profile(d) for d in plan.drafts]
         return plan
+
+    def _with_robot_profile(self, d: JobDraft) -> JobDraft:
+        """`d` with a copy of its user robot's profile in its inputs (`ROBOT_PROFILES`): the
+        plant the job runs is the robot as it was at submission. A built-in robot has none."""
+        row = None if d.robot is None or d.kind == "experiment" else self.store.get_robot(d.robot)
+        if row is None:
+            return d
+        return _with(d, inputs={**(d.inputs or {}), ROBOT_PROFILES: {d.robot: row.document}})
 
     # ---- per kind ---------------------------------------------------------------------
     def _require(self, kind: str, loc: tuple[str, ...]) -> None:
@@ -248,10 +260,14 @@ class Planner:
         return JobDraft(kind="sysid", spec=spec.model_dump(), id=new_id(), robot=spec.mujoco or spec.like,
                         submitted_by=submitted_by)
 
-    def _experiment(self, plan: Plan, spec: ExperimentSpec, submitted_by: str | None) -> JobDraft:
+    def _experiment(self, plan: Plan, spec: ExperimentSpec, submitted_by: str | None,
+                    reuse: Mapping[tuple[str, int], tuple[str | None, str]]) -> JobDraft:
         """The experiment job and its children, one adapt + evaluate (or one evaluate) per
         (row, seed); a cell that a results file of `spec.results_dir` holds is not planned:
-        its layout entry names the file (`covered_by`) and the table takes its values."""
+        its layout entry names the file (`covered_by`) and the table takes its values. A cell
+        of `reuse` is not planned either: the experiment waits on (and its table reads) the
+        jobs named there, which stay children of the experiment they were planned for (a
+        cancel reaches them through `depends_on`)."""
         self._check_robot(spec.robot)
         try:
             covered = covered_cells(spec)  # below the service's working directory
@@ -266,6 +282,11 @@ class Planner:
             if cover is not None:
                 layout.append({"method": row.method, "seed": row.seed, "adapt_job": None, "eval_job": None,
                                "covered_by": cover.to_json()})
+                continue
+            if (row.method, row.seed) in reuse:
+                adapt_id, eval_id = reuse[(row.method, row.seed)]
+                children += [j for j in (adapt_id, eval_id) if j is not None]
+                layout.append({"method": row.method, "seed": row.seed, "adapt_job": adapt_id, "eval_job": eval_id})
                 continue
             adapt_id = None
             if row.adapt is not None:

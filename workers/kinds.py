@@ -15,7 +15,7 @@ from typing import Any
 
 from cenav.reporting import Reporter
 from server.db.models import Job
-from server.db.store import Store
+from server.db.store import ROBOT_PROFILES, Store
 from workers.reporter import ServiceReporter
 
 __all__ = ["JobOutcome", "run_kind"]
@@ -68,15 +68,21 @@ def _write_report(out_dir: Path, report: Any) -> Path:
     return path
 
 
-def _robot_arg(store: Store, robot: str, out_dir: Path) -> str:
-    """A built-in robot by name; a user profile as a YAML file written beside the job."""
-    row = store.get_robot(robot)
-    if row is None:
-        return robot
+def _robot_arg(store: Store, job: Job, robot: str, out_dir: Path) -> str:
+    """A built-in robot by name; a user profile as a YAML file written beside the job: the
+    profile as it was when the job was submitted (`inputs.robot_profiles`, kept by a retry),
+    so that replacing the robot later changes no job already queued; a job of an older
+    release without that copy takes the stored profile."""
+    document = ((job.inputs or {}).get(ROBOT_PROFILES) or {}).get(robot)
+    if document is None:
+        row = store.get_robot(robot)
+        if row is None:
+            return robot
+        document = row.document
     import yaml
 
     path = out_dir / f"robot_{robot}.yaml"
-    path.write_text(yaml.safe_dump(row.document))
+    path.write_text(yaml.safe_dump(document))
     return str(path)
 
 
@@ -184,7 +190,7 @@ def run_pretrain(job: Job, store: Store, reporter: Reporter, out_dir: Path) -> J
     robot = spec.get("robot") or "ideal"
     config = PretrainConfig(
         preset=spec["preset"], expert=spec["expert"], seed=spec["seed"], baseline=spec.get("baseline"),
-        robot=robot if robot == "ideal" else _robot_arg(store, robot, out_dir),
+        robot=robot if robot == "ideal" else _robot_arg(store, job, robot, out_dir),
         dataset_pairs=spec.get("dataset_pairs"),
     )
     res = pretrain(config, out_dir, reporter)
@@ -247,7 +253,7 @@ def run_adapt(job: Job, store: Store, reporter: Reporter, out_dir: Path) -> JobO
     spec = job.spec
     torch.set_num_threads(int(spec.get("threads") or 1))  # the job's own process; Ray holds as many CPUs
     _continue_from(job, out_dir)
-    cfg = AdaptConfig(robot=_robot_arg(store, spec["robot"], out_dir), variant=spec["variant"],
+    cfg = AdaptConfig(robot=_robot_arg(store, job, spec["robot"], out_dir), variant=spec["variant"],
                       expert=_expert_path(store, job), minutes=float(spec["minutes"] or 0.0),
                       iterations=int(spec["iterations"] or 0), seed=spec["seed"], num_envs=spec["num_envs"])
     res = adapt(cfg, out_dir, reporter)
@@ -265,7 +271,7 @@ def run_evaluate(job: Job, store: Store, reporter: Reporter, out_dir: Path) -> J
 
     spec = job.spec
     engine = spec.get("engine", "fast")  # specs stored before engines existed: fast
-    robot = spec["robot"] if engine == "mujoco" else _robot_arg(store, spec["robot"], out_dir)
+    robot = spec["robot"] if engine == "mujoco" else _robot_arg(store, job, spec["robot"], out_dir)
     req = EvalRequest(robot=robot, policy=_policy_arg(store, job, out_dir), suite=spec.get("suite") or "paper", seed=spec["seed"],
                       engine=engine, pairs_per_level=spec.get("pairs_per_level"), **_user_world_args(spec, out_dir))
     report = run_evaluation(req, out_dir, reporter)
@@ -287,7 +293,7 @@ def run_sysid(job: Job, store: Store, reporter: Reporter, out_dir: Path) -> JobO
     if spec.get("csv") is not None:
         csv_path = out_dir / "uploaded_log.csv"
         csv_path.write_text(spec["csv"])
-    like = None if spec.get("like") is None else _robot_arg(store, spec["like"], out_dir)
+    like = None if spec.get("like") is None else _robot_arg(store, job, spec["like"], out_dir)
     req = SysidRequest(name=spec["name"], mujoco=spec.get("mujoco"), csv=None if csv_path is None else str(csv_path),
                        like=like, duration=float(spec["duration"]), trials=int(spec["trials"]),
                        source_trials=int(spec["source_trials"]), seed=int(spec["seed"]))

@@ -123,7 +123,8 @@ def _job_line(job: dict[str, Any]) -> str:
     spec = dict(job.get("spec", {}))
     if spec.get("world") is not None:  # a user world, not the suite its spec keeps as a default
         spec.pop("suite", None)
-        spec["world"] = f"user world ({len(spec.pop('pairs', None) or [])} pairs)"
+        pairs = spec.pop("pairs", None)  # a list, or {"elided_bytes": n} in a job list
+        spec["world"] = f"user world ({len(pairs)} pairs)" if isinstance(pairs, list) else "user world"
     what = " ".join(f"{k}={_short(v)}" for k, v in spec.items() if v is not None)
     return f"{job['id']}  {job['kind']:<10} {job['state']:<9} {100 * job['progress']:5.1f}%  {what}"
 

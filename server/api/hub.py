@@ -106,7 +106,7 @@ class EventHub:
             return cursor, []
         ids = list(dict.fromkeys(e.job_id for e in events))
         jobs = {j.id: j for j in self.store.get_jobs(ids)}
-        frames = [f"event: job\ndata: {json.dumps(job_public(jobs[i], self.settings).model_dump(mode='json'))}\n\n"
+        frames = [f"event: job\ndata: {json.dumps(job_public(jobs[i], self.settings, brief=True).model_dump(mode='json'))}\n\n"
                   for i in ids if i in jobs]
         return events[-1].id, frames
 

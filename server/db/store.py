@@ -16,14 +16,18 @@ from sqlalchemy.exc import IntegrityError
 from sqlalchemy.orm import Session
 
 from server.db.models import FINAL_STATES, Expert, Job, JobEvent, RobotProfileRow, utcnow
-from server.db.session import make_engine, make_session_factory
+from server.db.session import make_engine, make_session_factory, make_write_session_factory
 
-__all__ = ["CHAINED", "JobDraft", "Store", "new_id"]
+__all__ = ["CHAINED", "ROBOT_PROFILES", "JobDraft", "Store", "new_id"]
 
 # The inputs of a pretrain that the planner chained for a submission, as opposed to one a user
 # submitted: when the last unfinished job that waits on it is cancelled, it is cancelled too
 # (`Store.request_cancel`).
 CHAINED: dict[str, Any] = {"chained": True}
+
+# The inputs key of the user robot profiles a job runs, {name: document}, copied at submission:
+# the worker builds the plant from the copy, so replacing the robot changes no job queued on it.
+ROBOT_PROFILES = "robot_profiles"
 
 
 def new_id(prefix: str = "j") -> str:
@@ -56,7 +60,8 @@ class Store:
                 raise ValueError("Store needs a url or an engine")
             engine = make_engine(url)
         self.engine = engine
-        self.session = make_session_factory(engine)
+        self.session = make_session_factory(engine)  # reads
+        self.writing = make_write_session_factory(engine)  # read-check-writes: one at a time on SQLite
 
     def dispose(self) -> None:
         """Close the pooled connections."""
@@ -72,7 +77,7 @@ class Store:
         parents = {d.parent_id for d in drafts if d.parent_id}
         # a parent row goes in before the children that reference it (foreign key)
         order = sorted(range(len(drafts)), key=lambda i: drafts[i].id not in parents)
-        with self.session.begin() as s:
+        with self.writing.begin() as s:
             for i in order:
                 d = drafts[i]
                 job = Job(
@@ -141,6 +146,28 @@ class Store:
                 frontier = [j.id for j in retries]
         return newest
 
+    def replacements(self, ids: Sequence[str]) -> dict[str, Job]:
+        """For each of `ids` whose retry chain (its retries, theirs, ..., every branch) holds
+        a queued or running job, the newest such job; else for one whose chain holds a
+        succeeded job, the newest such job. Ids without either are left out. One query per
+        level of the chains, for all of `ids` at once."""
+        live: dict[str, Job] = {}
+        done: dict[str, Job] = {}
+        with self.session() as s:
+            root_of = {i: i for i in ids}  # chain member -> the id of `ids` it descends from
+            while root_of:
+                retries = list(s.scalars(select(Job).where(Job.retry_of.in_(list(root_of))).order_by(Job.created_at)))
+                nxt: dict[str, str] = {}
+                for j in retries:  # oldest first: a later one of the same kind overwrites
+                    root = root_of[j.retry_of]  # type: ignore[index]
+                    if j.state in ("queued", "running"):
+                        live[root] = j
+                    elif j.state == "succeeded":
+                        done[root] = j
+                    nxt[j.id] = root
+                root_of = nxt
+        return {**done, **live}
+
     def list_jobs(
         self,
         kind: str | None = None,
@@ -175,7 +202,7 @@ class Store:
     def _update(self, job_id: str, where_states: Sequence[str] | None, event: dict[str, Any] | None,
                 **values: Any) -> bool:
         """UPDATE one job (only while its state is in `where_states`), plus an event row."""
-        with self.session.begin() as s:
+        with self.writing.begin() as s:
             q = update(Job).where(Job.id == job_id)
             if where_states is not None:
                 q = q.where(Job.state.in_(list(where_states)))
@@ -220,7 +247,7 @@ class Store:
 
     def set_metrics(self, job_id: str, metrics: dict[str, float]) -> None:
         """Merge latest scalar metrics into the job row (no event: progress carries them)."""
-        with self.session.begin() as s:
+        with self.writing.begin() as s:
             job = s.get(Job, job_id)
             if job is not None:
                 job.metrics = {**(job.metrics or {}), **metrics}
@@ -228,7 +255,7 @@ class Store:
     def add_artifact(self, job_id: str, path: str, kind: str) -> None:
         """Remember an artifact the worker kept (relative to the job's output folder); a path
         already listed is listed once, with the newest kind."""
-        with self.session.begin() as s:
+        with self.writing.begin() as s:
             job = s.get(Job, job_id)
             if job is not None:
                 others = [a for a in (job.artifacts or []) if a.get("path") != path]
@@ -237,6 +264,17 @@ class Store:
     def set_run_id(self, job_id: str, run_id: str, experiment_id: str) -> None:
         """Attach the MLflow run (and its experiment) to the job."""
         self._update(job_id, None, None, mlflow_run_id=run_id, mlflow_experiment_id=experiment_id)
+
+    def set_dependencies(self, job_id: str, depends_on: Sequence[str], inputs: dict[str, Any]) -> Job | None:
+        """Point a non-final job at other dependencies (an experiment at a child's retry);
+        None when the job is final or gone."""
+        with self.writing.begin() as s:
+            job = s.get(Job, job_id, with_for_update=True)
+            if job is None or job.state in FINAL_STATES:
+                return None
+            job.depends_on = list(depends_on)
+            job.inputs = dict(inputs)
+        return job
 
     def finish(
         self,
@@ -259,7 +297,7 @@ class Store:
             values["result"] = result
         if ett_s is not None:
             values["ett_s"] = ett_s
-        with self.session.begin() as s:
+        with self.writing.begin() as s:
             job = s.get(Job, job_id, with_for_update=True)
             if job is None or job.state in FINAL_STATES:
                 return False
@@ -283,7 +321,7 @@ class Store:
         training, which nobody asked for on its own. A child or chained pretrain that an
         unfinished job outside the cancel still depends on (a pretrain another submission
         reuses) is left running."""
-        with self.session.begin() as s:
+        with self.writing.begin() as s:
             job = s.get(Job, job_id, with_for_update=True)
             if job is None or job.state in FINAL_STATES:
                 return job
@@ -293,12 +331,15 @@ class Store:
                 current = pending.pop()
                 # a job has one parent, so this walk meets each child once; a chained pretrain
                 # can be a dependency of several jobs in the tree, hence `seen`
-                children = s.scalars(select(Job).where(Job.parent_id == current.id,
-                                                       Job.state.not_in(FINAL_STATES)).with_for_update()).all()
+                children = list(s.scalars(select(Job).where(Job.parent_id == current.id,
+                                                            Job.state.not_in(FINAL_STATES)).with_for_update()))
+                if current.kind == "experiment":  # its cells' jobs, also those taken from an earlier run
+                    children += s.scalars(select(Job).where(Job.id.in_(list(current.depends_on or ())),
+                                                            Job.state.not_in(FINAL_STATES)).with_for_update())
                 chained = s.scalars(select(Job).where(Job.id.in_(list(current.depends_on or ())),
                                                       Job.state.not_in(FINAL_STATES))).all()
                 chained = [j for j in chained if (j.inputs or {}).get("chained")]
-                new = [j for j in [*children, *chained] if j.id not in seen]
+                new = list({j.id: j for j in [*children, *chained] if j.id not in seen}.values())
                 seen |= {j.id for j in new}
                 tree += new
                 pending += new
@@ -335,7 +376,7 @@ class Store:
     # ---- events -----------------------------------------------------------------------
     def add_event(self, job_id: str, type_: str, data: dict[str, Any]) -> None:
         """Append an event row (e.g. a log line)."""
-        with self.session.begin() as s:
+        with self.writing.begin() as s:
             s.add(JobEvent(job_id=job_id, type=type_, data=data, created_at=utcnow()))
 
     def last_event_id(self) -> int:
@@ -364,7 +405,7 @@ class Store:
         """Store (or replace) a validated user robot profile document; its tracking error
         is unknown (None) until `set_robot_tracking_error`. True when it replaced one."""
         try:
-            with self.session.begin() as s:
+            with self.writing.begin() as s:
                 row = s.get(RobotProfileRow, name)
                 if row is None:
                     s.add(RobotProfileRow(name=name, document=document, created_at=utcnow()))
@@ -373,7 +414,7 @@ class Store:
                 row.tracking_error_m = None
                 return True
         except IntegrityError:  # added by a concurrent request between the read and the insert
-            with self.session.begin() as s:
+            with self.writing.begin() as s:
                 row = s.get(RobotProfileRow, name)
                 assert row is not None
                 row.document = document
@@ -383,7 +424,7 @@ class Store:
     def set_robot_tracking_error(self, name: str, document: dict[str, Any], error_m: float) -> bool:
         """Record the tracking error measured for `document`; False (nothing written) when
         the profile was removed or replaced by another document meanwhile."""
-        with self.session.begin() as s:
+        with self.writing.begin() as s:
             row = s.get(RobotProfileRow, name)
             if row is None or row.document != document:
                 return False
@@ -403,7 +444,7 @@ class Store:
     # ---- experts ----------------------------------------------------------------------
     def add_expert(self, kind: str, path: str, job_id: str | None, metrics: dict[str, Any]) -> Expert:
         """Register a trained stage-1 model."""
-        with self.session.begin() as s:
+        with self.writing.begin() as s:
             row = Expert(id=new_id("e"), kind=kind, path=path, job_id=job_id, metrics=metrics,
                          created_at=utcnow())
             s.add(row)
@@ -415,7 +456,7 @@ class Store:
         from cenav.models.shipped import shipped_experts
 
         rows = []
-        with self.session.begin() as s:
+        with self.writing.begin() as s:
             for e in shipped_experts():  # a handful
                 metrics = {k: e.info[k] for k in ("heldout_loss", "loss_name", "sha256") if k in e.info}
                 row = s.get(Expert, e.name)

@@ -7,7 +7,7 @@ import logging.config
 from alembic import context
 
 from server.db.models import Base
-from server.db.session import make_engine
+from server.db.session import make_engine, writing
 
 config = context.config
 if config.config_file_name and config.attributes.get("configure_logger", True):
@@ -25,9 +25,10 @@ def run_offline() -> None:
 
 
 def run_online() -> None:
-    """Migrate a live database."""
+    """Migrate a live database, holding SQLite's write lock from the start (`writing`): a
+    migration reads the schema, then changes it, while detached workers may be writing."""
     engine = make_engine(url)
-    with engine.connect() as connection:
+    with writing(engine).connect() as connection:
         context.configure(
             connection=connection, target_metadata=target_metadata, render_as_batch=True
         )

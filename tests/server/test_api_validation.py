@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import importlib.util
+import json
 
 import pytest
 from fastapi.testclient import TestClient
@@ -127,7 +128,7 @@ def test_guided_adapt_uses_the_shipped_expert_and_chains_a_pretrain_only_without
         store = client.app.state.store
         assert job["depends_on"] == [] and store.get_job(job["id"]).inputs == {"expert_id": "ge-velflow"}
         assert _total(client) == 1
-        with store.session.begin() as s:  # as on a service whose shipped experts were removed
+        with store.writing.begin() as s:  # as on a service whose shipped experts were removed
             s.delete(s.get(Expert, "ge-velflow"))
     resp = client.post("/api/jobs", json=_adapt(variant="cenav", seed=1))
     assert resp.status_code == 201, resp.text
@@ -386,3 +387,17 @@ def test_the_history_says_its_times_are_utc_as_the_job_does(client: TestClient) 
     items = client.get(f"/api/jobs/{job['id']}/history").json()["items"]
     assert [i["state"] for i in items] == ["queued", "cancelled"], items
     assert all(i["at"].endswith("Z") for i in items) and job["created_at"].endswith("Z"), items  # not local time
+
+
+def test_a_job_list_leaves_out_a_long_world_that_the_job_itself_keeps(client: TestClient) -> None:
+    boxes = [[1.0 + 0.01 * i, 1.0, 0.2, 0.2, 0.0] for i in range(400)]  # about 12 KB of JSON
+    spec = {"robot": "go2", "world": {"extent": [10.0, 10.0], "boxes": boxes},
+            "pairs": [{"start": [0.5, 0.5], "goal": [9.5, 9.5]}]}
+    resp = client.post("/api/jobs", json={"kind": "evaluate", "spec": spec})
+    assert resp.status_code == 201, resp.text
+    full = client.get(f"/api/jobs/{resp.json()['id']}").json()["spec"]
+    assert full["world"]["boxes"] == boxes
+    (listed,) = client.get("/api/jobs").json()["items"]
+    size = len(json.dumps(full["world"]))
+    assert size > 4096 and listed["spec"]["world"] == {"elided_bytes": size}
+    assert listed["spec"]["pairs"] == full["pairs"] and listed["spec"]["robot"] == "go2"  # short values stay

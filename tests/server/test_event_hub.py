@@ -43,3 +43,24 @@ def test_concurrent_watchers_each_receive_every_new_job_once(tmp_path: Path) -> 
     for ids in got:
         assert len(ids) == 7 and len(set(ids)) == 7
     store.dispose()
+
+
+def test_an_event_frame_leaves_out_a_long_spec_value(tmp_path: Path) -> None:
+    url = f"sqlite:///{tmp_path / 'jobs.db'}"
+    upgrade_schema(url)
+    store = Store(url)
+    hub = EventHub(store, Settings(data_dir=tmp_path), poll_s=0.05)
+    world = {"extent": [10.0, 10.0], "boxes": [[1.0, 1.0, 0.2, 0.2, 0.0]] * 1000}
+
+    async def scenario() -> dict:
+        sub = await hub.subscribe()
+        await asyncio.to_thread(store.create_jobs, [JobDraft(kind="evaluate", spec={"robot": "go2", "world": world})])
+        chunk = await asyncio.wait_for(sub.queue.get(), timeout=5.0)
+        await hub.close()
+        (line,) = [line for line in chunk.splitlines() if line.startswith("data: ")]
+        return json.loads(line[6:])
+
+    with ThreadPoolExecutor(1) as pool:
+        job = pool.submit(asyncio.run, scenario()).result()
+    assert job["spec"] == {"robot": "go2", "world": {"elided_bytes": len(json.dumps(world))}}
+    store.dispose()

@@ -144,6 +144,74 @@ def test_a_retried_cancelled_experiment_is_planned_again_with_new_children(clien
     assert sorted(new["depends_on"]) == sorted(c["id"] for c in children)
 
 
+def test_an_experiment_waits_on_the_retry_of_a_failed_child_and_its_table_reads_the_retry(
+    client: TestClient, tmp_path: Path
+) -> None:
+    exp = _post(client, table="main", rows=["DWA"], seeds=[0, 1]).json()
+    store: Store = client.app.state.store  # type: ignore[attr-defined]
+    first, second = exp["depends_on"]
+    assert store.finish(first, "failed", error="lost") and store.finish(second, "succeeded", metrics={"msr": 0.5})
+    again = client.post(f"/api/jobs/{first}/retry").json()["id"]
+    store.mark_dispatched(again, "w")  # a worker has it: the dispatcher leaves it alone
+    dispatcher = Dispatcher(store, _NoActors(), jobs_dir=tmp_path / "jobs", tracking_uri="http://127.0.0.1:9")
+    dispatcher.tick()  # before: both children were final, so the table was filled without the retry
+    waiting = store.get_job(exp["id"])
+    assert waiting is not None and waiting.state == "queued"
+    assert waiting.depends_on == [again, second]
+    assert [e["eval_job"] for e in waiting.inputs["layout"]] == [again, second]
+    assert store.finish(again, "succeeded", metrics={"msr": 0.7})
+    dispatcher.tick()
+    done = store.get_job(exp["id"])
+    assert done is not None and done.state == "succeeded", done.error
+    msr = done.result["table"]["rows"][0]["cells"]["msr"]
+    assert (msr["value"], msr["n"], msr["job_ids"]) == (pytest.approx(0.6), 2, [again, second])
+    log = (tmp_path / "jobs" / exp["id"] / "job.log").read_text()
+    assert f"child {first} (failed) is replaced by its retry {again}" in log
+
+
+def _ended_experiment(client: TestClient, tmp_path: Path, seeds: int) -> tuple[dict[str, Any], list[str], Store]:
+    """An experiment of DWA over `seeds` seeds whose children all failed but seed 1's."""
+    exp = _post(client, table="main", rows=["DWA"], seeds=list(range(seeds))).json()
+    store: Store = client.app.state.store  # type: ignore[attr-defined]
+    for i, child in enumerate(exp["depends_on"]):
+        assert store.finish(child, "succeeded", metrics={"msr": 0.5}) if i == 1 else store.finish(child, "failed")
+    Dispatcher(store, _NoActors(), jobs_dir=tmp_path / "jobs", tracking_uri="http://127.0.0.1:9").tick()
+    assert store.get_job(exp["id"]).state == "failed"  # type: ignore[union-attr]  # table partly filled
+    return exp, exp["depends_on"], store
+
+
+def test_a_retried_experiment_takes_the_cells_whose_evaluation_succeeded_or_is_being_retried(
+    client: TestClient, tmp_path: Path
+) -> None:
+    exp, (_a, b, c, d), store = _ended_experiment(client, tmp_path, 4)
+    c_again = client.post(f"/api/jobs/{c}/retry").json()["id"]  # retried after the experiment ended ...
+    assert store.finish(c_again, "succeeded", metrics={"msr": 0.9})  # ... and it succeeded
+    d_again = client.post(f"/api/jobs/{d}/retry").json()["id"]  # still queued: not run a second time
+    retried = client.post(f"/api/jobs/{exp['id']}/retry").json()
+    children = client.get("/api/jobs", params={"parent_id": retried["id"]}).json()["items"]
+    assert [j["spec"]["seed"] for j in children] == [0]  # only the seed with nothing to take runs again
+    new = children[0]["id"]
+    layout = store.get_job(retried["id"]).inputs["layout"]  # type: ignore[union-attr]
+    assert [(e["seed"], e["eval_job"]) for e in layout] == [(0, new), (1, b), (2, c_again), (3, d_again)]
+    assert retried["depends_on"] == [new, b, c_again, d_again]
+    assert store.finish(new, "succeeded", metrics={"msr": 0.1}) and store.finish(d_again, "succeeded", metrics={"msr": 0.3})
+    Dispatcher(store, _NoActors(), jobs_dir=tmp_path / "jobs", tracking_uri="http://127.0.0.1:9").tick()
+    done = store.get_job(retried["id"])
+    assert done is not None and done.state == "succeeded", done.error
+    msr = done.result["table"]["rows"][0]["cells"]["msr"]
+    assert (msr["value"], msr["n"], msr["job_ids"]) == (pytest.approx(0.45), 4, [new, b, c_again, d_again])
+
+
+def test_a_cancel_of_a_retried_experiment_reaches_the_running_jobs_it_took(client: TestClient, tmp_path: Path) -> None:
+    exp, (a, b), store = _ended_experiment(client, tmp_path, 2)
+    a_again = client.post(f"/api/jobs/{a}/retry").json()["id"]  # its parent is the first experiment
+    retried = client.post(f"/api/jobs/{exp['id']}/retry").json()
+    assert retried["depends_on"] == [a_again, b]
+    assert client.post(f"/api/jobs/{retried['id']}/cancel").json()["state"] == "cancelled"
+    assert store.get_job(a_again).state == "cancelled"  # type: ignore[union-attr]
+    assert store.get_job(b).state == "succeeded"  # type: ignore[union-attr]
+
+
 # ---- cells covered by results files ------------------------------------------------------
 
 def test_a_cell_a_results_file_holds_is_not_planned_and_its_values_fill_the_table(

@@ -40,7 +40,7 @@ def _adapt_and_eval(client: TestClient) -> tuple[str, str]:
     _finish(store, jobs_dir, adapt.id, {"history": history, "iterations": 30, "ett_s": 1800.0, "metrics": {}},
             result={"checkpoint_path": "/x/last.pt", "provenance": PROV}, ett_s=1800.0,
             metrics={"ett_s": 1800.0, "ett_h": 0.5})
-    with store.session.begin() as s:  # the evaluation of that adapt job's policy
+    with store.writing.begin() as s:  # the evaluation of that adapt job's policy
         from server.db.models import Job
 
         row = s.get(Job, ev.id)

@@ -6,6 +6,7 @@ from __future__ import annotations
 import copy
 import time
 from collections.abc import Callable
+from pathlib import Path
 from typing import Any
 
 import pytest
@@ -132,3 +133,27 @@ def test_a_non_finite_profile_number_is_a_422_in_valid_json(client: TestClient, 
     detail = json.loads(resp.text, parse_constant=lambda c: pytest.fail(f"not JSON: {c}"))["detail"]
     assert ["body", "radius"] == detail[0]["loc"], detail
     assert client.app.state.store.list_robots() == []  # type: ignore[attr-defined]
+
+
+def test_replacing_a_user_robot_changes_no_job_already_queued_on_it(client: TestClient, tmp_path: Path) -> None:
+    import yaml
+
+    from server.db.store import ROBOT_PROFILES
+    from workers.kinds import _robot_arg  # what the worker builds the plant from
+
+    assert client.post("/api/robots", json=_doc()).status_code == 201
+    queued = client.post("/api/jobs", json={"kind": "evaluate", "spec": {"robot": "wheelie", "policy": "dwa"}})
+    assert queued.status_code == 201, queued.text
+    wider = {**_doc(), "radius": 0.45}
+    assert client.post("/api/robots", json=wider).status_code == 200  # replaced
+    store = client.app.state.store  # type: ignore[attr-defined]
+    job = store.get_job(queued.json()["id"])
+    assert job.inputs[ROBOT_PROFILES]["wheelie"]["radius"] == 0.3
+    ran = yaml.safe_load(Path(_robot_arg(store, job, "wheelie", tmp_path)).read_text())
+    assert ran["radius"] == 0.3
+    later = client.post("/api/jobs", json={"kind": "evaluate", "spec": {"robot": "wheelie", "policy": "dwa"}})
+    assert store.get_job(later.json()["id"]).inputs[ROBOT_PROFILES]["wheelie"]["radius"] == 0.45
+    retried_from = store.get_job(queued.json()["id"])
+    assert store.finish(retried_from.id, "failed", error="x")
+    again = client.post(f"/api/jobs/{retried_from.id}/retry").json()["id"]  # a retry runs the same plant
+    assert store.get_job(again).inputs[ROBOT_PROFILES]["wheelie"]["radius"] == 0.3

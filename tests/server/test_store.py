@@ -3,14 +3,16 @@
 from __future__ import annotations
 
 import os
+import threading
 import uuid
 from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
-from sqlalchemy import create_engine, text
+from sqlalchemy import create_engine, event, text
 from sqlalchemy.exc import IntegrityError
 
+from server.db.models import FINAL_STATES
 from server.db.session import upgrade_schema
 from server.db.store import CHAINED, JobDraft, Store
 
@@ -95,6 +97,37 @@ def test_cancel_of_an_undispatched_job_is_immediate_and_of_a_dispatched_one_is_a
     store.mark_dispatched(b.id, "actor-b")
     flagged = store.request_cancel(b.id)
     assert flagged is not None and flagged.state == "queued" and store.cancel_requested(b.id)
+
+
+def test_a_cancel_and_a_table_fill_of_the_same_instant_end_a_queued_experiment_once(store: Store) -> None:
+    # The filler (the dispatcher's `finish(..., "succeeded")`) is held between its read of
+    # the job and its write while a cancel arrives. On SQLite the filler's transaction holds
+    # the write lock from BEGIN IMMEDIATE, on PostgreSQL the row lock of SELECT ... FOR UPDATE,
+    # so the cancel waits for it, then finds the job final. Before, SQLite's driver began the
+    # transaction only at the UPDATE: the cancel went through in the gap and the fill then
+    # overwrote it, the job ending twice (cancelled, then succeeded).
+    (job,) = store.create_jobs([JobDraft(kind="experiment", spec={})])
+    held, cancel_done = threading.Event(), threading.Event()
+
+    @event.listens_for(store.engine, "after_cursor_execute")
+    def _hold(conn, cursor, statement, *_):  # type: ignore[no-untyped-def]
+        if threading.current_thread().name == "filler" and statement.lstrip().upper().startswith("SELECT") \
+                and not held.is_set():
+            held.set()
+            cancel_done.wait(timeout=1.5)  # a cancel that is not blocked finishes well within this
+
+    filled: list[bool] = []
+    filler = threading.Thread(target=lambda: filled.append(store.finish(job.id, "succeeded")), name="filler")
+    filler.start()
+    assert held.wait(timeout=10)
+    flagged: dict[str, str] = {}
+    store.request_cancel(job.id, flagged)
+    cancel_done.set()
+    filler.join(timeout=30)
+    event.remove(store.engine, "after_cursor_execute", _hold)
+    finals = [e.data["state"] for e in store.state_history(job.id) if e.data.get("state") in FINAL_STATES]
+    assert finals == ["succeeded"] and filled == [True] and flagged == {}
+    assert store.get_job(job.id).state == "succeeded"  # type: ignore[union-attr]
 
 
 def test_cancelling_an_experiment_cancels_its_unfinished_runs_and_keeps_finished_ones(store: Store) -> None:
@@ -228,3 +261,54 @@ def test_the_postgres_json_text_is_strict_json_and_reads_back_as_python_wrote_it
     assert "Infinity" not in text.replace('"Infinity"', "") and "NaN" not in text
     assert json.loads(text) == {"a": [1.5, float("inf"), {"b": -float("inf")}], "c": None, "d": "Infinity"}
     assert postgres_json({"x": [1, 2.5]}) == json.dumps({"x": [1, 2.5]})
+
+
+def test_a_replacement_is_the_live_or_else_the_succeeded_retry_on_any_branch_of_the_chain(store: Store) -> None:
+    (x,) = store.create_jobs([JobDraft(kind="evaluate", spec={})])
+    assert store.finish(x.id, "failed", error="lost")
+    (r1,) = store.create_jobs([JobDraft(kind="evaluate", spec={}, retry_of=x.id)])
+    assert store.finish(r1.id, "failed", error="lost")
+    (r2,) = store.create_jobs([JobDraft(kind="evaluate", spec={}, retry_of=x.id)])  # a second branch
+    assert store.finish(r2.id, "succeeded")
+    (r1a,) = store.create_jobs([JobDraft(kind="evaluate", spec={}, retry_of=r1.id)])  # newest, deepest
+    assert store.finish(r1a.id, "failed", error="lost")
+    (y,) = store.create_jobs([JobDraft(kind="evaluate", spec={})])  # never retried
+    assert {k: v.id for k, v in store.replacements([x.id, y.id]).items()} == {x.id: r2.id}
+    (r1b,) = store.create_jobs([JobDraft(kind="evaluate", spec={}, retry_of=r1.id)])  # queued: it wins
+    assert {k: v.id for k, v in store.replacements([x.id]).items()} == {x.id: r1b.id}
+
+
+def test_a_migration_waits_for_a_writer_instead_of_failing(tmp_path: Path) -> None:
+    from alembic import command
+    from alembic.config import Config
+
+    url = f"sqlite:///{tmp_path / 'old.db'}"
+    here = Path(__file__).resolve().parents[2] / "server"
+    cfg = Config(str(here / "alembic.ini"))
+    cfg.set_main_option("script_location", str(here / "migrations"))
+    cfg.set_main_option("sqlalchemy.url", url)
+    cfg.attributes["configure_logger"] = False
+    command.upgrade(cfg, "0001")  # a database of an older release
+    holder = create_engine(url)
+    locked, release = threading.Event(), threading.Event()
+
+    def hold() -> None:  # a worker's write, 1 s long, under way when the service starts
+        raw = holder.raw_connection()
+        raw.isolation_level = None  # type: ignore[attr-defined]
+        cur = raw.cursor()
+        cur.execute("BEGIN IMMEDIATE")
+        cur.execute("INSERT INTO robot_profiles (name, document, created_at) VALUES ('w', '{}', '2026-12-21')")
+        locked.set()
+        release.wait(timeout=1.0)
+        cur.execute("COMMIT")
+        raw.close()
+
+    t = threading.Thread(target=hold)
+    t.start()
+    assert locked.wait(timeout=10)
+    upgrade_schema(url)  # before: "database is locked" at once, the migration's read turned write
+    release.set()
+    t.join()
+    with create_engine(url).connect() as conn:
+        assert conn.execute(text("SELECT version_num FROM alembic_version")).scalar() == "0002"
+        assert conn.execute(text("SELECT name FROM robot_profiles")).scalar() == "w"

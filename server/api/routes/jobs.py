@@ -126,7 +126,7 @@ async def list_jobs(
     def work() -> Response:
         items, total = store.list_jobs(kind=kind, robot=robot, state=state, limit=limit, offset=offset,
                                        parent_id=parent_id)
-        return _json(JobList(items=[job_public(j, settings) for j in items], total=total))
+        return _json(JobList(items=[job_public(j, settings, brief=True) for j in items], total=total))
 
     return await anyio.to_thread.run_sync(work, limiter=request.app.state.read_limiter)
 
@@ -165,7 +165,9 @@ def retry_job(
     """A new job with the same kind, spec and inputs as a failed or cancelled one. An adapt
     that left `last.pt` is continued from it (iteration, optimiser, λ schedule, training
     time), unless `fresh`. An experiment is planned again from its spec: new child jobs,
-    except the cells its `results_dir` holds by now. A job whose earlier retry is still
+    except the cells its `results_dir` holds by now and the cells whose evaluation
+    succeeded or has a retry that is queued, running or succeeded, whose jobs it takes as
+    they are (a cancel of the new experiment reaches those still running). A job whose earlier retry is still
     queued or running is not retried again (409 naming that retry). A dependency that failed
     or was cancelled is replaced by its newest retry, or retried along with the job when
     that retry failed too (or there is none)."""
@@ -184,6 +186,7 @@ def retry_job(
 def _retry(job: Job, store: Store, settings: Settings, dispatcher: Dispatcher | None, planner: Planner,
            fresh: bool) -> JobPublic | JSONResponse:
     """Insert the retry of failed or cancelled `job` (see `retry_job`)."""
+    from server.experiments import reusable_cells
     from server.schemas import ExperimentSpec
 
     job_id = job.id
@@ -194,7 +197,8 @@ def _retry(job: Job, store: Store, settings: Settings, dispatcher: Dispatcher | 
             raise HTTPException(status_code=409, detail=f"experiment '{job_id}' cannot be planned again: "
                                                         f"{exc.errors()[0]['msg']}; submit a new one") from exc
         try:
-            plan = planner.plan("experiment", spec, job.submitted_by, None)
+            plan = planner.plan("experiment", spec, job.submitted_by, None,
+                                reuse=reusable_cells(store, (job.inputs or {}).get("layout", [])))
         except RefusedError as exc:
             return _refused(exc)
         plan.drafts[-1] = dataclasses.replace(plan.main, retry_of=job.id)
