@@ -101,7 +101,20 @@ def _beyond_noise(records: Sequence[tuple[Path, ResultRecord]]) -> Claim:
     margin = max(a.std, b.std)
     diff = a.mean - b.mean
     measured += f": difference {diff:+.3f}, larger std {margin:.3f}"
+    if a.std > 0 or b.std > 0:  # the verdict is the issue's rule; the test says how sure it is
+        welch_t, p_value = _welch([r.msr for _, r in select(records, "cenav", "go2")],
+                                  [r.msr for _, r in select(records, "pure-rl", "go2")])
+        measured += f"; Welch's t {welch_t:.2f}, two-sided p {p_value:.2g}"
     return Claim(claim, measured, paper, HOLDS if diff > margin else NOT_HOLD)
+
+
+def _welch(a: Sequence[float], b: Sequence[float]) -> tuple[float, float]:
+    """Welch's unequal-variance t-test of mean(a) = mean(b): (t, two-sided p), with
+    t = (ā − b̄) / sqrt(s_a²/n_a + s_b²/n_b) and Welch–Satterthwaite degrees of freedom."""
+    from scipy import stats
+
+    result = stats.ttest_ind(a, b, equal_var=False)
+    return float(result.statistic), float(result.pvalue)
 
 
 def _ett_ratio(records: Sequence[tuple[Path, ResultRecord]]) -> Claim:

@@ -31,6 +31,9 @@ def test_cenav_beyond_pure_rl_noise_holds_fails_or_needs_two_seeds(make: Make) -
     claims = _claims(cenav + apart)
     assert _verdict(claims, "cenav mSR > pure-rl") == HOLDS
     assert "difference +0.400, larger std 0.100" in claims[0].measured
+    # t = 0.4 / sqrt(0.01/3 + 0.01/3) = 4.90 on 4 degrees of freedom: p = 0.008 (t tables:
+    # 4.604 at p = 0.01, 5.598 at p = 0.005)
+    assert "Welch's t 4.90, two-sided p 0.008" in claims[0].measured
     assert _verdict(_claims(cenav + close), "cenav mSR > pure-rl") == NOT_HOLD  # +0.05 < std 0.1
     assert _verdict(_claims(cenav[:1] + apart), "cenav mSR > pure-rl") == NOT_MEASURED  # one cenav seed
 
