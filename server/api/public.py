@@ -12,7 +12,7 @@ from server.settings import Settings
 
 __all__ = ["BRIEF_VALUE_BYTES", "brief_spec", "job_public", "mlflow_public_url"]
 
-BRIEF_VALUE_BYTES = 4096  # a spec value longer than this (as JSON) is left out of lists and /api/events
+BRIEF_VALUE_BYTES = 4096  # [bytes] a spec value longer than this is left out of lists and /api/events
 
 
 def _aware(t: dt.datetime | None) -> dt.datetime | None:
