@@ -99,16 +99,13 @@ class Planner:
         else:
             main = self._experiment(plan, spec, submitted_by, reuse or {})
         plan.drafts.append(_with(main, idempotency_key=idempotency_key))
-        plan.drafts[:] = [self._with_robot_profile(d) for d in plan.drafts]
+        # a copy of each user robot's profile in its jobs' inputs (`ROBOT_PROFILES`): the plant
+        # a job runs is the robot as it was at submission; a built-in robot has no row
+        robots = {d.robot for d in plan.drafts if d.robot is not None and d.kind != "experiment"}
+        rows = {r: row for r in robots if (row := self.store.get_robot(r)) is not None}
+        plan.drafts[:] = [_with(d, inputs={**(d.inputs or {}), ROBOT_PROFILES: {d.robot: rows[d.robot].document}})
+                          if d.robot in rows and d.kind != "experiment" else d for d in plan.drafts]
         return plan
-
-    def _with_robot_profile(self, d: JobDraft) -> JobDraft:
-        """`d` with a copy of its user robot's profile in its inputs (`ROBOT_PROFILES`): the
-        plant the job runs is the robot as it was at submission. A built-in robot has none."""
-        row = None if d.robot is None or d.kind == "experiment" else self.store.get_robot(d.robot)
-        if row is None:
-            return d
-        return _with(d, inputs={**(d.inputs or {}), ROBOT_PROFILES: {d.robot: row.document}})
 
     # ---- per kind ---------------------------------------------------------------------
     def _require(self, kind: str, loc: tuple[str, ...]) -> None:

@@ -121,51 +121,46 @@ class Store:
         with self.session() as s:
             return s.scalars(select(Job).where(Job.idempotency_key == key)).first()
 
+    @staticmethod
+    def _retry_chains(s: Session, ids: Sequence[str]) -> list[tuple[str, Job]]:
+        """(id of `ids` it descends from, job) for every job of the retry chains of `ids`
+        (their retries, theirs, ..., every branch): level by level, each level oldest first;
+        one query per level, for all of `ids` at once."""
+        members: list[tuple[str, Job]] = []
+        root_of = {i: i for i in ids}  # chain member -> the id of `ids` it descends from
+        while root_of:
+            retries = list(s.scalars(select(Job).where(Job.retry_of.in_(list(root_of))).order_by(Job.created_at)))
+            members += [(root_of[j.retry_of], j) for j in retries]  # type: ignore[index]
+            root_of = {j.id: root_of[j.retry_of] for j in retries}  # type: ignore[index]
+        return members
+
     def live_retry(self, job_id: str) -> Job | None:
         """The queued or running retry of `job_id`, or of a retry of it (and so on down the
         chain), if one is: at most one continuation of a job runs at a time, since two
         would train the same run twice, side by side."""
         with self.session() as s:
-            frontier = [job_id]
-            while frontier:  # one level of the retry chain per query
-                retries = list(s.scalars(select(Job).where(Job.retry_of.in_(frontier)).order_by(Job.created_at)))
-                live = [j for j in retries if j.state in ("queued", "running")]
-                if live:
-                    return live[-1]
-                frontier = [j.id for j in retries]
-        return None
+            live = [j for _, j in self._retry_chains(s, [job_id]) if j.state in ("queued", "running")]
+        return live[-1] if live else None
 
     def newest_retry(self, job_id: str) -> Job | None:
         """The newest job of `job_id`'s retry chain (its retry, that one's retry, ...), in
         any state; None when it was never retried."""
         with self.session() as s:
-            newest, frontier = None, [job_id]
-            while frontier:  # one level of the chain per query
-                retries = list(s.scalars(select(Job).where(Job.retry_of.in_(frontier)).order_by(Job.created_at)))
-                newest = retries[-1] if retries else newest
-                frontier = [j.id for j in retries]
-        return newest
+            chain = self._retry_chains(s, [job_id])
+        return chain[-1][1] if chain else None
 
     def replacements(self, ids: Sequence[str]) -> dict[str, Job]:
-        """For each of `ids` whose retry chain (its retries, theirs, ..., every branch) holds
-        a queued or running job, the newest such job; else for one whose chain holds a
-        succeeded job, the newest such job. Ids without either are left out. One query per
-        level of the chains, for all of `ids` at once."""
+        """For each of `ids` whose retry chain (every branch of it) holds a queued or running
+        job, the newest such job; else for one whose chain holds a succeeded job, the newest
+        such job. Ids without either are left out."""
         live: dict[str, Job] = {}
         done: dict[str, Job] = {}
         with self.session() as s:
-            root_of = {i: i for i in ids}  # chain member -> the id of `ids` it descends from
-            while root_of:
-                retries = list(s.scalars(select(Job).where(Job.retry_of.in_(list(root_of))).order_by(Job.created_at)))
-                nxt: dict[str, str] = {}
-                for j in retries:  # oldest first: a later one of the same kind overwrites
-                    root = root_of[j.retry_of]  # type: ignore[index]
-                    if j.state in ("queued", "running"):
-                        live[root] = j
-                    elif j.state == "succeeded":
-                        done[root] = j
-                    nxt[j.id] = root
-                root_of = nxt
+            for root, j in self._retry_chains(s, ids):  # oldest first: a later one of the same kind wins
+                if j.state in ("queued", "running"):
+                    live[root] = j
+                elif j.state == "succeeded":
+                    done[root] = j
         return {**done, **live}
 
     def list_jobs(
@@ -333,12 +328,11 @@ class Store:
                 # can be a dependency of several jobs in the tree, hence `seen`
                 children = list(s.scalars(select(Job).where(Job.parent_id == current.id,
                                                             Job.state.not_in(FINAL_STATES)).with_for_update()))
+                deps = list(s.scalars(select(Job).where(Job.id.in_(list(current.depends_on or ())),
+                                                        Job.state.not_in(FINAL_STATES)).with_for_update()))
                 if current.kind == "experiment":  # its cells' jobs, also those taken from an earlier run
-                    children += s.scalars(select(Job).where(Job.id.in_(list(current.depends_on or ())),
-                                                            Job.state.not_in(FINAL_STATES)).with_for_update())
-                chained = s.scalars(select(Job).where(Job.id.in_(list(current.depends_on or ())),
-                                                      Job.state.not_in(FINAL_STATES))).all()
-                chained = [j for j in chained if (j.inputs or {}).get("chained")]
+                    children += deps
+                chained = [j for j in deps if (j.inputs or {}).get("chained")]
                 new = list({j.id: j for j in [*children, *chained] if j.id not in seen}.values())
                 seen |= {j.id for j in new}
                 tree += new
