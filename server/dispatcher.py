@@ -37,7 +37,7 @@ from pathlib import Path
 from typing import Any
 
 from server.db.models import FINAL_STATES, Job, utcnow
-from server.db.store import Store
+from server.db.store import RETRY_LOCK, Store, retry_draft
 
 __all__ = [
     "MAX_WORKER_DEATHS",
@@ -379,32 +379,52 @@ class Dispatcher:
     def _follow_retries(self, job: Job, deps: dict[str, Job]) -> Job:
         """Experiment `job`, waiting on the retry of each child that failed or was cancelled
         and has a retry that did not (queued, running or succeeded: `Store.replacements`):
-        its table then reads the retry, not the child it replaces. `deps` gains the retries."""
+        its table then reads the retry, not the child it replaces. An evaluation whose
+        training has such a retry is retried too, waiting on it (`_retry_evaluations`).
+        `deps` gains the retries."""
         from server.experiments import relink_layout
 
         ended = [d for d in job.depends_on if d in deps and deps[d].state in ("failed", "cancelled")]
         swap = self.store.replacements(ended) if ended else {}
+        made, theirs = self._retry_evaluations(job, deps, swap)
+        swap.update({**theirs, **made})
         if not swap:
             return job
         ids = {d: n.id for d, n in swap.items()}
         layout = relink_layout((job.inputs or {}).get("layout", []), ids)
         updated = self.store.set_dependencies(job.id, [ids.get(d, d) for d in job.depends_on],
                                               {**(job.inputs or {}), "layout": layout})
-        if updated is None:  # it ended meanwhile (a cancel)
+        if updated is None:  # it ended meanwhile (a cancel): the evaluations made here are not wanted
+            for n in made.values():
+                self.store.request_cancel(n.id)
             return job
         deps.update({n.id: n for n in swap.values()})
         for d, n in swap.items():
-            note_in_job_log(self.jobs_dir, job.id, f"child {d} ({deps[d].state}) is replaced by its retry {n.id} "
+            why = f"its training is retried as {n.depends_on[0]}" if d in made else f"{deps[d].state}"
+            note_in_job_log(self.jobs_dir, job.id, f"child {d} ({why}) is replaced by its retry {n.id} "
                             f"({n.state}): the table reads the retry", "INFO")
-        retried = set(ids.values())
-        for entry in layout:  # a retried training whose evaluation was not retried: the cell stays failed
-            ev = deps.get(entry.get("eval_job") or "")
-            if ev is not None and ev.state in ("failed", "cancelled") and entry.get("adapt_job") in retried:
-                note_in_job_log(self.jobs_dir, job.id, f"the training of row '{entry['method']}' seed "
-                                f"{entry['seed']} is retried but its evaluation {ev.id} ({ev.state}) is not: "
-                                f"retry {ev.id} (it waits on the training's retry) for the table to read the cell",
-                                "WARNING")
         return updated
+
+    def _retry_evaluations(self, job: Job, deps: dict[str, Job],
+                           swap: dict[str, Job]) -> tuple[dict[str, Job], dict[str, Job]]:
+        """Of experiment `job`'s cells, those whose training failed or was cancelled and has a
+        retry in `swap` (old id: retry), while their evaluation, which could not start, has
+        none: each such evaluation is retried now, waiting on the training's retry (a user who
+        retries a training means the cell to be measured). Returns ({evaluation id: the retry
+        made here}, {evaluation id: a user's retry of it found meanwhile})."""
+        todo = [(e["adapt_job"], e["eval_job"]) for e in (job.inputs or {}).get("layout", [])
+                if e.get("adapt_job") in swap and e.get("eval_job") in deps and e["eval_job"] not in swap
+                and deps[e["eval_job"]].state in ("failed", "cancelled")]
+        if not todo:
+            return {}, {}
+        with RETRY_LOCK:  # against a user's retry of the same evaluation meanwhile
+            theirs = self.store.replacements([ev for _, ev in todo])
+            drafts = [retry_draft(deps[ev], {train: swap[train].id}) for train, ev in todo if ev not in theirs]
+            rows = self.store.create_jobs(drafts) if drafts else []
+        for row in rows:
+            note_in_job_log(self.jobs_dir, row.id, f"retry of {row.retry_of} for experiment {job.id}, whose "
+                            f"training is retried as {row.depends_on[0]}", "INFO")
+        return {row.retry_of: row for row in rows if row.retry_of is not None}, theirs
 
     def _fill_experiment(self, job: Job) -> None:
         """All children of experiment `job` are final: write its table and finish it."""

@@ -152,24 +152,38 @@ def relink_layout(layout: list[dict[str, Any]], ids: Mapping[str, str]) -> list[
     return [{**e, **{k: ids[e[k]] for k in ("adapt_job", "eval_job") if e.get(k) in ids}} for e in layout]
 
 
-def reusable_cells(store: Store, layout: list[dict[str, Any]]) -> dict[tuple[str, int], tuple[str | None, str]]:
-    """The (row label, seed) cells of an ended experiment's `layout` whose evaluation
-    succeeded, or failed but has a retry that is queued, running or succeeded
-    (`Store.replacements`): {cell: (adapt job id or None, evaluate job id)}. A retry of the
-    experiment takes these jobs for those cells instead of running them again (and so never
-    runs a cell twice beside a child's retry). A cell a results file covered is not listed:
-    the retry's planner finds the file."""
+def reusable_cells(store: Store, layout: list[dict[str, Any]]) -> dict[tuple[str, int], tuple[str | None, str | None]]:
+    """The (row label, seed) cells of an ended experiment's `layout` that a retry of it need
+    not run again: {cell: (adapt job id or None, evaluate job id or None)}.
+
+    - A cell whose evaluation succeeded, or failed but has a retry that is queued, running or
+      succeeded (`Store.replacements`), gives both jobs: the retry takes them as they are (and
+      so never runs a cell twice beside a child's retry).
+    - A cell whose evaluation failed with no such retry, while its training succeeded or has
+      such a retry, gives that training and None: the retry plans only a new evaluation of
+      it (a failed evaluation does not cost a second training).
+
+    A cell a results file covered is not listed: the retry's planner finds the file."""
     entries = [e for e in layout if not e.get("covered_by") and e.get("eval_job")]
     jobs = {j.id: j for j in store.get_jobs([e["eval_job"] for e in entries])}
     ended = [i for i, j in jobs.items() if j.state != "succeeded"]
     newer = store.replacements(ended) if ended else {}
-    done: dict[tuple[str, int], tuple[str | None, str]] = {}
+    done: dict[tuple[str, int], tuple[str | None, str | None]] = {}
+    lost: list[dict[str, Any]] = []  # evaluation gone for good: is its training still good?
     for entry in entries:
         ev = newer.get(entry["eval_job"]) or jobs.get(entry["eval_job"])
         if ev is None or ev.state in ("failed", "cancelled"):
+            if entry.get("adapt_job"):
+                lost.append(entry)
             continue
         adapt = (ev.inputs or {}).get("policy_from_job") if entry.get("adapt_job") else None
         done[(str(entry["method"]), int(entry["seed"]))] = (adapt, ev.id)
+    trainings = {j.id: j for j in store.get_jobs([e["adapt_job"] for e in lost])}
+    retrained = store.replacements([i for i, j in trainings.items() if j.state != "succeeded"]) if lost else {}
+    for entry in lost:
+        train = retrained.get(entry["adapt_job"]) or trainings.get(entry["adapt_job"])
+        if train is not None and train.state not in ("failed", "cancelled"):
+            done[(str(entry["method"]), int(entry["seed"]))] = (train.id, None)
     return done
 
 

@@ -82,10 +82,11 @@ class Planner:
         self.robot_radius = robot_radius  # [m] of a known robot (None: user-world pairs not checked here)
 
     def plan(self, kind: str, spec: Any, submitted_by: str | None, idempotency_key: str | None,
-             reuse: Mapping[tuple[str, int], tuple[str | None, str]] | None = None) -> Plan:
+             reuse: Mapping[tuple[str, int], tuple[str | None, str | None]] | None = None) -> Plan:
         """The jobs for one submission; raises `RefusedError` when it cannot run. `reuse`
         (an experiment's retry): cells whose (adapt, evaluate) jobs, succeeded or still
-        running, it takes as they are, `server.experiments.reusable_cells`."""
+        running, it takes as they are, and cells of a training only (evaluate None), which
+        it takes with a new evaluation of it (`server.experiments.reusable_cells`)."""
         plan = Plan()
         self._require(kind, ("kind",))
         if kind == "pretrain":
@@ -258,13 +259,14 @@ class Planner:
                         submitted_by=submitted_by)
 
     def _experiment(self, plan: Plan, spec: ExperimentSpec, submitted_by: str | None,
-                    reuse: Mapping[tuple[str, int], tuple[str | None, str]]) -> JobDraft:
+                    reuse: Mapping[tuple[str, int], tuple[str | None, str | None]]) -> JobDraft:
         """The experiment job and its children, one adapt + evaluate (or one evaluate) per
         (row, seed); a cell that a results file of `spec.results_dir` holds is not planned:
         its layout entry names the file (`covered_by`) and the table takes its values. A cell
         of `reuse` is not planned either: the experiment waits on (and its table reads) the
         jobs named there, which stay children of the experiment they were planned for (a
-        cancel reaches them through `depends_on`)."""
+        cancel reaches them through `depends_on`); where `reuse` names a training only, a new
+        evaluation of it is planned, a child of this experiment."""
         self._check_robot(spec.robot)
         try:
             covered = covered_cells(spec)  # below the service's working directory
@@ -282,6 +284,8 @@ class Planner:
                 continue
             if (row.method, row.seed) in reuse:
                 adapt_id, eval_id = reuse[(row.method, row.seed)]
+                if eval_id is None:  # a training to take, with a new evaluation of it
+                    eval_id = self._child_evaluate(plan, row.evaluate, parent_id, submitted_by, policy_job=adapt_id)
                 children += [j for j in (adapt_id, eval_id) if j is not None]
                 layout.append({"method": row.method, "seed": row.seed, "adapt_job": adapt_id, "eval_job": eval_id})
                 continue

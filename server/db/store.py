@@ -6,8 +6,9 @@ share one SQLite file (WAL) or one PostgreSQL database.
 
 from __future__ import annotations
 
+import threading
 import uuid
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -18,7 +19,7 @@ from sqlalchemy.orm import Session
 from server.db.models import FINAL_STATES, Expert, Job, JobEvent, RobotProfileRow, utcnow
 from server.db.session import make_engine, make_session_factory, make_write_session_factory
 
-__all__ = ["CHAINED", "ROBOT_PROFILES", "JobDraft", "Store", "new_id"]
+__all__ = ["CHAINED", "RETRY_LOCK", "ROBOT_PROFILES", "JobDraft", "Store", "new_id", "retry_draft"]
 
 # The inputs of a pretrain that the planner chained for a submission, as opposed to one a user
 # submitted: when the last unfinished job that waits on it is cancelled, it is cancelled too
@@ -49,6 +50,23 @@ class JobDraft:
     idempotency_key: str | None = None
     retry_of: str | None = None
     inputs: dict[str, Any] | None = None
+
+
+# One retry at a time: the check for a live retry and the insert of a new one run under this
+# lock, whether a user asked for the retry (POST /api/jobs/{id}/retry) or the dispatcher made
+# it (an experiment's evaluation after its training's retry). Both live in the API process.
+RETRY_LOCK = threading.Lock()
+
+
+def retry_draft(job: Job, swap: Mapping[str, str], inputs: dict[str, Any] | None = None) -> JobDraft:
+    """The draft of a retry of `job`: its kind, spec, robot, submitter and parent, a new id,
+    `retry_of` = `job.id`, and each dependency, and each input that names one, renamed by
+    `swap` (old id: new id). `inputs` replaces the job's inputs before the renaming."""
+    base = dict(job.inputs or {}) if inputs is None else inputs
+    renamed = {k: swap[v] if isinstance(v, str) and v in swap else v for k, v in base.items()}
+    return JobDraft(kind=job.kind, spec=job.spec, id=new_id(), robot=job.robot, submitted_by=job.submitted_by,
+                    depends_on=tuple(swap.get(d, d) for d in job.depends_on or []), parent_id=job.parent_id,
+                    retry_of=job.id, inputs=renamed)
 
 
 class Store:

@@ -212,6 +212,69 @@ def test_a_cancel_of_a_retried_experiment_reaches_the_running_jobs_it_took(clien
     assert store.get_job(b).state == "succeeded"  # type: ignore[union-attr]
 
 
+
+def _trained_experiment(client: TestClient, seeds: int) -> tuple[dict[str, Any], list[tuple[str, str]], Store]:
+    """An experiment of pure RL over `seeds` seeds: (its job, [(adapt, evaluate) per seed], store)."""
+    exp = _post(client, table="ablation", rows=["CE-Nav pure-rl"], seeds=list(range(seeds)), minutes=1.0).json()
+    store: Store = client.app.state.store  # type: ignore[attr-defined]
+    layout = store.get_job(exp["id"]).inputs["layout"]  # type: ignore[union-attr]
+    return exp, [(e["adapt_job"], e["eval_job"]) for e in layout], store
+
+
+def test_a_retried_training_of_a_waiting_experiment_has_its_evaluation_retried_and_the_table_reads_both(
+    client: TestClient, tmp_path: Path
+) -> None:
+    exp, [(train, ev), (train1, ev1)], store = _trained_experiment(client, 2)
+    dispatcher = Dispatcher(store, _NoActors(), jobs_dir=tmp_path / "jobs", tracking_uri="http://127.0.0.1:9")
+    store.mark_dispatched(train1, "w")  # seed 1 still trains: the experiment waits
+    assert store.finish(train, "failed", error="lost")
+    dispatcher.tick()  # seed 0's evaluation cannot start
+    assert store.get_job(ev).state == "failed"  # type: ignore[union-attr]
+    train_again = client.post(f"/api/jobs/{train}/retry").json()["id"]
+    store.mark_dispatched(train_again, "w")
+    dispatcher.tick()  # before: the cell stayed failed, and the log said to retry the evaluation
+    waiting = store.get_job(exp["id"])
+    assert waiting is not None and waiting.state == "queued"
+    (ev_again,) = [j for j in store.get_jobs(waiting.depends_on) if j.retry_of == ev]
+    assert (ev_again.depends_on, ev_again.inputs["policy_from_job"]) == ([train_again], train_again)
+    assert ev_again.parent_id == exp["id"]  # a cancel of the experiment reaches it
+    assert set(waiting.depends_on) == {train_again, ev_again.id, train1, ev1}
+    assert [(e["adapt_job"], e["eval_job"]) for e in waiting.inputs["layout"]] == [(train_again, ev_again.id),
+                                                                                 (train1, ev1)]
+    dispatcher.tick()  # the evaluation is made once
+    assert [j.id for j in store.list_jobs(limit=100)[0] if j.retry_of == ev] == [ev_again.id]
+    for job, sr in ((train_again, None), (ev_again.id, 0.7), (train1, None), (ev1, 0.5)):
+        assert store.finish(job, "succeeded", metrics={"sr_no100": sr} if sr else None)
+    dispatcher.tick()
+    done = store.get_job(exp["id"])
+    assert done is not None and done.state == "succeeded", done.error
+    cell = done.result["table"]["rows"][0]["cells"]["sr_no100"]
+    assert (cell["value"], cell["n"], cell["job_ids"]) == (pytest.approx(0.6), 2, [ev_again.id, ev1])
+    log = (tmp_path / "jobs" / exp["id"] / "job.log").read_text()
+    assert f"child {ev} (its training is retried as {train_again}) is replaced by its retry {ev_again.id}" in log
+
+
+def test_a_retried_experiment_takes_a_good_training_whose_evaluation_failed_and_evaluates_it_again(
+    client: TestClient, tmp_path: Path
+) -> None:
+    exp, [(train, ev), (train1, ev1)], store = _trained_experiment(client, 2)
+    assert store.finish(train, "succeeded") and store.finish(ev, "failed", error="a bug in the evaluation")
+    assert store.finish(train1, "failed", error="lost") and store.finish(ev1, "failed", error="dependency")
+    Dispatcher(store, _NoActors(), jobs_dir=tmp_path / "jobs", tracking_uri="http://127.0.0.1:9").tick()
+    assert store.get_job(exp["id"]).state == "failed"  # type: ignore[union-attr]
+    train1_again = client.post(f"/api/jobs/{train1}/retry").json()["id"]  # after the experiment ended
+    retried = client.post(f"/api/jobs/{exp['id']}/retry").json()
+    ids = [j["id"] for j in client.get("/api/jobs", params={"parent_id": retried["id"]}).json()["items"]]
+    children = store.get_jobs(ids)
+    assert sorted(j.kind for j in children) == ["evaluate", "evaluate"]  # no training runs again
+    layout = store.get_job(retried["id"]).inputs["layout"]  # type: ignore[union-attr]
+    assert [e["adapt_job"] for e in layout] == [train, train1_again]
+    by_policy = {j.inputs["policy_from_job"]: j for j in children}
+    assert [e["eval_job"] for e in layout] == [by_policy[train].id, by_policy[train1_again].id]
+    assert by_policy[train1_again].depends_on == [train1_again]
+    assert retried["depends_on"] == [train, by_policy[train].id, train1_again, by_policy[train1_again].id]
+
+
 # ---- cells covered by results files ------------------------------------------------------
 
 def test_a_cell_a_results_file_holds_is_not_planned_and_its_values_fill_the_table(

@@ -5,7 +5,6 @@ from __future__ import annotations
 import asyncio
 import dataclasses
 import json
-import threading
 from pathlib import Path
 from typing import Annotated, Literal
 
@@ -18,7 +17,7 @@ from sqlalchemy.exc import IntegrityError
 from server.api.deps import DispatcherDep, PlannerDep, SettingsDep, StoreDep, TokenDep
 from server.api.public import job_public
 from server.db.models import FINAL_STATES, Job
-from server.db.store import JobDraft, Store, new_id
+from server.db.store import RETRY_LOCK, Store, retry_draft
 from server.dispatcher import Dispatcher, checkpoint_path, note_in_job_log
 from server.planning import Planner, RefusedError
 from server.schemas import (
@@ -35,9 +34,6 @@ from server.settings import Settings
 
 router = APIRouter(prefix="/api/jobs", tags=["jobs"])
 
-# one retry of a job at a time: the check for a live retry and the insert of a new one run under
-# this lock (the API is one process; the dispatcher lives in it)
-_RETRY_LOCK = threading.Lock()
 _SSE_POLL_S = 0.5
 _SSE_HEARTBEAT_S = 15.0
 State = Literal["queued", "running", "succeeded", "failed", "cancelled"]
@@ -167,11 +163,14 @@ def retry_job(
     time), unless `fresh`. An experiment is planned again from its spec: new child jobs,
     except the cells its `results_dir` holds by now and the cells whose evaluation
     succeeded or has a retry that is queued, running or succeeded, whose jobs it takes as
-    they are (a cancel of the new experiment reaches those still running). A job whose earlier retry is still
-    queued or running is not retried again (409 naming that retry). A dependency that failed
-    or was cancelled is replaced by its newest retry, or retried along with the job when
-    that retry failed too (or there is none)."""
-    with _RETRY_LOCK:
+    they are (a cancel of the new experiment reaches those still running), and the cells
+    whose training did so while the evaluation failed, which get only a new evaluation. A
+    job whose earlier retry is still queued or running is not retried again (409 naming
+    that retry). A dependency that failed or was cancelled is replaced by its newest retry,
+    or retried along with the job when that retry failed too (or there is none). (The
+    retry of a training that an experiment's evaluation waited on is followed by the
+    dispatcher, which retries that evaluation: `Dispatcher._retry_evaluations`.)"""
+    with RETRY_LOCK:
         job = _get(store, job_id)
         if job.state not in ("failed", "cancelled"):
             raise HTTPException(status_code=409, detail=f"job '{job_id}' is {job.state}; only failed or "
@@ -211,7 +210,7 @@ def _retry(job: Job, store: Store, settings: Settings, dispatcher: Dispatcher | 
     if missing := [d for d in deps if d not in dep_rows]:
         raise HTTPException(status_code=409, detail=f"dependency {missing[0]} of '{job_id}' no longer exists; "
                                                     "submit the job again")
-    inputs = dict(job.inputs or {})
+    swap: dict[str, str] = {}
     for dep in [dep_rows[d] for d in deps if dep_rows[d].state in ("failed", "cancelled")]:
         # the job waits on the dependency's newest retry, or on a retry made now: the same
         # work done again (a cancel that reached a chained pretrain cancelled both)
@@ -223,17 +222,14 @@ def _retry(job: Job, store: Store, settings: Settings, dispatcher: Dispatcher | 
             replacement = again.id
         else:
             replacement = newest.id
-        deps = [replacement if d == dep.id else d for d in deps]
-        inputs = {k: replacement if v == dep.id else v for k, v in inputs.items()}
+        swap[dep.id] = replacement
+    inputs = dict(job.inputs or {})
     if job.kind == "adapt":
         if fresh:
             inputs.pop("resume_from_job", None)
         elif checkpoint_path(settings.jobs_dir, job.id).is_file():
             inputs["resume_from_job"] = job.id  # else the one this job continued, if any
-    draft = JobDraft(kind=job.kind, spec=job.spec, id=new_id(), robot=job.robot,
-                     submitted_by=job.submitted_by, depends_on=tuple(deps), parent_id=job.parent_id,
-                     retry_of=job.id, inputs=inputs)
-    (row,) = store.create_jobs([draft])
+    (row,) = store.create_jobs([retry_draft(job, swap, inputs)])
     if dispatcher is not None:
         dispatcher.wake()
     return job_public(row, settings)
