@@ -407,19 +407,30 @@ class Dispatcher:
 
     def _retry_evaluations(self, job: Job, deps: dict[str, Job],
                            swap: dict[str, Job]) -> tuple[dict[str, Job], dict[str, Job]]:
-        """Of experiment `job`'s cells, those whose training failed or was cancelled and has a
-        retry in `swap` (old id: retry), while their evaluation, which could not start, has
-        none: each such evaluation is retried now, waiting on the training's retry (a user who
-        retries a training means the cell to be measured). Returns ({evaluation id: the retry
-        made here}, {evaluation id: a user's retry of it found meanwhile})."""
-        todo = [(e["adapt_job"], e["eval_job"]) for e in (job.inputs or {}).get("layout", [])
-                if e.get("adapt_job") in swap and e.get("eval_job") in deps and e["eval_job"] not in swap
-                and deps[e["eval_job"]].state in ("failed", "cancelled")]
+        """Of experiment `job`'s cells, those whose evaluation failed (it could not start:
+        its training failed or was cancelled) and has no retry, while the training has one
+        that did not fail (in `swap`, or already in the layout since an earlier tick): each
+        such evaluation is retried now, waiting on that training (a user who retries a
+        training means the cell to be measured). An evaluation a user cancelled stays so.
+        Returns ({evaluation id: the retry made here}, {evaluation id: a user's retry of it
+        found meanwhile})."""
+        todo: list[tuple[Job, str, str]] = []  # (evaluation, the training it waited on, the one to wait on)
+        for e in (job.inputs or {}).get("layout", []):
+            ev = deps.get(e.get("eval_job") or "")
+            if ev is None or ev.state != "failed" or ev.id in swap or not e.get("adapt_job"):
+                continue
+            src = (ev.inputs or {}).get("policy_from_job")
+            if src not in (ev.depends_on or []):
+                continue
+            now = swap.get(src) or swap.get(e["adapt_job"]) or deps.get(e["adapt_job"])
+            if now is not None and now.id != src and now.state not in ("failed", "cancelled") \
+                    and now.cancel_requested_at is None:
+                todo.append((ev, src, now.id))
         if not todo:
             return {}, {}
         with RETRY_LOCK:  # against a user's retry of the same evaluation meanwhile
-            theirs = self.store.replacements([ev for _, ev in todo])
-            drafts = [retry_draft(deps[ev], {train: swap[train].id}) for train, ev in todo if ev not in theirs]
+            theirs = self.store.replacements([ev.id for ev, _, _ in todo])
+            drafts = [retry_draft(ev, {src: now}) for ev, src, now in todo if ev.id not in theirs]
             rows = self.store.create_jobs(drafts) if drafts else []
         for row in rows:
             note_in_job_log(self.jobs_dir, row.id, f"retry of {row.retry_of} for experiment {job.id}, whose "

@@ -162,6 +162,7 @@ def reusable_cells(store: Store, layout: list[dict[str, Any]]) -> dict[tuple[str
     - A cell whose evaluation failed with no such retry, while its training succeeded or has
       such a retry, gives that training and None: the retry plans only a new evaluation of
       it (a failed evaluation does not cost a second training).
+    - A job whose cancel was asked for (it may still be running out its grace) is not taken.
 
     A cell a results file covered is not listed: the retry's planner finds the file."""
     entries = [e for e in layout if not e.get("covered_by") and e.get("eval_job")]
@@ -172,7 +173,7 @@ def reusable_cells(store: Store, layout: list[dict[str, Any]]) -> dict[tuple[str
     lost: list[dict[str, Any]] = []  # evaluation gone for good: is its training still good?
     for entry in entries:
         ev = newer.get(entry["eval_job"]) or jobs.get(entry["eval_job"])
-        if ev is None or ev.state in ("failed", "cancelled"):
+        if ev is None or ev.state in ("failed", "cancelled") or ev.cancel_requested_at is not None:
             if entry.get("adapt_job"):
                 lost.append(entry)
             continue
@@ -182,7 +183,7 @@ def reusable_cells(store: Store, layout: list[dict[str, Any]]) -> dict[tuple[str
     retrained = store.replacements([i for i, j in trainings.items() if j.state != "succeeded"]) if lost else {}
     for entry in lost:
         train = retrained.get(entry["adapt_job"]) or trainings.get(entry["adapt_job"])
-        if train is not None and train.state not in ("failed", "cancelled"):
+        if train is not None and train.state not in ("failed", "cancelled") and train.cancel_requested_at is None:
             done[(str(entry["method"]), int(entry["seed"]))] = (train.id, None)
     return done
 

@@ -212,7 +212,6 @@ def test_a_cancel_of_a_retried_experiment_reaches_the_running_jobs_it_took(clien
     assert store.get_job(b).state == "succeeded"  # type: ignore[union-attr]
 
 
-
 def _trained_experiment(client: TestClient, seeds: int) -> tuple[dict[str, Any], list[tuple[str, str]], Store]:
     """An experiment of pure RL over `seeds` seeds: (its job, [(adapt, evaluate) per seed], store)."""
     exp = _post(client, table="ablation", rows=["CE-Nav pure-rl"], seeds=list(range(seeds)), minutes=1.0).json()
@@ -273,6 +272,54 @@ def test_a_retried_experiment_takes_a_good_training_whose_evaluation_failed_and_
     assert [e["eval_job"] for e in layout] == [by_policy[train].id, by_policy[train1_again].id]
     assert by_policy[train1_again].depends_on == [train1_again]
     assert retried["depends_on"] == [train, by_policy[train].id, train1_again, by_policy[train1_again].id]
+
+
+
+def test_a_training_retried_before_its_evaluation_failed_still_has_the_evaluation_retried(
+    client: TestClient, tmp_path: Path
+) -> None:
+    exp, [(train, ev), (train1, _)], store = _trained_experiment(client, 2)
+    dispatcher = Dispatcher(store, _NoActors(), jobs_dir=tmp_path / "jobs", tracking_uri="http://127.0.0.1:9")
+    store.mark_dispatched(train1, "w")
+    assert store.finish(train, "failed", error="lost")
+    train_again = client.post(f"/api/jobs/{train}/retry").json()["id"]  # before any tick saw the failure
+    store.mark_dispatched(train_again, "w")
+    dispatcher.tick()  # the experiment takes the training's retry while its evaluation still waits ...
+    assert store.get_job(ev).state == "failed"  # type: ignore[union-attr]  # ... which then fails
+    dispatcher.tick()
+    waiting = store.get_job(exp["id"])
+    assert waiting is not None and waiting.state == "queued"
+    (ev_again,) = [j for j in store.get_jobs(waiting.depends_on) if j.retry_of == ev]
+    assert ev_again.depends_on == [train_again]
+    assert waiting.inputs["layout"][0]["eval_job"] == ev_again.id
+
+
+def test_an_evaluation_a_user_cancelled_is_not_retried_with_its_training(client: TestClient, tmp_path: Path) -> None:
+    exp, [(train, ev), (train1, _)], store = _trained_experiment(client, 2)
+    store.mark_dispatched(train1, "w")
+    assert client.post(f"/api/jobs/{ev}/cancel").json()["state"] == "cancelled"
+    assert store.finish(train, "failed", error="lost")
+    store.mark_dispatched(client.post(f"/api/jobs/{train}/retry").json()["id"], "w")
+    dispatcher = Dispatcher(store, _NoActors(), jobs_dir=tmp_path / "jobs", tracking_uri="http://127.0.0.1:9")
+    dispatcher.tick()
+    dispatcher.tick()
+    assert not [j for j in store.list_jobs(limit=100)[0] if j.retry_of == ev]
+    assert store.get_job(exp["id"]).inputs["layout"][0]["eval_job"] == ev  # type: ignore[union-attr]
+
+
+def test_a_retried_experiment_does_not_take_a_training_whose_cancel_was_asked_for(
+    client: TestClient, tmp_path: Path
+) -> None:
+    exp, [(train, ev)], store = _trained_experiment(client, 1)
+    assert store.mark_dispatched(train, "w") and store.mark_running(train, None)
+    assert client.post(f"/api/jobs/{exp['id']}/cancel").json()["state"] == "cancelled"
+    held = store.get_job(train)
+    assert held is not None and held.state == "running" and held.cancel_requested_at is not None  # its grace
+    assert store.get_job(ev).state == "cancelled"  # type: ignore[union-attr]
+    retried = client.post(f"/api/jobs/{exp['id']}/retry").json()
+    children = client.get("/api/jobs", params={"parent_id": retried["id"]}).json()["items"]
+    assert sorted(j["kind"] for j in children) == ["adapt", "evaluate"]  # the cell is trained again
+    assert train not in retried["depends_on"]
 
 
 # ---- cells covered by results files ------------------------------------------------------
