@@ -1,18 +1,14 @@
 """CircularConv1d: a strided 1-D convolution over a 360° scan, with wrap-around padding.
 
-Three exact evaluations of the same map (docs/DESIGN.md §5, "Training throughput"):
+Two exact evaluations of the same map (docs/DESIGN.md §5, "Training throughput"):
 
 - direct: `circular_pad` then `torch.nn.functional.conv1d`, channels first (N, C, L);
 - channels-last: the same convolution on (N, L, C), the layout in which oneDNN's
-  small-channel kernels run ~2× faster forward + backward on an AVX2 CPU: a single input
-  channel as one GEMM of the unfolded windows, y[n, j] = Σ_k x[n, s j + k] w[:, 0, k] + b,
-  more channels as `conv2d` on the (N, C, 1, L) channels-last view;
-- circulant: the convolution is linear in x, y = x W + b, with W (C_in L, C_out L_out) the
-  convolution's banded circulant matrix, W[(c, l), (o, j)] = Σ_k w[o, c, k] 1[l = s j + k − p mod L].
-  One GEMM replaces the convolution and its backward. It costs ~11× the multiply-adds of
-  the encoder's convolutions, which bf16 matrix tiles (AMX) execute faster than oneDNN's
-  small-channel convolutions; without them it is slower, so it is used only with AMX, for
-  a bf16 batch of at least `MATMUL_MIN_BATCH` rows (`CircularConv1d.takes_circulant`).
+  small-channel kernels run faster forward + backward (~2× on an AVX2 CPU; on an AMX CPU
+  in bf16 also faster than the banded circulant GEMM this module used there until
+  2026-12-21): a single input channel as one GEMM of the unfolded windows (`unfolded`),
+  y[n, j] = Σ_k x[n, s j + k] w[:, 0, k] + b, more channels as `conv2d` on the
+  (N, C, 1, L) channels-last view.
 """
 
 from __future__ import annotations
@@ -21,13 +17,7 @@ import torch
 from torch import Tensor, nn
 from torch.nn import functional as F
 
-from cenav.models.precision import amx_available
-
-__all__ = ["MATMUL_MIN_BATCH", "CircularConv1d", "circular_pad"]
-
-MATMUL_MIN_BATCH = 256  # rows; below it building W costs more than the convolution saves
-
-_AMX = amx_available()
+__all__ = ["CircularConv1d", "circular_pad"]
 
 
 class _CircularPad(torch.autograd.Function):
@@ -67,13 +57,6 @@ def circular_pad(x: Tensor, pad: int, dim: int = -1) -> Tensor:
     return torch.cat([x.narrow(dim, x.shape[dim] - pad, pad), x, x.narrow(dim, 0, pad)], dim=dim)
 
 
-def _bf16(x: Tensor) -> bool:
-    """Whether x is, or will be computed in, bf16 on the CPU (bf16 autocast)."""
-    if x.dtype == torch.bfloat16:
-        return True
-    return torch.is_autocast_enabled("cpu") and torch.get_autocast_dtype("cpu") == torch.bfloat16
-
-
 class CircularConv1d(nn.Conv1d):
     """(N, C_in, L) -> (N, C_out, L_out): conv with kernel K, stride s, circular padding K // 2.
 
@@ -83,7 +66,7 @@ class CircularConv1d(nn.Conv1d):
 
     Args:
         in_channels, out_channels, kernel_size, stride: as `nn.Conv1d`.
-        length: L, the input length the circulant map is built for [samples].
+        length: L, the input length [samples] (it fixes L_out).
     """
 
     def __init__(self, in_channels: int, out_channels: int, kernel_size: int, stride: int, length: int) -> None:
@@ -91,50 +74,38 @@ class CircularConv1d(nn.Conv1d):
         self.wrap = kernel_size // 2
         self.length = length
         self.out_length = (length + 2 * self.wrap - kernel_size) // stride + 1
-        j = torch.arange(self.out_length)
-        k = torch.arange(kernel_size)
-        src = (stride * j[:, None] + k[None, :] - self.wrap) % length  # (L_out, K): input index of tap k
-        band = torch.zeros(kernel_size, length, self.out_length)  # band[k, l, j] = 1[l = s j + k − p mod L]
-        band[k[None, :].expand_as(src), src, j[:, None].expand_as(src)] = 1.0
-        self.register_buffer("band", band, persistent=False)
 
     def direct(self, x: Tensor) -> Tensor:
         """(N, C_in, L) -> (N, C_out, L_out) by `circular_pad` and `F.conv1d`."""
         return F.conv1d(circular_pad(x, self.wrap), self.weight, self.bias, self.stride)
 
+    def unfolded(self, x: Tensor) -> Tensor:
+        """(N, L, C_in) -> (N, L_out, C_out), both contiguous: the convolution as one GEMM of
+        the unfolded windows (im2col), y[n, j, o] = Σ_{c,k} x_pad[n, s j + k, c] w[o, c, k] + b[o],
+        i.e. cols (N L_out, C_in K) @ w.view(C_out, C_in K)ᵀ: a direct convolution's
+        multiply-adds in one matrix product. `channels_last` takes it for C_in = 1 only: for
+        the encoder's 16- and 32-channel layers, forward + backward of the whole encoder ran
+        2.3× slower this way than with `conv2d` (AMX, bf16, 1 thread; docs/DESIGN.md §5)."""
+        xp = circular_pad(x, self.wrap, dim=1)  # (N, L + 2p, C_in)
+        n, k = xp.shape[0], self.kernel_size[0]
+        cols = xp.unfold(1, k, self.stride[0])  # (N, L_out, C_in, K): cols[n, j, c, k] = x_pad[n, s j + k, c]
+        w = self.weight.view(self.out_channels, self.in_channels * k)  # (C_out, C_in K), c-major like cols
+        y = torch.addmm(self.bias, cols.reshape(-1, self.in_channels * k), w.t())
+        return y.view(n, -1, self.out_channels)
+
     def channels_last(self, x: Tensor) -> Tensor:
         """(N, L, C_in) -> (N, L_out, C_out), both contiguous: the convolution in the
-        channels-last layout (module docstring). C_in = 1: y = unfold(x_pad)(N L_out, K) @ w(K, C_out) + b;
-        else `conv2d` on x_pad viewed as (N, C_in, 1, L + 2p) with channels-last strides."""
-        xp = circular_pad(x, self.wrap, dim=1)  # (N, L + 2p, C_in)
-        n = xp.shape[0]
-        k = self.kernel_size[0]
-        s = self.stride[0]
+        channels-last layout (module docstring). C_in = 1: `unfolded`; else `conv2d` on
+        x_pad viewed as (N, C_in, 1, L + 2p) with channels-last strides."""
         if self.in_channels == 1:
-            cols = xp.squeeze(2).unfold(1, k, s)  # (N, L_out, K): cols[n, j, k] = x_pad[n, s j + k]
-            y = torch.addmm(self.bias, cols.reshape(-1, k), self.weight.view(self.out_channels, k).t())
-            return y.view(n, -1, self.out_channels)
+            return self.unfolded(x)
+        xp = circular_pad(x, self.wrap, dim=1)  # (N, L + 2p, C_in)
+        s = self.stride[0]
         x4 = xp.permute(0, 2, 1).unsqueeze(2)  # (N, C_in, 1, L + 2p), channels-last strides (a view)
         w4 = self.weight.unsqueeze(2).contiguous(memory_format=torch.channels_last)  # (C_out, C_in, 1, K)
         y4 = F.conv2d(x4, w4, self.bias, (1, s))  # (N, C_out, 1, L_out), channels-last
         return y4.squeeze(2).permute(0, 2, 1).contiguous()  # a view when oneDNN kept the layout
 
-    def takes_circulant(self, x: Tensor) -> bool:
-        """Whether `forward` evaluates x (N, C_in, L) as one circulant GEMM: AMX, a bf16 batch
-        of ≥ `MATMUL_MIN_BATCH` rows, the built length."""
-        return _AMX and x.shape[0] >= MATMUL_MIN_BATCH and x.shape[-1] == self.length and _bf16(x)
-
-    def circulant(self, x: Tensor) -> Tensor:
-        """(N, C_in, L) -> (N, C_out, L_out) as x.flatten(1) @ W + b (module docstring)."""
-        n = x.shape[0]
-        w = torch.einsum("oik,klj->iloj", self.weight, self.band.to(self.weight.dtype))
-        w = w.reshape(self.in_channels * self.length, self.out_channels * self.out_length)
-        bias = self.bias.repeat_interleave(self.out_length)  # (C_out L_out,), o-major like w's columns
-        return torch.addmm(bias, x.reshape(n, -1), w).view(n, self.out_channels, self.out_length)
-
     def forward(self, x: Tensor) -> Tensor:
-        """Convolve x (N, C_in, L) -> (N, C_out, L_out): `circulant` with AMX for a bf16
-        batch of ≥ `MATMUL_MIN_BATCH` rows, else `direct` (the same numbers)."""
-        if self.takes_circulant(x):
-            return self.circulant(x)
+        """Convolve x (N, C_in, L) -> (N, C_out, L_out) (`direct`)."""
         return self.direct(x)

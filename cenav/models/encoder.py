@@ -63,9 +63,9 @@ class StateEncoder(nn.Module):
     forward(scan (E, 144) [m], state (E, 7)) -> embedding (E, embed_dim).
     The scan is divided by the 4 m range; circular padding makes ray 143 a neighbour of
     ray 0 (the scan covers 360 deg); `CircularConv1d` holds that convolution. The CNN runs
-    channels-last (`CircularConv1d.channels_last`) unless its first layer would take the
-    circulant GEMM (AMX, bf16, a large batch), where it runs channels-first through `cnn`;
-    both give the features in `cnn`'s (C, L) order, so checkpoints load unchanged.
+    channels-last (`CircularConv1d.channels_last`), the faster layout on both CPUs measured
+    (docs/DESIGN.md §5); it gives the features in `cnn`'s channels-first (C, L) order, so
+    checkpoints load unchanged.
 
     References: paper §3.3.2, "State Encoder".
     """
@@ -92,17 +92,14 @@ class StateEncoder(nn.Module):
         """Embedding size."""
         return self.params.embed_dim
 
-    def forward(self, scan: Tensor, state: Tensor, channels_last: bool | None = None) -> Tensor:
+    def forward(self, scan: Tensor, state: Tensor, channels_last: bool = True) -> Tensor:
         """Embedding (E, embed_dim) of scan (E, 144) [m] and state (E, 7).
 
-        channels_last: the CNN's layout (class docstring); None chooses it (channels-first
-        where the first layer takes the circulant GEMM); both give the same features.
+        channels_last: the CNN's layout (class docstring); False runs `cnn` channels-first
+        (the same features up to float rounding; tests and benchmarks compare the two).
         """
         dtype = self.cnn[0].weight.dtype  # the first layer that reads the inputs
         x = scan.to(dtype) / SCAN_RANGE  # (E, 144)
-        if channels_last is None:
-            first: CircularConv1d = self.cnn[0]
-            channels_last = not first.takes_circulant(x.unsqueeze(1))
         if channels_last:
             h = x.unsqueeze(2)  # (E, 144, 1), channels-last
             for conv, act in zip(self.cnn[0::2], self.cnn[1::2], strict=True):

@@ -38,12 +38,12 @@ def _pair(c_in: int, c_out: int, length: int) -> tuple[CircularConv1d, nn.Conv1d
 
 
 @pytest.mark.parametrize(("c_in", "c_out", "length"), [(1, 16, 144), (16, 32, 72), (32, 32, 36), (3, 4, 11)])
-@pytest.mark.parametrize("path", ["direct", "circulant", "channels_last"])
+@pytest.mark.parametrize("path", ["direct", "channels_last", "unfolded"])
 def test_every_path_equals_torch_circular_conv(c_in: int, c_out: int, length: int, path: str) -> None:
     ours, ref = _pair(c_in, c_out, length)
     x = torch.randn(8, c_in, length, requires_grad=True)
-    if path == "channels_last":  # (N, L, C) in and out
-        y = ours.channels_last(x.transpose(1, 2).contiguous()).transpose(1, 2)
+    if path in ("channels_last", "unfolded"):  # (N, L, C) in and out
+        y = getattr(ours, path)(x.transpose(1, 2).contiguous()).transpose(1, 2)
     else:
         y = getattr(ours, path)(x)
     y_ref = ref(x)
@@ -57,7 +57,7 @@ def test_every_path_equals_torch_circular_conv(c_in: int, c_out: int, length: in
 
 
 def test_forward_under_bf16_autocast_at_training_batch_size() -> None:
-    """The batch size and dtype at which forward may take the circulant path."""
+    """The training minibatch's size and dtype (bf16 autocast on a CPU that has it)."""
     ours, ref = _pair(16, 32, 72)
     x = torch.randn(512, 16, 72)
     with torch.autocast("cpu", dtype=torch.bfloat16):
