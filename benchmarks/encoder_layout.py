@@ -9,29 +9,53 @@ forward + backward at one PPO minibatch (6,144 samples). `timing` is a sibling m
 and the medians are reported. Run it on an idle machine:
 
     .venv/bin/python benchmarks/encoder_layout.py --threads 2 --out results/bench/encoder_layout.json
+
+`--bf16` runs every evaluation under bf16 autocast (the training precision on a CPU with
+native bf16) and adds, for the whole encoder, every layer as an unfolded (im2col) GEMM
+(`CircularConv1d.unfolded`, which the encoder uses for its one-channel layer only).
 """
 
 from __future__ import annotations
 
+import contextlib
+import sys
 from collections.abc import Callable
 
 import torch
 from timing import COLLECT_BATCH, MINIBATCH, median_ms, parse_args, write_report
 
 from cenav.models.circular_conv import CircularConv1d
-from cenav.models.encoder import StateEncoder
+from cenav.models.encoder import StateEncoder, normalise_state
 from cenav.sim.observation import NUM_RAYS, SCAN_RANGE, STATE_DIM
+
+BF16 = "--bf16" in sys.argv
+if BF16:
+    sys.argv.remove("--bf16")
+
+
+def _precision() -> contextlib.AbstractContextManager:
+    return torch.autocast("cpu", dtype=torch.bfloat16) if BF16 else contextlib.nullcontext()
+
+
+def _all_unfolded(enc: StateEncoder, scan: torch.Tensor, state: torch.Tensor) -> torch.Tensor:
+    """The encoder with every convolution as `CircularConv1d.unfolded` (channels-last)."""
+    h = (scan / SCAN_RANGE).unsqueeze(2)
+    for conv, act in zip(enc.cnn[0::2], enc.cnn[1::2], strict=True):
+        h = act(conv.unfolded(h))
+    return enc.mlp(torch.cat([h.transpose(1, 2).flatten(1), normalise_state(state)], dim=1))
 
 
 def _train_step(fn: Callable[[], torch.Tensor]) -> Callable[[], None]:
     def step() -> None:
-        fn().sum().backward()
+        with _precision():
+            out = fn()
+        out.float().sum().backward()
     return step
 
 
 def _no_grad(fn: Callable[[], torch.Tensor]) -> Callable[[], None]:
     def call() -> None:
-        with torch.no_grad():
+        with torch.no_grad(), _precision():
             fn()
     return call
 
@@ -65,9 +89,14 @@ def _encoder_case(enc: StateEncoder, repeats: int) -> dict:
         def last(scan: torch.Tensor = scan, state: torch.Tensor = state) -> torch.Tensor:
             return enc(scan, state, channels_last=True)
 
+        def unfolded(scan: torch.Tensor = scan, state: torch.Tensor = state) -> torch.Tensor:
+            return _all_unfolded(enc, scan, state)
+
         wrap = _no_grad if mode == "forward" else _train_step
-        row[f"{mode} at {batch} [ms]"] = median_ms({"channels_first": wrap(first), "channels_last": wrap(last)},
-                                                    repeats)
+        fns = {"channels_first": wrap(first), "channels_last": wrap(last)}
+        if BF16:
+            fns["unfolded"] = wrap(unfolded)
+        row[f"{mode} at {batch} [ms]"] = median_ms(fns, repeats)
     return row
 
 
@@ -76,10 +105,10 @@ def main() -> None:
     enc = StateEncoder()
     rows = [*_conv_cases(enc, a.repeats), _encoder_case(enc, a.repeats)]
     for row in rows:
-        cells = "  ".join(f"{k.replace(' [ms]', '')}: {v['channels_first']:.1f} -> {v['channels_last']:.1f} ms"
+        cells = "  ".join(f"{k.replace(' [ms]', '')}: " + " / ".join(f"{name} {ms:.1f}" for name, ms in v.items()) + " ms"
                           for k, v in row.items() if k != "layer")
         print(f"{row['layer']:<42} {cells}")
-    write_report(a, "encoder_layout.py", {"rows": rows})
+    write_report(a, "encoder_layout.py" + (" --bf16" if BF16 else ""), {"bf16": BF16, "rows": rows})
 
 
 if __name__ == "__main__":
