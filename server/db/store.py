@@ -60,11 +60,14 @@ RETRY_LOCK = threading.Lock()
 
 def retry_draft(job: Job, swap: Mapping[str, str], inputs: dict[str, Any] | None = None) -> JobDraft:
     """The draft of a retry of `job`: its kind, spec, robot, submitter and parent, a new id,
-    `retry_of` = `job.id`, and each dependency, and each input that names one, renamed by
-    `swap` (old id: new id). `inputs` replaces the job's inputs before the renaming."""
+    `retry_of` = `job.id`, and each dependency, each input that names one and the spec's
+    `policy` when it names one (an evaluation of a training), renamed by `swap` (old id: new
+    id). `inputs` replaces the job's inputs before the renaming."""
     base = dict(job.inputs or {}) if inputs is None else inputs
     renamed = {k: swap[v] if isinstance(v, str) and v in swap else v for k, v in base.items()}
-    return JobDraft(kind=job.kind, spec=job.spec, id=new_id(), robot=job.robot, submitted_by=job.submitted_by,
+    policy = (job.spec or {}).get("policy")
+    spec = {**job.spec, "policy": swap[policy]} if isinstance(policy, str) and policy in swap else job.spec
+    return JobDraft(kind=job.kind, spec=spec, id=new_id(), robot=job.robot, submitted_by=job.submitted_by,
                     depends_on=tuple(swap.get(d, d) for d in job.depends_on or []), parent_id=job.parent_id,
                     retry_of=job.id, inputs=renamed)
 

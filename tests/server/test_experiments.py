@@ -235,7 +235,8 @@ def test_a_retried_training_of_a_waiting_experiment_has_its_evaluation_retried_a
     waiting = store.get_job(exp["id"])
     assert waiting is not None and waiting.state == "queued"
     (ev_again,) = [j for j in store.get_jobs(waiting.depends_on) if j.retry_of == ev]
-    assert (ev_again.depends_on, ev_again.inputs["policy_from_job"]) == ([train_again], train_again)
+    assert (ev_again.depends_on, ev_again.inputs["policy_from_job"], ev_again.spec["policy"]) == (
+        [train_again], train_again, train_again)  # the results file's config names the policy it measured
     assert ev_again.parent_id == exp["id"]  # a cancel of the experiment reaches it
     assert set(waiting.depends_on) == {train_again, ev_again.id, train1, ev1}
     assert [(e["adapt_job"], e["eval_job"]) for e in waiting.inputs["layout"]] == [(train_again, ev_again.id),

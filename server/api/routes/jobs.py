@@ -158,7 +158,9 @@ def retry_job(
     fresh: Annotated[bool, Query(description="an adapt starts over instead of continuing from the "
                                              "checkpoint the job left")] = False,
 ) -> JobPublic | JSONResponse:
-    """A new job with the same kind, spec and inputs as a failed or cancelled one. An adapt
+    """A new job with the same kind, spec and inputs as a failed or cancelled one (where a
+    dependency is replaced by its retry, the inputs and the spec's `policy` that named it
+    name the replacement: `server.db.store.retry_draft`). An adapt
     that left `last.pt` is continued from it (iteration, optimiser, λ schedule, training
     time), unless `fresh`. An experiment is planned again from its spec: new child jobs,
     except the cells its `results_dir` holds by now and the cells whose evaluation
