@@ -12,7 +12,9 @@ and the medians are reported. Run it on an idle machine:
 
 `--bf16` runs every evaluation under bf16 autocast (the training precision on a CPU with
 native bf16) and adds, for the whole encoder, every layer as an unfolded (im2col) GEMM
-(`CircularConv1d.unfolded`, which the encoder uses for its one-channel layer only).
+(`CircularConv1d.unfolded`, which the encoder uses for its one-channel layer only). Run
+from a checkout before 700c635 (`PYTHONPATH=<worktree of 4ae129a>`), the whole encoder's
+channels-first case on a CPU with AMX is the circulant GEMM that commit removed.
 """
 
 from __future__ import annotations
@@ -94,7 +96,7 @@ def _encoder_case(enc: StateEncoder, repeats: int) -> dict:
 
         wrap = _no_grad if mode == "forward" else _train_step
         fns = {"channels_first": wrap(first), "channels_last": wrap(last)}
-        if BF16:
+        if BF16 and hasattr(CircularConv1d, "unfolded"):  # not in a checkout before 700c635
             fns["unfolded"] = wrap(unfolded)
         row[f"{mode} at {batch} [ms]"] = median_ms(fns, repeats)
     return row

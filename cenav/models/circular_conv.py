@@ -85,7 +85,7 @@ class CircularConv1d(nn.Conv1d):
         i.e. cols (N L_out, C_in K) @ w.view(C_out, C_in K)ᵀ: a direct convolution's
         multiply-adds in one matrix product. `channels_last` takes it for C_in = 1 only: for
         the encoder's 16- and 32-channel layers, forward + backward of the whole encoder ran
-        2.3× slower this way than with `conv2d` (AMX, bf16, 1 thread; docs/DESIGN.md §5)."""
+        2.2–2.3× slower this way than with `conv2d` (AMX, bf16, 1 thread; docs/DESIGN.md §5)."""
         xp = circular_pad(x, self.wrap, dim=1)  # (N, L + 2p, C_in)
         n, k = xp.shape[0], self.kernel_size[0]
         cols = xp.unfold(1, k, self.stride[0])  # (N, L_out, C_in, K): cols[n, j, c, k] = x_pad[n, s j + k, c]
