@@ -20,7 +20,6 @@ channels-first case on a CPU with AMX is the circulant GEMM that commit removed.
 from __future__ import annotations
 
 import contextlib
-import sys
 from collections.abc import Callable
 
 import torch
@@ -30,13 +29,9 @@ from cenav.models.circular_conv import CircularConv1d
 from cenav.models.encoder import StateEncoder, normalise_state
 from cenav.sim.observation import NUM_RAYS, SCAN_RANGE, STATE_DIM
 
-BF16 = "--bf16" in sys.argv
-if BF16:
-    sys.argv.remove("--bf16")
 
-
-def _precision() -> contextlib.AbstractContextManager:
-    return torch.autocast("cpu", dtype=torch.bfloat16) if BF16 else contextlib.nullcontext()
+def _precision(bf16: bool) -> contextlib.AbstractContextManager:
+    return torch.autocast("cpu", dtype=torch.bfloat16) if bf16 else contextlib.nullcontext()
 
 
 def _all_unfolded(enc: StateEncoder, scan: torch.Tensor, state: torch.Tensor) -> torch.Tensor:
@@ -47,22 +42,22 @@ def _all_unfolded(enc: StateEncoder, scan: torch.Tensor, state: torch.Tensor) ->
     return enc.mlp(torch.cat([h.transpose(1, 2).flatten(1), normalise_state(state)], dim=1))
 
 
-def _train_step(fn: Callable[[], torch.Tensor]) -> Callable[[], None]:
+def _train_step(fn: Callable[[], torch.Tensor], bf16: bool) -> Callable[[], None]:
     def step() -> None:
-        with _precision():
+        with _precision(bf16):
             out = fn()
         out.float().sum().backward()
     return step
 
 
-def _no_grad(fn: Callable[[], torch.Tensor]) -> Callable[[], None]:
+def _no_grad(fn: Callable[[], torch.Tensor], bf16: bool) -> Callable[[], None]:
     def call() -> None:
-        with torch.no_grad(), _precision():
+        with torch.no_grad(), _precision(bf16):
             fn()
     return call
 
 
-def _conv_cases(enc: StateEncoder, repeats: int) -> list[dict]:
+def _conv_cases(enc: StateEncoder, repeats: int, bf16: bool) -> list[dict]:
     rows, length = [], NUM_RAYS
     for conv in enc.cnn[0::2]:
         assert isinstance(conv, CircularConv1d)
@@ -73,14 +68,14 @@ def _conv_cases(enc: StateEncoder, repeats: int) -> list[dict]:
             first = lambda x=x, conv=conv: conv.direct(x)  # noqa: E731
             last = lambda x_cl=x_cl, conv=conv: conv.channels_last(x_cl)  # noqa: E731
             wrap = _no_grad if mode == "forward" else _train_step
-            ms = median_ms({"channels_first": wrap(first), "channels_last": wrap(last)}, repeats)
+            ms = median_ms({"channels_first": wrap(first, bf16), "channels_last": wrap(last, bf16)}, repeats)
             row[f"{mode} at {batch} [ms]"] = ms
         rows.append(row)
         length = conv.out_length
     return rows
 
 
-def _encoder_case(enc: StateEncoder, repeats: int) -> dict:
+def _encoder_case(enc: StateEncoder, repeats: int, bf16: bool) -> dict:
     row: dict = {"layer": "whole encoder (CNN + MLP)"}
     for batch, mode in ((COLLECT_BATCH, "forward"), (MINIBATCH, "forward+backward")):
         scan, state = SCAN_RANGE * torch.rand(batch, NUM_RAYS), torch.randn(batch, STATE_DIM)
@@ -95,22 +90,22 @@ def _encoder_case(enc: StateEncoder, repeats: int) -> dict:
             return _all_unfolded(enc, scan, state)
 
         wrap = _no_grad if mode == "forward" else _train_step
-        fns = {"channels_first": wrap(first), "channels_last": wrap(last)}
-        if BF16 and hasattr(CircularConv1d, "unfolded"):  # not in a checkout before 700c635
-            fns["unfolded"] = wrap(unfolded)
+        fns = {"channels_first": wrap(first, bf16), "channels_last": wrap(last, bf16)}
+        if bf16 and hasattr(CircularConv1d, "unfolded"):  # not in a checkout before 700c635
+            fns["unfolded"] = wrap(unfolded, bf16)
         row[f"{mode} at {batch} [ms]"] = median_ms(fns, repeats)
     return row
 
 
 def main() -> None:
-    a = parse_args(__doc__, repeats=15)
+    a = parse_args(__doc__, repeats=15, bf16_flag=True)
     enc = StateEncoder()
-    rows = [*_conv_cases(enc, a.repeats), _encoder_case(enc, a.repeats)]
+    rows = [*_conv_cases(enc, a.repeats, a.bf16), _encoder_case(enc, a.repeats, a.bf16)]
     for row in rows:
         cells = "  ".join(f"{k.replace(' [ms]', '')}: " + " / ".join(f"{name} {ms:.1f}" for name, ms in v.items()) + " ms"
                           for k, v in row.items() if k != "layer")
         print(f"{row['layer']:<42} {cells}")
-    write_report(a, "encoder_layout.py" + (" --bf16" if BF16 else ""), {"bf16": BF16, "rows": rows})
+    write_report(a, "encoder_layout.py" + (" --bf16" if a.bf16 else ""), {"bf16": a.bf16, "rows": rows})
 
 
 if __name__ == "__main__":

@@ -28,10 +28,13 @@ COLLECT_BATCH = 1024  # envs of `cenav-cli bench train`
 MINIBATCH = COLLECT_BATCH * AdaptConfig.steps_per_iteration // PPOConfig.num_minibatches  # 6,144 samples
 
 
-def parse_args(doc: str, repeats: int) -> argparse.Namespace:
-    """--threads (default 2), --repeats, --out; sets torch's threads and seed 0."""
+def parse_args(doc: str, repeats: int, bf16_flag: bool = False) -> argparse.Namespace:
+    """--threads (default 2), --repeats, --out (and --bf16 with `bf16_flag`); sets torch's
+    threads and seed 0."""
     ap = argparse.ArgumentParser(description=doc.splitlines()[0])
     ap.add_argument("--threads", type=int, default=2, help="torch CPU threads")
+    if bf16_flag:
+        ap.add_argument("--bf16", action="store_true", help="run under bf16 autocast")
     ap.add_argument("--repeats", type=int, default=repeats, help="timed calls of each evaluation")
     ap.add_argument("--out", type=Path, default=None, help="write the JSON report here")
     a = ap.parse_args()

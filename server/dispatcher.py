@@ -414,6 +414,8 @@ class Dispatcher:
         training means the cell to be measured). An evaluation a user cancelled stays so.
         Returns ({evaluation id: the retry made here}, {evaluation id: a user's retry of it
         found meanwhile})."""
+        from server.experiments import takeable
+
         todo: list[tuple[Job, str, str]] = []  # (evaluation, the training it waited on, the one to wait on)
         for e in (job.inputs or {}).get("layout", []):
             ev = deps.get(e.get("eval_job") or "")
@@ -423,8 +425,7 @@ class Dispatcher:
             if src not in (ev.depends_on or []):
                 continue
             now = swap.get(src) or swap.get(e["adapt_job"]) or deps.get(e["adapt_job"])
-            if now is not None and now.id != src and now.state not in ("failed", "cancelled") \
-                    and now.cancel_requested_at is None:
+            if takeable(now) and now.id != src:
                 todo.append((ev, src, now.id))
         if not todo:
             return {}, {}

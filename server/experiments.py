@@ -12,7 +12,7 @@ import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, TypeGuard
 
 from cenav.errors import ConfigError
 from cenav.results.paper import PAPER as _PAPER
@@ -27,7 +27,7 @@ if TYPE_CHECKING:
     from server.db.store import Store
 
 __all__ = ["COLUMNS", "METHOD_OF_ROW", "PAPER", "ROWS", "ChildRow", "Covered", "covered_cells", "expand_experiment",
-           "export_results", "fill_table", "relink_layout", "reusable_cells"]
+           "export_results", "fill_table", "relink_layout", "reusable_cells", "takeable"]
 
 _LEVELS = (100, 300, 500, 700)  # obstacle counts N_o of the evaluation levels, paper §4
 COLUMNS: dict[str, list[str]] = {
@@ -152,6 +152,13 @@ def relink_layout(layout: list[dict[str, Any]], ids: Mapping[str, str]) -> list[
     return [{**e, **{k: ids[e[k]] for k in ("adapt_job", "eval_job") if e.get(k) in ids}} for e in layout]
 
 
+def takeable(job: Job | None) -> TypeGuard[Job]:
+    """Whether an experiment may wait on `job` instead of running it again: it exists, did
+    not fail and was not cancelled, and no cancel was asked for (a job still running out
+    its cancel grace is as good as cancelled)."""
+    return job is not None and job.state not in ("failed", "cancelled") and job.cancel_requested_at is None
+
+
 def reusable_cells(store: Store, layout: list[dict[str, Any]]) -> dict[tuple[str, int], tuple[str | None, str | None]]:
     """The (row label, seed) cells of an ended experiment's `layout` that a retry of it need
     not run again: {cell: (adapt job id or None, evaluate job id or None)}.
@@ -173,7 +180,7 @@ def reusable_cells(store: Store, layout: list[dict[str, Any]]) -> dict[tuple[str
     lost: list[dict[str, Any]] = []  # evaluation gone for good: is its training still good?
     for entry in entries:
         ev = newer.get(entry["eval_job"]) or jobs.get(entry["eval_job"])
-        if ev is None or ev.state in ("failed", "cancelled") or ev.cancel_requested_at is not None:
+        if not takeable(ev):
             if entry.get("adapt_job"):
                 lost.append(entry)
             continue
@@ -183,7 +190,7 @@ def reusable_cells(store: Store, layout: list[dict[str, Any]]) -> dict[tuple[str
     retrained = store.replacements([i for i, j in trainings.items() if j.state != "succeeded"]) if lost else {}
     for entry in lost:
         train = retrained.get(entry["adapt_job"]) or trainings.get(entry["adapt_job"])
-        if train is not None and train.state not in ("failed", "cancelled") and train.cancel_requested_at is None:
+        if takeable(train):
             done[(str(entry["method"]), int(entry["seed"]))] = (train.id, None)
     return done
 
