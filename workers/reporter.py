@@ -92,6 +92,10 @@ class ServiceReporter:
 
     def should_stop(self) -> bool:
         now = time.monotonic()
+        if self._pending_progress is not None and now - self._last_progress >= _PROGRESS_PERIOD_S:
+            # a message held back by the period is written at the next check, not at the next
+            # progress call (an iteration later: the dashboard would show the one before)
+            self._flush_progress(now)
         if not self._stop and now - self._last_cancel_poll >= _CANCEL_POLL_S:
             self._last_cancel_poll = now
             self._stop = self.store.cancel_requested(self.job_id)

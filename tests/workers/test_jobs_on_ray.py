@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import re
 import signal
 import time
 from collections.abc import Iterator
@@ -100,26 +101,31 @@ def test_a_cancel_inside_an_iteration_abandons_it_and_a_retry_continues_from_the
 ) -> None:
     from cenav.rl.checkpoint import resume_point
 
-    spec = {"robot": "go2", "variant": "pure-rl", "iterations": 4, "num_envs": 128}
+    spec = {"robot": "go2", "variant": "pure-rl", "iterations": 8, "num_envs": 128}
     first = live.post("/api/jobs", json={"kind": "adapt", "spec": spec}).json()["id"]
     deadline = time.monotonic() + 180
     job = live.get(f"/api/jobs/{first}").json()
-    while not job["message"].startswith("iteration 1 ") and time.monotonic() < deadline:
+    while re.match(r"iteration \d+ ", job["message"]) is None and time.monotonic() < deadline:  # one is done
         assert job["state"] in ("queued", "running"), job
         time.sleep(0.1)
         job = live.get(f"/api/jobs/{first}").json()
-    live.post(f"/api/jobs/{first}/cancel")  # iteration 2 (128 envs x 24 steps, about 2 s) has begun
+    live.post(f"/api/jobs/{first}/cancel")  # iteration 2 (128 envs x 24 steps, about 2 s) or a later one has begun
     done = _wait_state(live, first, {"cancelled", "failed", "succeeded"}, 60)
     assert done["state"] == "cancelled", done
-    assert "adapt cancelled during iteration 2, which was abandoned; the checkpoint holds iteration 1" in done["message"]
+    # which iteration the cancel lands in depends on the machine's load; the checkpoint is the one before it
+    said = re.search(r"adapt cancelled during iteration (\d+), which was abandoned; the checkpoint holds "
+                     r"iteration (\d+)\)", done["message"])
+    assert said is not None, done["message"]
+    during, held = int(said[1]), int(said[2])
+    assert 2 <= during <= spec["iterations"] and held == during - 1, done["message"]
     jobs_dir = Path(live.app.state.settings.jobs_dir)  # type: ignore[attr-defined]
-    assert resume_point(jobs_dir / first / "out" / "checkpoints" / "last.pt").iteration == 1
+    assert resume_point(jobs_dir / first / "out" / "checkpoints" / "last.pt").iteration == held
 
     retry = live.post(f"/api/jobs/{first}/retry").json()["id"]
     done = _wait_state(live, retry, {"cancelled", "failed", "succeeded"}, 240)
     assert done["state"] == "succeeded", done
     steps = sorted(p["step"] for p in live.get(f"/api/jobs/{retry}/metrics").json()["metrics"]["loss/ppo"])
-    assert steps == [2, 3, 4], steps  # the iterations after the checkpoint, once each
+    assert steps == list(range(during, spec["iterations"] + 1)), steps  # the iterations after the checkpoint, once each
     assert any(f"continues adapt job {first}" in ln for ln in live.get(f"/api/jobs/{retry}/logs").json()["lines"])
 
     fresh = live.post(f"/api/jobs/{first}/retry", params={"fresh": "true"}).json()["id"]
