@@ -38,6 +38,9 @@ def results(
     format_: Annotated[str | None, typer.Option("--format", help="with --from: md (default) | json; without "
                                                                   "--from only json (as --json)")] = None,
     claims: Annotated[bool, typer.Option("--claims", help="with --from: check the paper's claims")] = False,
+    ett_from: Annotated[Path | None, typer.Option(
+        "--ett-from", help="with --claims: a folder of pure-rl runs with a longer budget for the ETT ratio "
+                           "(e.g. results/ett/); default: FROM/ett when it holds results files")] = None,
     server: ServerOpt = None, json_: JsonOpt = False,
 ) -> None:
     """A paper table filled with measured numbers (paper values in brackets)."""
@@ -47,6 +50,8 @@ def results(
         raise ConfigError(f"--table must be one of {vocab.choices(vocab.TABLES)}, got {table!r}")
     if format_ is not None and format_ not in _FORMATS:
         raise ConfigError(f"--format must be md | json, got {format_!r}")
+    if ett_from is not None and not claims:
+        raise ConfigError("--ett-from is read by --claims: give --claims too")
     if from_ is None:
         given = [opt for opt, on in (("--claims", claims), ("--format md", format_ == "md")) if on]
         if given:
@@ -54,7 +59,7 @@ def results(
             raise ConfigError(f"{' and '.join(given)} {reads} results files: give --from results/")
         _service_table(table or "main", server, json_ or format_ == "json")
         return
-    _from_files(from_, table, "json" if json_ else (format_ or "md"), claims)
+    _from_files(from_, table, "json" if json_ else (format_ or "md"), claims, ett_from)
 
 
 def _service_table(table: str, server: str | None, as_json: bool) -> None:
@@ -65,7 +70,7 @@ def _service_table(table: str, server: str | None, as_json: bool) -> None:
     table_console().print(results_grid(out))
 
 
-def _from_files(folder: Path, table: str | None, fmt: str, claims: bool) -> None:
+def _from_files(folder: Path, table: str | None, fmt: str, claims: bool, ett_from: Path | None = None) -> None:
     from cenav.results.claims import check_claims, claim_line
     from cenav.results.record import load_records
     from cenav.results.tables import build_table, table_json, table_markdown
@@ -82,7 +87,7 @@ def _from_files(folder: Path, table: str | None, fmt: str, claims: bool) -> None
         if not any(row.files for row in built.rows):
             typer.echo(_nothing_used(folder, table, records), err=True)
     if claims:
-        checked = check_claims(records)
+        checked = check_claims(records, _long_runs(folder, ett_from))
         if fmt == "md":
             if table is not None:
                 typer.echo("")
@@ -92,6 +97,22 @@ def _from_files(folder: Path, table: str | None, fmt: str, claims: bool) -> None
                              for c in checked]
     if fmt == "json":
         emit_json(payload if table is not None and claims else payload.get("table", payload.get("claims")))
+
+
+def _long_runs(folder: Path, ett_from: Path | None) -> list[Any] | None:
+    """The ETT ratio's longer pure-rl runs: `--ett-from`'s records (refused when it holds
+    none), else those of FROM/ett when that folder exists, else None (Table 1's own runs)."""
+    from cenav.results.record import load_records
+
+    if ett_from is None:
+        default = folder / "ett"
+        return (load_records(default) or None) if default.is_dir() else None
+    if not ett_from.is_dir():
+        raise ConfigError(f"--ett-from {ett_from}: no such folder")
+    runs = load_records(ett_from)
+    if not runs:
+        raise ConfigError(f"--ett-from {ett_from}: the folder holds no results file")
+    return runs
 
 
 def _nothing_used(folder: Path, table: str, records: list[Any]) -> str:

@@ -14,12 +14,13 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
+from cenav.errors import ConfigError
 from cenav.results.paper import ROWS, paper_value, row
 from cenav.results.record import ResultRecord, first_time_at
 from cenav.results.tables import Stat, check_comparable, select, stat
 
-__all__ = ["HOLDS", "NOT_HOLD", "NOT_MEASURED", "REPRODUCTION_TOLERANCE", "Claim", "check_claims",
-           "claim_line"]
+__all__ = ["HOLDS", "NOT_HOLD", "NOT_MEASURED", "REPRODUCTION_TOLERANCE", "Claim",
+           "check_claims", "claim_line"]
 
 HOLDS, NOT_HOLD, NOT_MEASURED = "holds", "does not hold", "not measured"
 # [mSR] a robot's CE-Nav mSR "holds against its Table 3 row" when it is at most this far
@@ -117,16 +118,27 @@ def _welch(a: Sequence[float], b: Sequence[float]) -> tuple[float, float]:
     return float(result.statistic), float(result.pvalue)
 
 
-def _ett_ratio(records: Sequence[tuple[Path, ResultRecord]]) -> Claim:
+def _ett_ratio(records: Sequence[tuple[Path, ResultRecord]],
+               long_runs: Sequence[tuple[Path, ResultRecord]] | None = None) -> Claim:
     """The ETT ratio: the training wall-clock at which pure-rl's validation SR first reaches
     cenav's final validation SR, divided by cenav's ETT (means over seeds). A pure-rl run
     that never reaches it counts with its whole budget, and the ratio is printed as
     "> budget / ETT" (a lower bound). Holds when the ratio is > 1 (pure-rl needs longer;
-    with a run that never got there: when the lower bound is >= 1)."""
-    claim = "ETT ratio: time for pure-rl's val SR to reach cenav's final val SR / cenav ETT (go2)"
+    with a run that never got there: when the lower bound is >= 1).
+
+    `long_runs`: records of pure-rl runs with a longer budget than Table 1's (a separate
+    folder, e.g. results/ett/), used instead of `records`' pure-rl runs; cenav's come from
+    `records`.
+    """
     paper = f"{_PAPER_ETT_RATIO:.1f}x (ETT 52 h / 6 h)"
     ours = [r for _, r in select(records, "cenav", "go2") if r.curve and r.ett_s]
-    theirs = [r for _, r in select(records, "pure-rl", "go2") if r.curve and r.ett_s]
+    chosen = select(records if long_runs is None else long_runs, "pure-rl", "go2")
+    theirs = [r for _, r in chosen if r.curve and r.ett_s]
+    claim = "ETT ratio: time for pure-rl's val SR to reach cenav's final val SR / cenav ETT (go2"
+    if long_runs is not None:
+        check_comparable(chosen, "claims, the ETT ratio's pure-rl runs")
+        claim += f"; pure-rl: the {len(theirs)} run(s) with {_budgets(theirs)}"
+    claim += ")"
     if not ours or not theirs:
         return Claim(claim, f"needs cenav and pure-rl runs with validation curves "
                             f"(have {len(ours)} and {len(theirs)})", paper, NOT_MEASURED)
@@ -145,6 +157,52 @@ def _ett_ratio(records: Sequence[tuple[Path, ResultRecord]]) -> Claim:
     return Claim(claim, shown, paper, HOLDS if ratio >= 1.0 else NOT_MEASURED)
 
 
+def _budgets(runs: Sequence[ResultRecord]) -> str:
+    """"90 min" (or "30/90 min") of the runs' training budgets."""
+    minutes = sorted({r.config.minutes for r in runs if r.config.minutes is not None})
+    return "/".join(f"{m:g}" for m in minutes) + " min" if minutes else "an iterations budget"
+
+
+def _ett_ratio_on_suite(records: Sequence[tuple[Path, ResultRecord]],
+                        long_runs: Sequence[tuple[Path, ResultRecord]] | None) -> Claim:
+    """The ETT ratio read on the paper suite instead of the validation curve: pure-rl's mSR
+    after each budget measured (Table 1's, and `long_runs`' longer ones), against cenav's
+    mSR after its budget B_c. With pure-rl budgets B_1 < B_2 < ... [min] and B_k the first
+    whose mean pure-rl mSR reaches cenav's, the ratio lies in (B_{k-1}, B_k] / B_c; none
+    reaching it gives "> B_last / B_c". Holds when the lower bound is >= 1 (pure-rl with
+    cenav's budget or more falls short), does not hold when pure-rl reaches cenav's mSR with
+    a budget <= B_c, and is not measured otherwise (no budget <= B_c measured). Ours (docs/DESIGN.md §5): the quick suite's 40 validation episodes do
+    not separate the two methods, the paper suite's 1,600 do. Minutes budgets only."""
+    claim = "ETT ratio on the paper suite: budget at which pure-rl's mSR reaches cenav's / cenav's budget (go2)"
+    paper = f"{_PAPER_ETT_RATIO:.1f}x (ETT 52 h / 6 h)"
+    ours = [r for _, r in select(records, "cenav", "go2") if r.config.minutes]
+    pure = [r for _, r in select(records, "pure-rl", "go2") + select(long_runs or [], "pure-rl", "go2")
+            if r.config.minutes]
+    if not ours or not pure:
+        return Claim(claim, f"needs cenav and pure-rl runs with minutes budgets (have {len(ours)} and "
+                            f"{len(pure)})", paper, NOT_MEASURED)
+    suites = {r.suite.checksum for r in ours + pure}
+    if len(suites) > 1:
+        raise ConfigError(f"claims, the ETT ratio on the paper suite: cenav's and pure-rl's records differ in suite "
+                          f"checksum ({', '.join(sorted(c[:12] for c in suites))}); compare runs of one suite")
+    budget = max(r.config.minutes or 0.0 for r in ours)  # Table 1's cells share one budget (check_comparable)
+    target = sum(r.msr for r in ours) / len(ours)
+    groups: dict[float, list[float]] = {}
+    for r in pure:
+        groups.setdefault(r.config.minutes or 0.0, []).append(r.msr)
+    measured = (f"cenav {target:.3f} after {budget:g} min (n={len(ours)}); pure-rl "
+                + ", ".join(f"{sum(v) / len(v):.3f} after {b:g} min (n={len(v)})" for b, v in sorted(groups.items())))
+    below = 0.0
+    for b, values in sorted(groups.items()):
+        if sum(values) / len(values) >= target:
+            ratio = f"{below / budget:.2f}x < ratio <= {b / budget:.2f}x" if below else f"<= {b / budget:.2f}x"
+            verdict = HOLDS if below >= budget else NOT_HOLD if b <= budget else NOT_MEASURED
+            return Claim(claim, f"{ratio} ({measured})", paper, verdict)
+        below = b
+    return Claim(claim, f"> {below / budget:.2f}x ({measured})", paper,
+                 HOLDS if below >= budget else NOT_MEASURED)
+
+
 def _robot_rows(records: Sequence[tuple[Path, ResultRecord]]) -> list[Claim]:
     out = []
     for prow in ROWS["cross"]:
@@ -160,11 +218,14 @@ def _robot_rows(records: Sequence[tuple[Path, ResultRecord]]) -> list[Claim]:
     return out
 
 
-def check_claims(records: Sequence[tuple[Path, ResultRecord]]) -> list[Claim]:
-    """Every claim of issue 12 part 4, in its order (one per robot for Table 3)."""
+def check_claims(records: Sequence[tuple[Path, ResultRecord]],
+                 long_runs: Sequence[tuple[Path, ResultRecord]] | None = None) -> list[Claim]:
+    """Every claim of issue 12 part 4, in its order (one per robot for Table 3); `long_runs`:
+    the ETT ratio's pure-rl runs with a longer budget, when given (see `_ett_ratio`)."""
     return [
         _beyond_noise(records),
-        _ett_ratio(records),
+        _ett_ratio(records, long_runs),
+        _ett_ratio_on_suite(records, long_runs),
         _ordered(records, ("cenav", "dp-rl", "pure-rl", "regr-rl"), "ablation"),
         _ordered(records, ("cenav", "lambda-0.5"), "ablation"),
         _beats_all(records, ("dwa", "bc", "dp", "navrl"), "main", "cenav > DWA, BC, DP and NavRL (mSR, go2)"),

@@ -65,10 +65,31 @@ def test_claims_print_one_line_per_claim_with_a_verdict(folder: Path) -> None:
     out = CliRunner().invoke(_app, ["results", "--from", str(folder), "--claims"])
     assert out.exit_code == 0, out.output
     lines = out.output.splitlines()
-    assert len(lines) == 11
+    assert len(lines) == 12
     assert all(line.startswith(("[holds] ", "[does not hold] ", "[not measured] ")) for line in lines)
     assert lines[0].startswith("[not measured] cenav mSR > pure-rl")  # one pure-rl seed: no std
     assert "> 1.00x" in lines[1]  # pure-rl's curve ends at 0.2 < cenav's final 0.4 (mean)
+    assert lines[2].startswith("[holds] ETT ratio on the paper suite") and "> 1.00x" in lines[2]  # 0.2 < 0.4
+
+
+def test_claims_read_the_longer_pure_rl_runs_from_ett_or_from_the_option(folder: Path, tmp_path: Path) -> None:
+    import dataclasses
+
+    rec = _record("pure-rl", 0.45, seed=5)
+    rec = dataclasses.replace(rec, job_id="j-long", config=dataclasses.replace(rec.config, minutes=90.0))
+    rec.save(folder / "ett" / "j-long.json")
+    (folder / "ett" / "SEPARATE.md").write_text("# Separate: longer pure-rl runs\n")
+    out = CliRunner().invoke(_app, ["results", "--from", str(folder), "--claims"])
+    assert out.exit_code == 0, out.output
+    lines = out.output.splitlines()
+    assert "(go2; pure-rl: the 1 run(s) with 90 min)" in lines[1]
+    assert "measured 1.00x (target val SR 0.400, reached after 1800 s" in lines[1]  # the long run's curve
+    assert "pure-rl 0.200 after 30 min (n=1), 0.450 after 90 min (n=1)" in lines[2]  # both budgets, 0.45 >= 0.4
+    assert lines[2].startswith("[holds] ETT ratio on the paper suite: ") and "1.00x < ratio <= 3.00x" in lines[2]
+    moved = tmp_path / "elsewhere"
+    (folder / "ett").rename(moved)
+    out = CliRunner().invoke(_app, ["results", "--from", str(folder), "--claims", "--ett-from", str(moved)])
+    assert out.exit_code == 0 and out.output.splitlines()[2] == lines[2], out.output
 
 
 def _run_main(argv: list[str], capsys: pytest.CaptureFixture[str]) -> tuple[int, str]:
@@ -96,7 +117,9 @@ def test_a_malformed_file_is_one_error_line_naming_file_and_field(
 
 
 @pytest.mark.parametrize("argv", [["--from", "{f}"], ["--from", "{f}", "--table", "appendix"],
-                                  ["--from", "{f}", "--table", "main", "--format", "tex"], ["--claims"]])
+                                  ["--from", "{f}", "--table", "main", "--format", "tex"], ["--claims"],
+                                  ["--from", "{f}", "--table", "main", "--ett-from", "{f}"],
+                                  ["--from", "{f}", "--claims", "--ett-from", "{f}/nowhere"]])
 def test_bad_options_are_one_error_line(folder: Path, capsys: pytest.CaptureFixture[str], argv: list[str]) -> None:
     code, err = _run_main(["results", *(a.format(f=folder) for a in argv)], capsys)
     assert code == 2 and len(err.strip().splitlines()) == 1 and err.startswith("error: "), err

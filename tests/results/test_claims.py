@@ -51,6 +51,44 @@ def test_the_ett_ratio_counts_a_never_reached_target_as_more_than_budget_over_et
     assert _claims([cenav])[1].verdict == NOT_MEASURED
 
 
+def test_the_ett_ratio_takes_pure_rl_from_the_longer_runs_when_given(make: Make) -> None:
+    cenav = _flat(make, "cenav", 0.6, curve=((600.0, 10, 0.3), (1800.0, 30, 0.4)), ett_s=1800.0)
+    short = _flat(make, "pure-rl", 0.3, curve=((600.0, 10, 0.45), (1800.0, 30, 0.3)), ett_s=1800.0)  # 600 s
+    long = _flat(make, "pure-rl", 0.5, curve=((1800.0, 30, 0.2), (4500.0, 75, 0.4)), ett_s=5400.0, minutes=90.0)
+    c = check_claims([(Path("c"), cenav), (Path("s"), short)], [(Path("l"), long)])[1]
+    assert c.claim.endswith("(go2; pure-rl: the 1 run(s) with 90 min)")
+    assert c.verdict == HOLDS and c.measured.startswith("2.50x")  # 4500 s / 1800 s: the short run is not used
+
+
+def test_the_ett_ratio_on_the_paper_suite_brackets_it_between_measured_budgets(make: Make) -> None:
+    """Budgets 30 and 90 min of pure-rl against cenav's mSR 0.6 after 30 min."""
+    cenav = [(Path("c"), _flat(make, "cenav", 0.6))]
+    short_low, short_high = _flat(make, "pure-rl", 0.3), _flat(make, "pure-rl", 0.7)
+    long_low = _flat(make, "pure-rl", 0.5, minutes=90.0, ett_s=5400.0)
+    long_high = _flat(make, "pure-rl", 0.65, minutes=90.0, ett_s=5400.0)
+
+    def on_suite(short: list[ResultRecord], long: list[ResultRecord]) -> Claim:
+        (c,) = [c for c in check_claims(cenav + [(Path(r.job_id), r) for r in short],
+                                        [(Path(f"l{i}"), r) for i, r in enumerate(long)] or None)
+                if c.claim.startswith("ETT ratio on the paper suite")]
+        return c
+
+    c = on_suite([short_low], [])
+    assert c.verdict == HOLDS and c.measured.startswith("> 1.00x (cenav 0.600 after 30 min (n=1); pure-rl 0.300 ")
+    c = on_suite([short_low], [long_high])  # reached between 30 and 90 min
+    assert c.verdict == HOLDS and c.measured.startswith("1.00x < ratio <= 3.00x"), c.measured
+    assert "pure-rl 0.300 after 30 min (n=1), 0.650 after 90 min (n=1)" in c.measured
+    c = on_suite([short_low], [long_low])
+    assert c.verdict == HOLDS and c.measured.startswith("> 3.00x")
+    c = on_suite([short_high], [long_low])  # pure-rl above cenav at equal budget
+    assert c.verdict == NOT_HOLD and c.measured.startswith("<= 1.00x")
+    c = on_suite([], [long_low])  # only a longer budget, and it falls short: the lower bound is 3
+    assert c.verdict == HOLDS and c.measured.startswith("> 3.00x")
+    c = on_suite([], [long_high])  # reached after 90 min, 30 min not measured: nothing known
+    assert c.verdict == NOT_MEASURED and c.measured.startswith("<= 3.00x")
+    assert on_suite([], []).verdict == NOT_MEASURED
+
+
 def test_the_ablation_order_holds_breaks_or_waits_for_missing_rows(make: Make) -> None:
     rows = {"cenav": 0.6, "dp-rl": 0.5, "pure-rl": 0.2, "regr-rl": 0.1}
     ordered = [_flat(make, m, v) for m, v in rows.items()]
@@ -81,4 +119,4 @@ def test_each_robot_is_checked_against_its_table_3_row(make: Make) -> None:
     assert [c.verdict for c in robots] == [HOLDS, NOT_HOLD, NOT_MEASURED, NOT_MEASURED, NOT_MEASURED]
     assert robots[0].paper == "0.8575" and "-0.008 vs paper" in robots[0].measured
     assert claim_line(robots[1]).startswith("[does not hold] cenav mSR on spot vs Table 3 row 'Spot'")
-    assert len(claims) == 6 + 5  # one line per claim, one per robot for Table 3
+    assert len(claims) == 7 + 5  # one line per claim (the ETT ratio read two ways), one per robot for Table 3
