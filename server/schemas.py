@@ -117,6 +117,11 @@ class AdaptSpec(_Spec):
     num_envs: NumEnvs = 1024  # 1024 parallel envs, docs/DESIGN.md §2
     threads: int = Field(default=1, ge=1, le=256, description="torch threads of the run, and the Ray CPUs it "
                                                               "holds (default 1: two runs side by side on 2 cores)")
+    validation_suite: SuiteName | None = Field(
+        default="quick", description="suite of the periodic validation, the curve behind time-to-90 % and the ETT "
+                                     "ratio (quick: 40 episodes); null: none")
+    validation_every: int = Field(default=50, ge=0, le=10**6, description="validate every this many PPO iterations "
+                                                                          "(and at the end); 0: only at the end")
 
     @model_validator(mode="after")
     def _one_budget(self) -> AdaptSpec:

@@ -244,8 +244,8 @@ def _continue_from(job: Job, out_dir: Path) -> None:
 
 
 def run_adapt(job: Job, store: Store, reporter: Reporter, out_dir: Path) -> JobOutcome:
-    """`cenav.rl.adapt.adapt(AdaptConfig(robot, variant, expert, minutes, iterations, seed, num_envs), out_dir, reporter)`
-    on `spec.threads` torch threads."""
+    """`cenav.rl.adapt.adapt(AdaptConfig(robot, variant, expert, minutes, iterations, seed, num_envs,
+    validation_suite, validation_every), out_dir, reporter)` on `spec.threads` torch threads."""
     import torch
 
     from cenav.rl.adapt import AdaptConfig, adapt
@@ -255,7 +255,10 @@ def run_adapt(job: Job, store: Store, reporter: Reporter, out_dir: Path) -> JobO
     _continue_from(job, out_dir)
     cfg = AdaptConfig(robot=_robot_arg(store, job, spec["robot"], out_dir), variant=spec["variant"],
                       expert=_expert_path(store, job), minutes=float(spec["minutes"] or 0.0),
-                      iterations=int(spec["iterations"] or 0), seed=spec["seed"], num_envs=spec["num_envs"])
+                      iterations=int(spec["iterations"] or 0), seed=spec["seed"], num_envs=spec["num_envs"],
+                      # specs stored before these fields existed: AdaptConfig's defaults (quick, every 50)
+                      validation_suite=spec.get("validation_suite", "quick") or "",
+                      validation_every=int(spec.get("validation_every", 50)))
     res = adapt(cfg, out_dir, reporter)
     ckpt = str(Path(res.checkpoint).resolve())
     ett_s = float(res.ett_s)

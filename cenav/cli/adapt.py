@@ -16,7 +16,11 @@ from cenav.cli.output import emit_json
 from cenav.errors import ConfigError
 from cenav.rl.ppo_config import PPOConfig
 
-__all__ = ["register"]
+__all__ = ["ValidationEveryOpt", "ValidationSuiteOpt", "register"]
+
+# the validation curve's options, shared by `adapt` and `submit adapt`
+ValidationSuiteOpt = Annotated[str, typer.Option(help="periodic validation suite ('' = none)")]
+ValidationEveryOpt = Annotated[int, typer.Option(help="validate every N iterations (0 = only at the end)")]
 
 
 def _set_threads(threads: int) -> None:
@@ -56,8 +60,8 @@ def _adapt(
     steps: Annotated[int, typer.Option(help="rollout steps per env per iteration")] = 24,
     seed: Annotated[int, typer.Option(help="seed of worlds, starts, policy init and sampling")] = 0,
     device: Annotated[str, typer.Option(help="torch device")] = "cpu",
-    validation_suite: Annotated[str, typer.Option(help="periodic validation suite ('' = none)")] = "quick",
-    validation_every: Annotated[int, typer.Option(help="validate every N iterations")] = 50,
+    validation_suite: ValidationSuiteOpt = "quick",
+    validation_every: ValidationEveryOpt = 50,
     final_suite: Annotated[str, typer.Option(help="final evaluation suite ('' = none)")] = "",
     epochs: Annotated[int, typer.Option(help="PPO epochs per iteration")] = PPOConfig().num_epochs,
     threads: Annotated[int, typer.Option(help="torch CPU threads (0 = torch default)")] = 0,

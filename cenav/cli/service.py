@@ -24,6 +24,7 @@ import httpx
 import typer
 
 from cenav import vocabulary as vocab
+from cenav.cli.adapt import ValidationEveryOpt, ValidationSuiteOpt
 from cenav.cli.output import emit_json
 from cenav.errors import CENavError, ConfigError
 
@@ -214,13 +215,16 @@ def submit_adapt(
     iterations: Annotated[int | None, typer.Option(help="PPO iterations (instead of --minutes)")] = None,
     seed: int = 0, num_envs: Annotated[int, typer.Option("--num-envs", "--envs", help="parallel envs")] = 1024,
     threads: Annotated[int, typer.Option(help="torch threads, and the service's CPUs the run holds")] = 1,
+    validation_suite: ValidationSuiteOpt = "quick",
+    validation_every: ValidationEveryOpt = 50,
     server: ServerOpt = None, json_: JsonOpt = False, key: KeyOpt = None, wait: WaitOpt = False,
 ) -> None:
     """Stage 2: adapt to one robot (60 min unless --minutes/--iterations)."""
     if minutes is None and iterations is None:
         minutes = 60.0
     spec = {"robot": robot, "variant": variant, "expert": expert, "minutes": minutes,
-            "iterations": iterations, "seed": seed, "num_envs": num_envs, "threads": threads}
+            "iterations": iterations, "seed": seed, "num_envs": num_envs, "threads": threads,
+            "validation_suite": validation_suite or None, "validation_every": validation_every}
     _submit("adapt", spec, server, json_, key, wait)
 
 

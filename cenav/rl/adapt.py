@@ -454,7 +454,8 @@ def adapt(config: AdaptConfig, out_dir: Path | str, reporter: Reporter | None = 
     resumed = run.resume()
     reporter.params({"robot": config.robot, "variant": config.variant, "seed": config.seed,
                      "num_envs": config.num_envs, "minutes": config.minutes,
-                     "iterations": config.iterations})
+                     "iterations": config.iterations, "validation_suite": config.validation_suite or "none",
+                     "validation_every": config.validation_every})
     if resumed:  # a metric, not a param: a run resumed twice keeps one MLflow run (params are write-once)
         _log.info("resumed at iteration %d (%.1f s trained)", run.iteration, run.elapsed_s)
         reporter.metric("resumed_at", float(run.iteration), step=run.iteration)

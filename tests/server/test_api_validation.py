@@ -29,6 +29,8 @@ def _adapt(**spec: object) -> dict[str, object]:
         (_adapt(variant="super-rl"), "variant"),
         (_adapt(num_envs=0), "num_envs"),
         (_adapt(colour="red"), "colour"),
+        (_adapt(validation_suite="huge"), "validation_suite"),
+        (_adapt(validation_every=-1), "validation_every"),
         ({"kind": "evaluate", "spec": {"robot": "go2", "suite": "huge"}}, "suite"),
         ({"kind": "dance", "spec": {}}, "kind"),
     ],

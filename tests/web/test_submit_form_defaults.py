@@ -79,3 +79,24 @@ def test_without_a_shipped_expert_the_default_names_the_newest_or_a_pretrain(
     page.select_option("#f-variant", "regr-rl")
     assert _default_expert(page) == ("", label)
     assert page.console_log.errors == []
+
+
+def test_an_adapt_sets_its_validation_curve_in_the_form(url: str, page) -> None:
+    """The validation suite (or none) and period reach the spec; a bad period is refused
+    beside its field, before any request."""
+    page.goto(f"{url}/#/jobs")
+    page.wait_for_selector("#f-kind option", state="attached")
+    page.select_option("#f-kind", "adapt")
+    page.select_option("#f-robot", "go2")
+    assert page.input_value("#f-validation_suite") == "quick" and page.input_value("#f-validation_every") == "50"
+    page.fill("#f-validation_every", "-1")
+    page.click("#submit-btn")
+    page.wait_for_selector("#err-validation_every:has-text('validation_every must be an integer in 0..1000000')")
+    page.select_option("#f-validation_suite", "")  # none
+    page.fill("#f-validation_every", "10")
+    page.click("#submit-btn")
+    page.wait_for_selector(".form-status:has-text('submitted adapt job')")
+    job_id = page.inner_text(".form-status").split()[-1]
+    spec = httpx.get(f"{url}/api/jobs/{job_id}", timeout=30).json()["spec"]
+    assert spec["validation_suite"] is None and spec["validation_every"] == 10, spec
+    assert page.console_log.errors == []

@@ -148,12 +148,20 @@ def test_a_robot_added_by_post_runs_evaluate_and_adapt_jobs_with_its_name_logged
     assert params["robot"] == "crate-bot"  # the worker's param: the name
     assert params["evaluate.robot"].endswith("robot_crate-bot.yaml")  # the library's: the file it read
     adapt_id = _submit(client, {"kind": "adapt", "spec": {"robot": "crate-bot", "variant": "pure-rl",
-                                                          "iterations": 1, "num_envs": 8, "threads": 2}})
+                                                          "iterations": 2, "num_envs": 8, "threads": 2,
+                                                          "validation_suite": "smoke", "validation_every": 1}})
     job = stack["finished"](client, adapt_id, timeout=400)
     assert job["state"] == "succeeded", job.get("error")
     assert job["result"]["provenance"]["machine"]["threads"] == 2  # spec.threads reached torch
-    params = _mlflow_run(stack, job).data.params
+    run = _mlflow_run(stack, job)
+    params = run.data.params
     assert params["robot"] == "crate-bot" and params["adapt.robot"].endswith("robot_crate-bot.yaml")
+    # the validation curve as the spec asked: on smoke, after every iteration
+    assert (params["adapt.validation_suite"], params["adapt.validation_every"]) == ("smoke", "1")
+    from mlflow import MlflowClient
+
+    history = MlflowClient(tracking_uri=stack["mlflow_uri"]).get_metric_history(run.info.run_id, "val/sr")
+    assert sorted(m.step for m in history) == [1, 2], history
     # the refiner this service job trained, evaluated by its job id
     _evaluate(stack, {"robot": "crate-bot", "policy": adapt_id, "suite": "smoke"})
 

@@ -135,6 +135,10 @@ function fieldWidget(name, ctx, kind) {
       return ["num_envs", text("1024", "numeric")];
     case "threads":
       return ["threads", text("1", "numeric")];
+    case "validation_suite": // the curve behind time-to-90 % and the ETT ratio
+      return ["validation suite", select([["", "none"], ...opts(vocab.suites)], "quick")];
+    case "validation_every":
+      return ["validate every [iterations]", text("50", "numeric")];
     case "policy": {
       const list = h("datalist", { id: "policy-options" }, [...vocab.policies, ...vocab.variants].map((p) => h("option", { value: p })));
       const input = text("dwa", "text", `${vocab.policies.join(", ")}, a variant or a job id`);

@@ -5,7 +5,8 @@
 
 /** Fields shown in the submit form for each kind, in order. */
 export const FIELDS = {
-  adapt: ["robot", "variant", "expert", "minutes", "iterations", "seed", "num_envs", "threads"],
+  adapt: ["robot", "variant", "expert", "minutes", "iterations", "seed", "num_envs", "threads", "validation_suite",
+    "validation_every"],
   evaluate: ["robot", "policy", "suite", "seed"],
   pretrain: ["preset", "expert_kind", "baseline", "robot", "seed"],
   experiment: ["table", "robot", "minutes", "seeds", "rows", "num_envs"],
@@ -161,6 +162,19 @@ export function validateSpec(kind, raw, ctx = {}) {
       const t = parseInt10(raw.threads);
       if (!Number.isInteger(t) || t < 1 || t > 256) errors.threads = "threads must be an integer in 1..256";
       else spec.threads = t;
+    }
+    // the validation curve: a suite or none ("" in the form, null in the spec), and its period;
+    // absent from `raw`: the API's default suite
+    if (raw.validation_suite !== undefined) {
+      const vs = String(raw.validation_suite).trim();
+      if (vs && !vocab.suites.includes(vs)) errors.validation_suite = `validation_suite must be one of ${vocab.suites.join(", ")} or none`;
+      else spec.validation_suite = vs || null;
+    }
+    if (blank(raw.validation_every)) spec.validation_every = 50;
+    else {
+      const e = parseInt10(raw.validation_every);
+      if (!Number.isInteger(e) || e < 0 || e > 1e6) errors.validation_every = "validation_every must be an integer in 0..1000000";
+      else spec.validation_every = e;
     }
   } else if (kind === "evaluate") {
     robot(robots);
