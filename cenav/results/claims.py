@@ -19,8 +19,8 @@ from cenav.results.paper import ROWS, paper_value, row
 from cenav.results.record import ResultRecord, first_time_at
 from cenav.results.tables import Stat, check_comparable, select, stat
 
-__all__ = ["HOLDS", "NOT_HOLD", "NOT_MEASURED", "REPRODUCTION_TOLERANCE", "Claim",
-           "check_claims", "claim_line"]
+__all__ = ["HOLDS", "NOT_HOLD", "NOT_MEASURED", "REPRODUCTION_TOLERANCE", "Claim", "check_claims",
+           "claim_line"]
 
 HOLDS, NOT_HOLD, NOT_MEASURED = "holds", "does not hold", "not measured"
 # [mSR] a robot's CE-Nav mSR "holds against its Table 3 row" when it is at most this far
@@ -171,8 +171,10 @@ def _ett_ratio_on_suite(records: Sequence[tuple[Path, ResultRecord]],
     whose mean pure-rl mSR reaches cenav's, the ratio lies in (B_{k-1}, B_k] / B_c; none
     reaching it gives "> B_last / B_c". Holds when the lower bound is >= 1 (pure-rl with
     cenav's budget or more falls short), does not hold when pure-rl reaches cenav's mSR with
-    a budget <= B_c, and is not measured otherwise (no budget <= B_c measured). Ours (docs/DESIGN.md §5): the quick suite's 40 validation episodes do
-    not separate the two methods, the paper suite's 1,600 do. Minutes budgets only."""
+    a budget <= B_c, and is not measured otherwise (no budget <= B_c measured). Minutes
+    budgets only. Ours (docs/DESIGN.md §3, "The ETT ratio read on the paper suite too"): the
+    quick suite's 40 validation episodes do not separate the two methods, the paper suite's
+    1,600 do."""
     claim = "ETT ratio on the paper suite: budget at which pure-rl's mSR reaches cenav's / cenav's budget (go2)"
     paper = f"{_PAPER_ETT_RATIO:.1f}x (ETT 52 h / 6 h)"
     ours = [r for _, r in select(records, "cenav", "go2") if r.config.minutes]

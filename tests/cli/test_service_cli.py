@@ -98,3 +98,28 @@ def test_submit_eval_runs_on_ray_to_success_and_mlflow_holds_msr_mspl(server_url
     run = MlflowClient(tracking_uri=mlflow_uri).get_run(job["mlflow_run_id"])
     assert {"msr", "mspl"} <= set(run.data.metrics)
     assert run.data.params["robot"] == "go2" and "git_commit" in run.data.params
+
+
+def test_submit_adapt_sends_the_validation_curve_options_and_a_bad_suite_is_one_error_line(
+        server_url: str, capsys: pytest.CaptureFixture[str]) -> None:
+    import sys
+
+    from cenav.cli.main import app
+
+    out = CliRunner().invoke(_app, ["submit", "adapt", "--robot", "go2", "--variant", "pure-rl", "--iterations", "1",
+                                    "--num-envs", "8", "--validation-suite", "", "--validation-every", "5",
+                                    "--server", server_url, "--json"])
+    assert out.exit_code == 0, out.output
+    job = json.loads(out.output)
+    assert (job["spec"]["validation_suite"], job["spec"]["validation_every"]) == (None, 5), job["spec"]
+    httpx.post(f"{server_url}/api/jobs/{job['id']}/cancel", timeout=30)
+    argv = sys.argv
+    sys.argv = ["cenav-cli", "submit", "adapt", "--robot", "go2", "--iterations", "1", "--validation-suite", "huge",
+                "--server", server_url]
+    try:
+        with pytest.raises(SystemExit) as exc:
+            app()
+    finally:
+        sys.argv = argv
+    err = capsys.readouterr().err.strip().splitlines()
+    assert exc.value.code == 2 and len(err) == 1 and "validation_suite" in err[0], err
