@@ -123,6 +123,12 @@ class AdaptSpec(_Spec):
     validation_every: int = Field(default=50, ge=0, le=10**6, description="validate every this many PPO iterations "
                                                                           "(and at the end); 0: only at the end")
 
+    @field_validator("validation_suite", mode="before")
+    @classmethod
+    def _empty_is_none(cls, value: Any) -> Any:
+        """"" is no validation too, as `cenav-cli adapt --validation-suite ''` says."""
+        return None if value == "" else value
+
     @model_validator(mode="after")
     def _one_budget(self) -> AdaptSpec:
         if (self.minutes is None) == (self.iterations is None):

@@ -19,7 +19,8 @@ from cenav.rl.ppo_config import PPOConfig
 __all__ = ["ValidationEveryOpt", "ValidationSuiteOpt", "register"]
 
 # the validation curve's options, shared by `adapt` and `submit adapt`
-ValidationSuiteOpt = Annotated[str, typer.Option(help="periodic validation suite ('' = none)")]
+ValidationSuiteOpt = Annotated[str, typer.Option(help="periodic validation suite: a built-in name ('' = none; "
+                                                     "the local adapt also takes a suite .json)")]
 ValidationEveryOpt = Annotated[int, typer.Option(help="validate every N iterations (0 = only at the end)")]
 
 

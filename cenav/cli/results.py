@@ -40,7 +40,7 @@ def results(
     claims: Annotated[bool, typer.Option("--claims", help="with --from: check the paper's claims")] = False,
     ett_from: Annotated[Path | None, typer.Option(
         "--ett-from", help="with --claims: a folder of pure-rl runs with a longer budget for the ETT ratio "
-                           "(e.g. results/ett/); default: FROM/ett when it holds results files")] = None,
+                           "(e.g. results/ett/); default: FROM/ett, marked separate by a SEPARATE.md")] = None,
     server: ServerOpt = None, json_: JsonOpt = False,
 ) -> None:
     """A paper table filled with measured numbers (paper values in brackets)."""
@@ -87,7 +87,7 @@ def _from_files(folder: Path, table: str | None, fmt: str, claims: bool, ett_fro
         if not any(row.files for row in built.rows):
             typer.echo(_nothing_used(folder, table, records), err=True)
     if claims:
-        checked = check_claims(records, _long_runs(folder, ett_from))
+        checked = check_claims(records, _long_runs(folder, ett_from, records))
         if fmt == "md":
             if table is not None:
                 typer.echo("")
@@ -99,20 +99,32 @@ def _from_files(folder: Path, table: str | None, fmt: str, claims: bool, ett_fro
         emit_json(payload if table is not None and claims else payload.get("table", payload.get("claims")))
 
 
-def _long_runs(folder: Path, ett_from: Path | None) -> list[Any] | None:
+def _long_runs(folder: Path, ett_from: Path | None, records: list[Any]) -> list[Any] | None:
     """The ETT ratio's longer pure-rl runs: `--ett-from`'s records (refused when it holds
-    none), else those of FROM/ett when that folder exists, else None (Table 1's own runs)."""
-    from cenav.results.record import load_records
+    none), else those of FROM/ett when that folder is marked separate (`SEPARATE.md`: so that
+    `--from` does not also read them as Table 1 cells), else None (Table 1's own runs). A
+    record that FROM's records hold too is refused: it would count twice."""
+    from cenav.results.record import SEPARATE, SUPERSEDED, load_records
 
     if ett_from is None:
         default = folder / "ett"
-        return (load_records(default) or None) if default.is_dir() else None
-    if not ett_from.is_dir():
-        raise ConfigError(f"--ett-from {ett_from}: no such folder")
-    runs = load_records(ett_from)
-    if not runs:
-        raise ConfigError(f"--ett-from {ett_from}: the folder holds no results file")
-    return runs
+        if not default.is_dir() or (default / SUPERSEDED).exists():
+            return None
+        if not (default / SEPARATE).exists():
+            raise ConfigError(f"{default} holds the ETT ratio's longer runs but no {SEPARATE}: add one (saying what "
+                              f"they are), or --from reads them as cells of Table 1 too")
+        runs = load_records(default)
+    else:
+        if not ett_from.is_dir():
+            raise ConfigError(f"--ett-from {ett_from}: no such folder")
+        runs = load_records(ett_from)
+        if not runs:
+            raise ConfigError(f"--ett-from {ett_from}: the folder holds no results file")
+    twice = sorted({r.job_id for _, r in runs} & {r.job_id for _, r in records})
+    if twice:
+        raise ConfigError(f"--ett-from {ett_from or folder / 'ett'}: job(s) {', '.join(twice[:3])} are in --from "
+                          f"{folder} too; give a folder of the longer runs only")
+    return runs or None
 
 
 def _nothing_used(folder: Path, table: str, records: list[Any]) -> str:

@@ -10,11 +10,10 @@ other parts are missing.
 from __future__ import annotations
 
 import itertools
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
-from cenav.errors import ConfigError
 from cenav.results.paper import ROWS, paper_value, row
 from cenav.results.record import ResultRecord, first_time_at
 from cenav.results.tables import Stat, check_comparable, select, stat
@@ -128,7 +127,7 @@ def _ett_ratio(records: Sequence[tuple[Path, ResultRecord]],
 
     `long_runs`: records of pure-rl runs with a longer budget than Table 1's (a separate
     folder, e.g. results/ett/), used instead of `records`' pure-rl runs; cenav's come from
-    `records`.
+    `records`. Curves on different validation suites are not compared (not measured).
     """
     paper = f"{_PAPER_ETT_RATIO:.1f}x (ETT 52 h / 6 h)"
     ours = [r for _, r in select(records, "cenav", "go2") if r.curve and r.ett_s]
@@ -136,12 +135,14 @@ def _ett_ratio(records: Sequence[tuple[Path, ResultRecord]],
     theirs = [r for _, r in chosen if r.curve and r.ett_s]
     claim = "ETT ratio: time for pure-rl's val SR to reach cenav's final val SR / cenav ETT (go2"
     if long_runs is not None:
-        check_comparable(chosen, "claims, the ETT ratio's pure-rl runs")
-        claim += f"; pure-rl: the {len(theirs)} run(s) with {_budgets(theirs)}"
+        _check_each_budget(chosen, "claims, the ETT ratio's pure-rl runs")
+        claim += f"; pure-rl: the {len(theirs)} run(s) of {_budgets(theirs)} given for it"
     claim += ")"
     if not ours or not theirs:
         return Claim(claim, f"needs cenav and pure-rl runs with validation curves "
                             f"(have {len(ours)} and {len(theirs)})", paper, NOT_MEASURED)
+    if mixed := _mixed_conditions([*ours, *theirs], curves=True):
+        return Claim(claim, f"the runs differ in {mixed}; compare runs of one kind", paper, NOT_MEASURED)
     target = sum(r.final_val_sr or 0.0 for r in ours) / len(ours)
     ett = sum(r.ett_s or 0.0 for r in ours) / len(ours)
     times = [first_time_at(r.curve, target) for r in theirs]
@@ -158,9 +159,34 @@ def _ett_ratio(records: Sequence[tuple[Path, ResultRecord]],
 
 
 def _budgets(runs: Sequence[ResultRecord]) -> str:
-    """"90 min" (or "30/90 min") of the runs' training budgets."""
+    """"90 min" (or "60/90 min") of the runs' training budgets."""
     minutes = sorted({r.config.minutes for r in runs if r.config.minutes is not None})
-    return "/".join(f"{m:g}" for m in minutes) + " min" if minutes else "an iterations budget"
+    return "/".join(f"{m:g}" for m in minutes) + " min" if minutes else "no minutes budget"
+
+
+def _check_each_budget(chosen: Sequence[tuple[Path, ResultRecord]], what: str) -> None:
+    """`check_comparable` within each training budget: runs of several budgets are what the
+    ETT ratio compares, but one budget's runs must share suite, episodes and expert."""
+    by_budget: dict[float | None, list[tuple[Path, ResultRecord]]] = {}
+    for p, r in chosen:
+        by_budget.setdefault(r.config.minutes, []).append((p, r))
+    for group in by_budget.values():
+        check_comparable(group, what)
+
+
+def _mixed_conditions(runs: Sequence[ResultRecord], curves: bool) -> str:
+    """What the runs compared by an ETT ratio differ in, "" when nothing: the paper suite's
+    checksum, the validation suite of their curves (with `curves`; a spec before the field
+    existed validated on "quick"), their threads, and fp32 against bf16 (a machine that did
+    not record it counts as either). A minutes budget buys ~3x the iterations in bf16."""
+    keys: list[tuple[str, Callable[[ResultRecord], object]]] = [
+        ("suite checksum", lambda r: r.suite.checksum), ("threads per run", lambda r: r.machine.threads)]
+    if curves:
+        keys.append(("validation suite", lambda r: (r.spec.get("adapt") or {}).get("validation_suite", "quick")))
+    differ = [name for name, key in keys if len({key(r) for r in runs}) > 1]
+    if len({r.machine.native_bf16 for r in runs} - {None}) > 1:
+        differ.append("precision (fp32 and bf16 machines)")
+    return ", ".join(differ)
 
 
 def _ett_ratio_on_suite(records: Sequence[tuple[Path, ResultRecord]],
@@ -172,22 +198,24 @@ def _ett_ratio_on_suite(records: Sequence[tuple[Path, ResultRecord]],
     reaching it gives "> B_last / B_c". Holds when the lower bound is >= 1 (pure-rl with
     cenav's budget or more falls short), does not hold when pure-rl reaches cenav's mSR with
     a budget <= B_c, and is not measured otherwise (no budget <= B_c measured). Minutes
-    budgets only. Ours (docs/DESIGN.md §3, "The ETT ratio read on the paper suite too"): the
-    quick suite's 40 validation episodes do not separate the two methods, the paper suite's
-    1,600 do."""
+    budgets only. Ours (docs/DESIGN.md §3, "The ETT ratio read on the paper suite too"): a
+    validation point is 40 episodes (binomial std ~0.08 at SR 0.5), and pure-rl's curve peaks
+    early and falls, so its first crossing measures that peak; the paper suite's 400
+    episodes after the whole budget measure the policy each budget buys."""
     claim = "ETT ratio on the paper suite: budget at which pure-rl's mSR reaches cenav's / cenav's budget (go2)"
     paper = f"{_PAPER_ETT_RATIO:.1f}x (ETT 52 h / 6 h)"
-    ours = [r for _, r in select(records, "cenav", "go2") if r.config.minutes]
-    pure = [r for _, r in select(records, "pure-rl", "go2") + select(long_runs or [], "pure-rl", "go2")
-            if r.config.minutes]
+    mine = select(records, "cenav", "go2")
+    check_comparable(mine, "claims, cenav on go2")
+    both = select(records, "pure-rl", "go2") + select(long_runs or [], "pure-rl", "go2")
+    _check_each_budget(both, "claims, pure-rl on go2")
+    ours = [r for _, r in mine if r.config.minutes]
+    pure = [r for _, r in both if r.config.minutes]
     if not ours or not pure:
         return Claim(claim, f"needs cenav and pure-rl runs with minutes budgets (have {len(ours)} and "
                             f"{len(pure)})", paper, NOT_MEASURED)
-    suites = {r.suite.checksum for r in ours + pure}
-    if len(suites) > 1:
-        raise ConfigError(f"claims, the ETT ratio on the paper suite: cenav's and pure-rl's records differ in suite "
-                          f"checksum ({', '.join(sorted(c[:12] for c in suites))}); compare runs of one suite")
-    budget = max(r.config.minutes or 0.0 for r in ours)  # Table 1's cells share one budget (check_comparable)
+    if mixed := _mixed_conditions([*ours, *pure], curves=False):
+        return Claim(claim, f"the runs differ in {mixed}; compare runs of one kind", paper, NOT_MEASURED)
+    budget = ours[0].config.minutes or 0.0  # one budget: check_comparable above
     target = sum(r.msr for r in ours) / len(ours)
     groups: dict[float, list[float]] = {}
     for r in pure:

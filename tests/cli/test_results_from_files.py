@@ -82,7 +82,7 @@ def test_claims_read_the_longer_pure_rl_runs_from_ett_or_from_the_option(folder:
     out = CliRunner().invoke(_app, ["results", "--from", str(folder), "--claims"])
     assert out.exit_code == 0, out.output
     lines = out.output.splitlines()
-    assert "(go2; pure-rl: the 1 run(s) with 90 min)" in lines[1]
+    assert "(go2; pure-rl: the 1 run(s) of 90 min given for it)" in lines[1]
     assert "measured 1.00x (target val SR 0.400, reached after 1800 s" in lines[1]  # the long run's curve
     assert "pure-rl 0.200 after 30 min (n=1), 0.450 after 90 min (n=1)" in lines[2]  # both budgets, 0.45 >= 0.4
     assert lines[2].startswith("[holds] ETT ratio on the paper suite: ") and "1.00x < ratio <= 3.00x" in lines[2]
@@ -90,6 +90,10 @@ def test_claims_read_the_longer_pure_rl_runs_from_ett_or_from_the_option(folder:
     (folder / "ett").rename(moved)
     out = CliRunner().invoke(_app, ["results", "--from", str(folder), "--claims", "--ett-from", str(moved)])
     assert out.exit_code == 0 and out.output.splitlines()[2] == lines[2], out.output
+    (moved / "SEPARATE.md").unlink()
+    moved.rename(folder / "ett")  # unmarked: --from would read it as Table 1 cells too
+    out = CliRunner().invoke(_app, ["results", "--from", str(folder), "--claims"])
+    assert out.exit_code != 0 and "but no SEPARATE.md" in str(out.exception), out.output
 
 
 def _run_main(argv: list[str], capsys: pytest.CaptureFixture[str]) -> tuple[int, str]:
@@ -119,7 +123,8 @@ def test_a_malformed_file_is_one_error_line_naming_file_and_field(
 @pytest.mark.parametrize("argv", [["--from", "{f}"], ["--from", "{f}", "--table", "appendix"],
                                   ["--from", "{f}", "--table", "main", "--format", "tex"], ["--claims"],
                                   ["--from", "{f}", "--table", "main", "--ett-from", "{f}"],
-                                  ["--from", "{f}", "--claims", "--ett-from", "{f}/nowhere"]])
+                                  ["--from", "{f}", "--claims", "--ett-from", "{f}/nowhere"],
+                                  ["--from", "{f}", "--claims", "--ett-from", "{f}"]])  # the same runs twice
 def test_bad_options_are_one_error_line(folder: Path, capsys: pytest.CaptureFixture[str], argv: list[str]) -> None:
     code, err = _run_main(["results", *(a.format(f=folder) for a in argv)], capsys)
     assert code == 2 and len(err.strip().splitlines()) == 1 and err.startswith("error: "), err

@@ -131,3 +131,14 @@ def test_the_readme_table_of_a_separate_measurement_is_its_results_command_outpu
     assert section == table_output(ROOT / "results" / folder, table), (
         f"README.md's {name} table differs from `cenav-cli results --from results/{folder}/ --table {table} "
         "--format md`; paste the command's output again")
+
+
+def test_the_readme_claims_are_the_claims_command_output() -> None:
+    """`<!-- results:claims -->` is a code block of `cenav-cli results --from results/ --claims`."""
+    section = readme_section((ROOT / "README.md").read_text(), "claims")
+    assert section is not None, ("README.md has no <!-- results:claims --> section; paste the output of "
+                                 "`cenav-cli results --from results/ --claims` there, in a code block")
+    out = CliRunner().invoke(_app, ["results", "--from", str(ROOT / "results"), "--claims"])
+    assert out.exit_code == 0, out.output
+    assert section == f"```\n{out.output}```\n", ("README.md's claims block differs from `cenav-cli results --from "
+                                                  "results/ --claims`; paste the command's output again")

@@ -56,8 +56,27 @@ def test_the_ett_ratio_takes_pure_rl_from_the_longer_runs_when_given(make: Make)
     short = _flat(make, "pure-rl", 0.3, curve=((600.0, 10, 0.45), (1800.0, 30, 0.3)), ett_s=1800.0)  # 600 s
     long = _flat(make, "pure-rl", 0.5, curve=((1800.0, 30, 0.2), (4500.0, 75, 0.4)), ett_s=5400.0, minutes=90.0)
     c = check_claims([(Path("c"), cenav), (Path("s"), short)], [(Path("l"), long)])[1]
-    assert c.claim.endswith("(go2; pure-rl: the 1 run(s) with 90 min)")
+    assert c.claim.endswith("(go2; pure-rl: the 1 run(s) of 90 min given for it)")
     assert c.verdict == HOLDS and c.measured.startswith("2.50x")  # 4500 s / 1800 s: the short run is not used
+
+
+def test_the_ett_ratio_is_not_measured_across_validation_suites_or_precisions(make: Make) -> None:
+    import dataclasses
+
+    from cenav.results.record import MachineInfo
+
+    cenav = _flat(make, "cenav", 0.6, curve=((600.0, 10, 0.3), (1800.0, 30, 0.4)))
+    pure = _flat(make, "pure-rl", 0.3, curve=((600.0, 10, 0.1), (1800.0, 30, 0.3)))
+    on_smoke = dataclasses.replace(pure, spec={**pure.spec, "adapt": {"validation_suite": "smoke"}})
+    assert _claims([cenav, pure])[1].verdict == HOLDS  # specs without the field: both on "quick"
+    c = _claims([cenav, on_smoke])[1]
+    assert c.verdict == NOT_MEASURED and c.measured == "the runs differ in validation suite; compare runs of one kind"
+    assert _claims([cenav, on_smoke])[2].verdict == HOLDS  # the paper-suite reading does not use the curves
+    fp32 = dataclasses.replace(pure, machine=MachineInfo(2, "2.13.0", "cpu", 1, "AMD EPYC", False))
+    bf16 = dataclasses.replace(cenav, machine=MachineInfo(2, "2.13.0", "cpu", 1, "Xeon", True))
+    for c in _claims([bf16, fp32])[1:3]:
+        assert c.verdict == NOT_MEASURED and "precision (fp32 and bf16 machines)" in c.measured, c
+    assert _claims([cenav, fp32])[2].verdict == HOLDS  # a machine that did not record it counts as either
 
 
 def test_the_ett_ratio_on_the_paper_suite_brackets_it_between_measured_budgets(make: Make) -> None:

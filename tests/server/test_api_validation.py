@@ -274,6 +274,15 @@ def test_an_adapt_job_holds_as_many_ray_cpus_as_its_threads(client: TestClient) 
     assert resp.status_code == 422 and "threads" in resp.text
 
 
+def test_an_adapt_without_validation_is_null_or_empty_and_the_default_is_quick_every_50(client: TestClient) -> None:
+    assert {k: _posted(client, {"robot": "go2", "variant": "pure-rl", "iterations": 1})["spec"][k]
+            for k in ("validation_suite", "validation_every")} == {"validation_suite": "quick", "validation_every": 50}
+    for none in (None, ""):
+        spec = _posted(client, {"robot": "go2", "variant": "pure-rl", "iterations": 1, "validation_suite": none,
+                                "validation_every": 0})["spec"]
+        assert spec["validation_suite"] is None and spec["validation_every"] == 0
+
+
 def test_a_large_refused_input_is_summarised_not_echoed(client: TestClient) -> None:
     boxes = [[1.0, 1.0, 0.2, 0.2, 0.0]] * 20_000  # over the world's box limit
     spec = {"robot": "go2", "world": {"extent": [10.0, 10.0], "boxes": boxes},

@@ -56,21 +56,24 @@ def test_an_iterations_metrics_are_in_the_database_with_the_progress_they_led_to
                                              "time/update_s": 11.0}
 
 
-def test_a_progress_message_held_back_by_the_period_is_written_at_the_next_cancel_check(tmp_path: Path) -> None:
+def test_a_progress_message_held_back_by_the_period_is_written_at_the_next_cancel_check(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     """Two progress calls inside one period: the second waits, and the worker's next
     should_stop after the period writes it (not the next iteration's progress call)."""
+    import workers.reporter
+
     url = f"sqlite:///{tmp_path / 'jobs.db'}"
     upgrade_schema(url)
     store = Store(url)
     (job,) = store.create_jobs([JobDraft(kind="adapt", spec={})])
     store.mark_running(job.id, None)
     reporter = ServiceReporter(job.id, store, None, tmp_path)
-    reporter.progress(0.0, "building the environments")
+    reporter.progress(0.0, "building the environments")  # the first one is written at once
+    monkeypatch.setattr(workers.reporter, "_PROGRESS_PERIOD_S", 1e6)  # from now on the period never ends: held
     reporter.progress(0.0025, "iteration 1")
+    reporter.should_stop()
     assert store.get_job(job.id).message == "building the environments"  # type: ignore[union-attr]
-    reporter.should_stop()  # inside the period: still held
-    assert store.get_job(job.id).message == "building the environments"  # type: ignore[union-attr]
-    time.sleep(0.3)  # past the reporter's 0.25 s period
+    monkeypatch.setattr(workers.reporter, "_PROGRESS_PERIOD_S", 0.0)  # the period is over
     assert not reporter.should_stop()
     assert store.get_job(job.id).message == "iteration 1"  # type: ignore[union-attr]
 

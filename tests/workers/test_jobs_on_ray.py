@@ -112,12 +112,15 @@ def test_a_cancel_inside_an_iteration_abandons_it_and_a_retry_continues_from_the
     live.post(f"/api/jobs/{first}/cancel")  # iteration 2 (128 envs x 24 steps, about 2 s) or a later one has begun
     done = _wait_state(live, first, {"cancelled", "failed", "succeeded"}, 60)
     assert done["state"] == "cancelled", done
-    # which iteration the cancel lands in depends on the machine's load; the checkpoint is the one before it
-    said = re.search(r"adapt cancelled during iteration (\d+), which was abandoned; the checkpoint holds "
-                     r"iteration (\d+)\)", done["message"])
-    assert said is not None, done["message"]
-    during, held = int(said[1]), int(said[2])
-    assert 2 <= during <= spec["iterations"] and held == during - 1, done["message"]
+    # which iteration the cancel lands in depends on the machine's load: inside one (abandoned, the
+    # checkpoint holds the one before), or, rarely, between two (the checkpoint holds the one done)
+    inside = re.search(r"adapt cancelled during iteration (\d+), which was abandoned; the checkpoint holds "
+                       r"iteration (\d+)\)", done["message"])
+    between = re.search(r"adapt cancelled at iteration (\d+)\)", done["message"])
+    assert (inside is None) != (between is None), done["message"]
+    held = int(inside[2]) if inside is not None else int(between[1])  # type: ignore[index]
+    assert inside is None or int(inside[1]) == held + 1, done["message"]
+    assert 1 <= held < spec["iterations"], done["message"]
     jobs_dir = Path(live.app.state.settings.jobs_dir)  # type: ignore[attr-defined]
     assert resume_point(jobs_dir / first / "out" / "checkpoints" / "last.pt").iteration == held
 
@@ -125,7 +128,7 @@ def test_a_cancel_inside_an_iteration_abandons_it_and_a_retry_continues_from_the
     done = _wait_state(live, retry, {"cancelled", "failed", "succeeded"}, 240)
     assert done["state"] == "succeeded", done
     steps = sorted(p["step"] for p in live.get(f"/api/jobs/{retry}/metrics").json()["metrics"]["loss/ppo"])
-    assert steps == list(range(during, spec["iterations"] + 1)), steps  # the iterations after the checkpoint, once each
+    assert steps == list(range(held + 1, spec["iterations"] + 1)), steps  # the iterations after the checkpoint, once each
     assert any(f"continues adapt job {first}" in ln for ln in live.get(f"/api/jobs/{retry}/logs").json()["lines"])
 
     fresh = live.post(f"/api/jobs/{first}/retry", params={"fresh": "true"}).json()["id"]

@@ -164,14 +164,13 @@ export function validateSpec(kind, raw, ctx = {}) {
       else spec.threads = t;
     }
     // the validation curve: a suite or none ("" in the form, null in the spec), and its period;
-    // absent from `raw`: the API's default suite
+    // a field absent from `raw` is left to the API's default
     if (raw.validation_suite !== undefined) {
       const vs = String(raw.validation_suite).trim();
       if (vs && !vocab.suites.includes(vs)) errors.validation_suite = `validation_suite must be one of ${vocab.suites.join(", ")} or none`;
       else spec.validation_suite = vs || null;
     }
-    if (blank(raw.validation_every)) spec.validation_every = 50;
-    else {
+    if (!blank(raw.validation_every)) { // blank or absent: the API's default period
       const e = parseInt10(raw.validation_every);
       if (!Number.isInteger(e) || e < 0 || e > 1e6) errors.validation_every = "validation_every must be an integer in 0..1000000";
       else spec.validation_every = e;
