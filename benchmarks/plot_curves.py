@@ -8,7 +8,7 @@ Usage:
 A results file (`cenav-cli results export`) holds the run's `curve`; a run folder holds
 checkpoints/last.pt, whose `history` lists the same periodic validations ({"iteration",
 "time_s", "sr", "spl"}; time_s is training wall-clock, validation excluded). Runs of one
-method share a colour; each seed is one line.
+method and budget share a colour; each seed is one line.
 """
 
 from __future__ import annotations
@@ -25,12 +25,13 @@ from cenav.results.record import ResultRecord
 
 
 def _curve(path: Path) -> tuple[str, str, list[tuple[float, float]]]:
-    """(method, label, [(training wall-clock [s], validation SR)]) of a results file or an
-    adapt run folder."""
+    """(group, label, [(training wall-clock [s], validation SR)]) of a results file or an
+    adapt run folder; a group is a method and its budget (one colour each)."""
     if path.suffix == ".json":
         record = ResultRecord.load(path)
         points = [(p.time_s, p.sr) for p in record.curve]
-        return record.method, f"{record.method} seed {record.config.seed}", points
+        budget = f", {record.config.minutes:g} min" if record.config.minutes else ""
+        return f"{record.method}{budget}", f"{record.method} seed {record.config.seed}{budget}", points
     from cenav.rl.checkpoint import load_checkpoint, resolve_checkpoint
 
     payload = load_checkpoint(resolve_checkpoint(path))
@@ -47,8 +48,8 @@ def main() -> None:
     fig, ax = plt.subplots(figsize=(6.4, 4.0), dpi=120)
     colours: dict[str, str] = {}
     for run in args.runs:
-        method, label, points = _curve(run)
-        colour = colours.setdefault(method, f"C{len(colours)}")
+        group, label, points = _curve(run)
+        colour = colours.setdefault(group, f"C{len(colours)}")
         minutes = [t / 60 for t, _ in points]  # measured validations only
         ax.plot(minutes, [sr for _, sr in points], marker="o", ms=3, color=colour, alpha=0.8, label=label)
     if args.dwa is not None:
