@@ -109,6 +109,7 @@ def test_a_cancel_inside_an_iteration_abandons_it_and_a_retry_continues_from_the
         assert job["state"] in ("queued", "running"), job
         time.sleep(0.1)
         job = live.get(f"/api/jobs/{first}").json()
+    assert re.match(r"iteration \d+ ", job["message"]), f"no iteration done within 180 s: {job}"
     live.post(f"/api/jobs/{first}/cancel")  # iteration 2 (128 envs x 24 steps, about 2 s) or a later one has begun
     done = _wait_state(live, first, {"cancelled", "failed", "succeeded"}, 60)
     assert done["state"] == "cancelled", done
