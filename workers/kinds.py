@@ -256,9 +256,9 @@ def run_adapt(job: Job, store: Store, reporter: Reporter, out_dir: Path) -> JobO
     cfg = AdaptConfig(robot=_robot_arg(store, job, spec["robot"], out_dir), variant=spec["variant"],
                       expert=_expert_path(store, job), minutes=float(spec["minutes"] or 0.0),
                       iterations=int(spec["iterations"] or 0), seed=spec["seed"], num_envs=spec["num_envs"],
-                      # specs stored before these fields existed: AdaptConfig's defaults (quick, every 50)
-                      validation_suite=spec.get("validation_suite", "quick") or "",
-                      validation_every=int(spec.get("validation_every", 50)))
+                      # specs stored before these fields existed: AdaptConfig's defaults
+                      validation_suite=spec.get("validation_suite", AdaptConfig.validation_suite) or "",
+                      validation_every=int(spec.get("validation_every", AdaptConfig.validation_every)))
     res = adapt(cfg, out_dir, reporter)
     ckpt = str(Path(res.checkpoint).resolve())
     ett_s = float(res.ett_s)
