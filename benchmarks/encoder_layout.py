@@ -12,7 +12,7 @@ and the medians are reported. Run it on an idle machine:
 
 `--bf16` runs every evaluation under bf16 autocast (the training precision on a CPU with
 native bf16) and adds, for the whole encoder, every layer as an unfolded (im2col) GEMM
-(`CircularConv1d.unfolded`, which the encoder uses for its one-channel layer only). Run
+(`CircularConv1d.unfolded`, which the encoder used for its one-channel layer until 2026-12-21). Run
 from a checkout before 700c635 (`PYTHONPATH=<worktree of 4ae129a>`), the whole encoder's
 channels-first case on a CPU with AMX is the circulant GEMM that commit removed.
 """

@@ -6,9 +6,9 @@ Two exact evaluations of the same map (docs/DESIGN.md §5, "Training throughput"
 - channels-last: the same convolution on (N, L, C), the layout in which oneDNN's
   small-channel kernels run faster forward + backward (~2× on an AVX2 CPU; on an AMX CPU
   in bf16 also faster than the banded circulant GEMM this module used there until
-  2026-12-21): a single input channel as one GEMM of the unfolded windows (`unfolded`),
-  y[n, j] = Σ_k x[n, s j + k] w[:, 0, k] + b, more channels as `conv2d` on the
-  (N, C, 1, L) channels-last view.
+  2026-12-21): `conv2d` on the (N, C, 1, L) channels-last view, for every layer (the
+  one-input-channel layer took one GEMM of the unfolded windows until 2026-12-21,
+  `unfolded`, kept for `benchmarks/encoder_layout.py`).
 """
 
 from __future__ import annotations
@@ -17,7 +17,7 @@ import torch
 from torch import Tensor, nn
 from torch.nn import functional as F
 
-__all__ = ["CircularConv1d", "circular_pad"]
+__all__ = ["CircularConv1d", "circular_pad", "silu_circular_pad"]
 
 
 class _CircularPad(torch.autograd.Function):
@@ -39,6 +39,53 @@ class _CircularPad(torch.autograd.Function):
         gx.narrow(d, 0, p).add_(g.narrow(d, length + p, p))
         gx.narrow(d, length - p, p).add_(g.narrow(d, 0, p))
         return gx, None, None
+
+
+def _silu_into_padded(y: Tensor, pad: int) -> Tensor:
+    """out (N, L + 2 pad, C): out[:, pad : pad + L] = silu(y), then the wrap copied from it."""
+    n, length, c = y.shape
+    out = y.new_empty(n, length + 2 * pad, c)
+    torch.ops.aten.silu.out(y, out=out.narrow(1, pad, length))
+    out.narrow(1, 0, pad).copy_(out.narrow(1, length, pad))
+    out.narrow(1, length + pad, pad).copy_(out.narrow(1, pad, pad))
+    return out
+
+
+class _SiluCircularPad(torch.autograd.Function):
+    """silu then circular_pad along axis 1 of (N, L, C), written once: silu's output goes
+    straight into the padded buffer's centre and the wrap is copied from it (the separate
+    ops write silu's output, then copy all of it into the `cat`). Backward: the gradient's
+    wrap is folded back as in `_CircularPad`, then silu's backward. Values and gradients
+    are ``circular_pad(F.silu(y), pad, 1)``'s: bit for bit at the encoder's bf16 shapes,
+    else up to the last bit of the vectorised silu (its scalar tail depends on alignment)."""
+
+    @staticmethod
+    def forward(ctx, y: Tensor, pad: int) -> Tensor:  # type: ignore[override]
+        ctx.save_for_backward(y)
+        ctx.pad = pad
+        return _silu_into_padded(y, pad)
+
+    @staticmethod
+    def backward(ctx, g: Tensor) -> tuple[Tensor, None]:  # type: ignore[override]
+        (y,) = ctx.saved_tensors
+        p, length = ctx.pad, y.shape[1]
+        gc = g.narrow(1, p, length).clone()
+        gc.narrow(1, 0, p).add_(g.narrow(1, length + p, p))
+        gc.narrow(1, length - p, p).add_(g.narrow(1, 0, p))
+        return torch.ops.aten.silu_backward(gc, y), None
+
+
+def silu_circular_pad(y: Tensor, pad: int) -> Tensor:
+    """(N, L, C) -> (N, L + 2 pad, C): ``circular_pad(F.silu(y), pad, dim=1)`` in one write
+    of the padded activation (`_SiluCircularPad`; ~1.5 ms of ~11 ms saved per layer of a
+    6,144-sample bf16 minibatch's forward + backward, 2 threads)."""
+    if pad == 0:
+        return F.silu(y)
+    if torch.jit.is_tracing():  # a traced graph records the composite ops
+        return circular_pad(F.silu(y), pad, 1)
+    if y.requires_grad and torch.is_grad_enabled():
+        return _SiluCircularPad.apply(y, pad)
+    return _silu_into_padded(y, pad)
 
 
 def circular_pad(x: Tensor, pad: int, dim: int = -1) -> Tensor:
@@ -83,9 +130,10 @@ class CircularConv1d(nn.Conv1d):
         """(N, L, C_in) -> (N, L_out, C_out), both contiguous: the convolution as one GEMM of
         the unfolded windows (im2col), y[n, j, o] = Σ_{c,k} x_pad[n, s j + k, c] w[o, c, k] + b[o],
         i.e. cols (N L_out, C_in K) @ w.view(C_out, C_in K)ᵀ: a direct convolution's
-        multiply-adds in one matrix product. `channels_last` takes it for C_in = 1 only: for
-        the encoder's 16- and 32-channel layers, forward + backward of the whole encoder ran
-        2.2–2.3× slower this way than with `conv2d` (AMX, bf16, 1 thread; docs/DESIGN.md §5)."""
+        multiply-adds in one matrix product. Slower than `channels_last` on the AMX CPU in
+        bf16: 2.2–2.3× for the whole encoder's forward + backward, and 15.8 against 7.8 ms
+        for the one-channel first layer on a 6,144-sample minibatch (2 threads;
+        docs/DESIGN.md §5)."""
         xp = circular_pad(x, self.wrap, dim=1)  # (N, L + 2p, C_in)
         n, k = xp.shape[0], self.kernel_size[0]
         cols = xp.unfold(1, k, self.stride[0])  # (N, L_out, C_in, K): cols[n, j, c, k] = x_pad[n, s j + k, c]
@@ -95,16 +143,21 @@ class CircularConv1d(nn.Conv1d):
 
     def channels_last(self, x: Tensor) -> Tensor:
         """(N, L, C_in) -> (N, L_out, C_out), both contiguous: the convolution in the
-        channels-last layout (module docstring). C_in = 1: `unfolded`; else `conv2d` on
-        x_pad viewed as (N, C_in, 1, L + 2p) with channels-last strides."""
-        if self.in_channels == 1:
-            return self.unfolded(x)
-        xp = circular_pad(x, self.wrap, dim=1)  # (N, L + 2p, C_in)
+        channels-last layout (module docstring): `conv2d` on x_pad viewed as
+        (N, C_in, 1, L + 2p) with channels-last strides."""
+        return self.channels_last_padded(circular_pad(x, self.wrap, dim=1))
+
+    def channels_last_padded(self, xp: Tensor) -> Tensor:
+        """`channels_last` of an input already padded by the wrap: xp (N, L + 2p, C_in) ->
+        (N, L_out, C_out) (the encoder pads each layer's input as it writes it,
+        `silu_circular_pad`)."""
         s = self.stride[0]
         x4 = xp.permute(0, 2, 1).unsqueeze(2)  # (N, C_in, 1, L + 2p), channels-last strides (a view)
         w4 = self.weight.unsqueeze(2).contiguous(memory_format=torch.channels_last)  # (C_out, C_in, 1, K)
         y4 = F.conv2d(x4, w4, self.bias, (1, s))  # (N, C_out, 1, L_out), channels-last
-        return y4.squeeze(2).permute(0, 2, 1).contiguous()  # a view when oneDNN kept the layout
+        # a view when oneDNN kept the layout; for C_in = 1 it gives (N, C_out, 1, L_out)
+        # contiguous and this is a copy, still faster than the unfolded GEMM
+        return y4.squeeze(2).permute(0, 2, 1).contiguous()
 
     def forward(self, x: Tensor) -> Tensor:
         """Convolve x (N, C_in, L) -> (N, C_out, L_out) (`direct`)."""

@@ -7,9 +7,10 @@ from dataclasses import dataclass
 
 import torch
 from torch import Tensor, nn
+from torch.nn import functional as F
 
 from cenav.embodiments.ideal import DWA_LIMITS
-from cenav.models.circular_conv import CircularConv1d
+from cenav.models.circular_conv import CircularConv1d, circular_pad, silu_circular_pad
 from cenav.sim.observation import NUM_RAYS, SCAN_RANGE, STATE_DIM
 
 __all__ = ["EncoderParams", "StateEncoder", "normalise_state"]
@@ -100,11 +101,32 @@ class StateEncoder(nn.Module):
         """
         dtype = self.cnn[0].weight.dtype  # the first layer that reads the inputs
         x = scan.to(dtype) / SCAN_RANGE  # (E, 144)
-        if channels_last:
-            h = x.unsqueeze(2)  # (E, 144, 1), channels-last
-            for conv, act in zip(self.cnn[0::2], self.cnn[1::2], strict=True):
-                h = act(conv.channels_last(h))  # (E, L_out, C_out)
-            feat = h.transpose(1, 2).flatten(1)  # (E, C L), the order of cnn's output
-        else:
+        s = normalise_state(state.to(dtype))  # (E, 7)
+        if not channels_last:
             feat = self.cnn(x.unsqueeze(1)).flatten(1)  # (E, C L): channels-first (E, C, L) flattened
-        return self.mlp(torch.cat([feat, normalise_state(state.to(dtype))], dim=1))
+            return self.mlp(torch.cat([feat, s], dim=1))
+        convs = list(self.cnn[0::2])
+        h = circular_pad(x.unsqueeze(2), convs[0].wrap, dim=1)  # (E, 144 + 2p, 1), channels-last
+        for i, conv in enumerate(convs):
+            y = conv.channels_last_padded(h)  # (E, L_out, C_out)
+            # SiLU (cnn's activation), written straight into the next layer's padded input
+            h = silu_circular_pad(y, convs[i + 1].wrap) if i + 1 < len(convs) else F.silu(y)
+        return self._mlp_channels_last(h, s)
+
+    def _mlp_channels_last(self, h: Tensor, s: Tensor) -> Tensor:
+        """mlp(feat ⊕ s) for the CNN's channels-last output h (E, L, C), without building
+        feat = h's (C, L)-ordered flatten or the concatenation:
+
+            W₀ [feat; s] + b₀ = W_h · vec_LC(h) + W_s s + b₀,
+
+        with W_h the scan columns of W₀ reordered from (C, L) to (L, C) (a view-and-copy of
+        the (hidden, C L) weight per call). The same map up to float rounding; on a
+        6,144-sample bf16 minibatch (2 threads) forward + backward ~15 % faster than the
+        transpose and the concatenation of 583-wide rows (docs/DESIGN.md §5)."""
+        e, length, channels = h.shape
+        first, n_scan = self.mlp[0], channels * length
+        w_h = first.weight[:, :n_scan].view(-1, channels, length).transpose(1, 2).reshape(-1, n_scan)
+        z = torch.addmm(first.bias, h.reshape(e, n_scan), w_h.t()) + F.linear(s, first.weight[:, n_scan:])
+        for layer in self.mlp[1:]:
+            z = layer(z)
+        return z

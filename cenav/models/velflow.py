@@ -83,7 +83,13 @@ class AffineCoupling(nn.Module):
         g(x, c) = W_o silu(W_1 silu(W_i (m*x) + c) + b_1) + b_o; functional calls (no
         module dispatch) keep a batch-1 sample cheap (`cenav-cli bench expert`).
         """
-        hid = F.silu(F.linear(x * self.mask, self.inp.weight) + ctx)
+        xm = x * self.mask
+        if ctx.shape[:-1] == x.shape[:-1]:  # one context row per x row: W_i (m*x) + c in one GEMM
+            pre = torch.addmm(ctx.reshape(-1, ctx.shape[-1]), xm.reshape(-1, xm.shape[-1]), self.inp.weight.t())
+            pre = pre.view(*x.shape[:-1], -1)
+        else:  # c broadcast over the samples of an env
+            pre = F.linear(xm, self.inp.weight) + ctx
+        hid = F.silu(pre)
         hid = F.silu(F.linear(hid, self.hidden.weight, self.hidden.bias))
         # the affine update and log-det stay in float32 under bf16 autocast
         out = F.linear(hid, self.out.weight, self.out.bias).to(x.dtype) * self.free2

@@ -137,10 +137,14 @@ class ActorCritic(nn.Module):
         return torch.cat([emb, (v_ref / self.ref_scale).to(emb.dtype)], dim=-1)
 
     def distribution_from(self, guided: Tensor) -> Beta:
-        """Beta over v_norm (E, 3) from the guided state; computed in float32."""
+        """Beta over v_norm (E, 3) from the guided state; computed in float32.
+
+        Without torch.distributions' argument checks: softplus + beta_offset (>= 1) is a
+        valid concentration by construction, and callers clamp v_norm into (0, 1)
+        (`ACTION_EPS`); the checks cost ~0.5 ms of ~2 ms per 6,144-sample minibatch."""
         out = self.actor(guided).float()
         conc = nn.functional.softplus(out) + self.params.beta_offset
-        return Beta(conc[:, :3], conc[:, 3:])
+        return Beta(conc[:, :3], conc[:, 3:], validate_args=False)
 
     def value_from(self, guided: Tensor) -> Tensor:
         """V(s_guided) (E,) float32."""

@@ -6,7 +6,7 @@ import pytest
 import torch
 from torch import nn
 
-from cenav.models.circular_conv import CircularConv1d, circular_pad
+from cenav.models.circular_conv import CircularConv1d, circular_pad, silu_circular_pad
 from cenav.models.encoder import StateEncoder, normalise_state
 from cenav.sim.observation import SCAN_RANGE
 
@@ -27,6 +27,32 @@ def test_circular_pad_backward_folds_the_wrap_back(dim: int) -> None:
     ours = torch.autograd.grad(circular_pad(x, 2, dim=dim), x, g)[0]
     wrap = torch.cat([x.narrow(dim, x.shape[dim] - 2, 2), x, x.narrow(dim, 0, 2)], dim=dim)
     torch.testing.assert_close(ours, torch.autograd.grad(wrap, x, g)[0])
+
+
+def test_silu_circular_pad_equals_silu_then_circular_pad() -> None:
+    """The fused activation-and-wrap is the composite (gradcheck, fp64), with and without
+    autograd."""
+    torch.manual_seed(3)
+    y = torch.randn(3, 9, 4, dtype=torch.float64, requires_grad=True)
+    ref = circular_pad(nn.functional.silu(y), 2, dim=1)
+    torch.testing.assert_close(silu_circular_pad(y, 2), ref, rtol=1e-15, atol=1e-15)
+    with torch.no_grad():
+        torch.testing.assert_close(silu_circular_pad(y, 2), ref, rtol=1e-15, atol=1e-15)
+    assert torch.autograd.gradcheck(lambda t: silu_circular_pad(t, 2), (y,))
+
+
+@pytest.mark.parametrize("shape", [(64, 72, 16), (64, 36, 32)])
+def test_silu_circular_pad_is_bit_for_bit_at_the_encoders_bf16_shapes(shape: tuple[int, int, int]) -> None:
+    """At the encoder's layer shapes in bf16 (training under autocast) values and gradients
+    equal the composite's exactly. (The vectorised silu may differ in the last bit where the
+    padded buffer's alignment changes which elements take its scalar tail: 1.5e-8 once in
+    an fp32 (3, 9, 4) case.)"""
+    torch.manual_seed(4)
+    y = torch.randn(*shape).bfloat16().requires_grad_()
+    ours, ref = silu_circular_pad(y, 2), circular_pad(nn.functional.silu(y), 2, dim=1)
+    assert torch.equal(ours, ref)
+    g = torch.randn_like(ref)
+    assert torch.equal(torch.autograd.grad(ours, y, g)[0], torch.autograd.grad(ref, y, g)[0])
 
 
 def _pair(c_in: int, c_out: int, length: int) -> tuple[CircularConv1d, nn.Conv1d]:
