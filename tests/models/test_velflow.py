@@ -88,3 +88,18 @@ def test_samples_have_shape_e_n_3_within_limits_and_follow_the_generator() -> No
     torch.testing.assert_close(a, b)
     lim = torch.tensor([1.5, 1.5, 1.57])
     assert (a.abs() <= lim + 1e-6).all()
+
+
+def test_one_context_per_row_and_a_broadcast_context_give_the_same_conditioner() -> None:
+    """W_i (m*x) + c as one addmm (one context row per x row: training's log_prob, a 1-sample
+    draw) equals the GEMM-then-add that broadcasts c over an env's samples (n > 1)."""
+    flow = _perturbed(seed=5)
+    layer, hidden = flow.layers[0], flow.params.hidden
+    x, ctx = torch.randn(6, 2, 3, dtype=torch.float64), torch.randn(6, 1, hidden, dtype=torch.float64)
+    t_b, s_b = layer._shift_log_scale(x, ctx)  # (6, 2, 3): c broadcast over 2 samples
+    t_1, s_1 = layer._shift_log_scale(x[:, :1], ctx)  # (6, 1, 3): one context per row
+    t_2, s_2 = layer._shift_log_scale(x[:, 0], ctx[:, 0])  # (6, 3)
+    for t, s in ((t_1[:, 0], s_1[:, 0]), (t_2, s_2)):
+        torch.testing.assert_close(t, t_b[:, 0], rtol=1e-12, atol=1e-12)
+        torch.testing.assert_close(s, s_b[:, 0], rtol=1e-12, atol=1e-12)
+    assert t_b.abs().max() > 1e-3 and s_b.abs().max() > 1e-3
