@@ -12,9 +12,16 @@ and the medians are reported. Run it on an idle machine:
 
 `--bf16` runs every evaluation under bf16 autocast (the training precision on a CPU with
 native bf16) and adds, for the whole encoder, every layer as an unfolded (im2col) GEMM
-(`CircularConv1d.unfolded`, which the encoder used for its one-channel layer until 2026-12-21). Run
+(`CircularConv1d.unfolded`, which the encoder used for its one-channel layer until 08810cc). Run
 from a checkout before 700c635 (`PYTHONPATH=<worktree of 4ae129a>`), the whole encoder's
 channels-first case on a CPU with AMX is the circulant GEMM that commit removed.
+
+From 08810cc the whole encoder's channels-last case also writes each SiLU into the next
+layer's padded input and reads the features with the MLP's reordered scan columns (no
+flatten, no concatenation; `StateEncoder._mlp_channels_last`), and so does the unfolded
+case; the channels-first case flattens (a view in that layout) and concatenates, as `cnn`
+always did. The whole-encoder row therefore compares the encoder's two code paths, not the
+convolution layout alone; the per-layer rows do that.
 """
 
 from __future__ import annotations
@@ -35,10 +42,13 @@ def _precision(bf16: bool) -> contextlib.AbstractContextManager:
 
 
 def _all_unfolded(enc: StateEncoder, scan: torch.Tensor, state: torch.Tensor) -> torch.Tensor:
-    """The encoder with every convolution as `CircularConv1d.unfolded` (channels-last)."""
+    """The encoder with every convolution as `CircularConv1d.unfolded` (channels-last),
+    read by the channels-last path's MLP where the checkout has it (08810cc on)."""
     h = (scan / SCAN_RANGE).unsqueeze(2)
     for conv, act in zip(enc.cnn[0::2], enc.cnn[1::2], strict=True):
         h = act(conv.unfolded(h))
+    if hasattr(enc, "_mlp_channels_last"):
+        return enc._mlp_channels_last(h, normalise_state(state))
     return enc.mlp(torch.cat([h.transpose(1, 2).flatten(1), normalise_state(state)], dim=1))
 
 

@@ -6,8 +6,8 @@ Two exact evaluations of the same map (docs/DESIGN.md §5, "Training throughput"
 - channels-last: the same convolution on (N, L, C), the layout in which oneDNN's
   small-channel kernels run faster forward + backward (~2× on an AVX2 CPU; on an AMX CPU
   in bf16 also faster than the banded circulant GEMM this module used there until
-  2026-12-21): `conv2d` on the (N, C, 1, L) channels-last view, for every layer (the
-  one-input-channel layer took one GEMM of the unfolded windows until 2026-12-21,
+  700c635): `conv2d` on the (N, C, 1, L) channels-last view, for every layer (the
+  one-input-channel layer took one GEMM of the unfolded windows until 08810cc,
   `unfolded`, kept for `benchmarks/encoder_layout.py`).
 """
 
@@ -131,9 +131,9 @@ class CircularConv1d(nn.Conv1d):
         the unfolded windows (im2col), y[n, j, o] = Σ_{c,k} x_pad[n, s j + k, c] w[o, c, k] + b[o],
         i.e. cols (N L_out, C_in K) @ w.view(C_out, C_in K)ᵀ: a direct convolution's
         multiply-adds in one matrix product. Slower than `channels_last` on the AMX CPU in
-        bf16: 2.2–2.3× for the whole encoder's forward + backward, and 15.8 against 7.8 ms
-        for the one-channel first layer on a 6,144-sample minibatch (2 threads;
-        docs/DESIGN.md §5)."""
+        bf16: 2.2–2.3× for the whole encoder's forward + backward (1 thread), and 15.8
+        against 7.8 ms for the one-channel first layer on a 6,144-sample minibatch
+        (2 threads; docs/DESIGN.md §5)."""
         xp = circular_pad(x, self.wrap, dim=1)  # (N, L + 2p, C_in)
         n, k = xp.shape[0], self.kernel_size[0]
         cols = xp.unfold(1, k, self.stride[0])  # (N, L_out, C_in, K): cols[n, j, c, k] = x_pad[n, s j + k, c]

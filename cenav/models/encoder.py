@@ -64,9 +64,11 @@ class StateEncoder(nn.Module):
     forward(scan (E, 144) [m], state (E, 7)) -> embedding (E, embed_dim).
     The scan is divided by the 4 m range; circular padding makes ray 143 a neighbour of
     ray 0 (the scan covers 360 deg); `CircularConv1d` holds that convolution. The CNN runs
-    channels-last (`CircularConv1d.channels_last`), the faster layout on both CPUs measured
-    (docs/DESIGN.md §5); it gives the features in `cnn`'s channels-first (C, L) order, so
-    checkpoints load unchanged.
+    channels-last (`CircularConv1d.channels_last_padded`, each SiLU written into the next
+    layer's padded input by `silu_circular_pad`), the faster layout on both CPUs measured
+    (docs/DESIGN.md §5). Its features stay in the (L, C) order; the MLP's first layer reads
+    them with its scan columns reordered from `cnn`'s channels-first (C, L) order
+    (`_mlp_channels_last`), so checkpoints load unchanged.
 
     References: paper §3.3.2, "State Encoder".
     """
@@ -97,7 +99,8 @@ class StateEncoder(nn.Module):
         """Embedding (E, embed_dim) of scan (E, 144) [m] and state (E, 7).
 
         channels_last: the CNN's layout (class docstring); False runs `cnn` channels-first
-        (the same features up to float rounding; tests and benchmarks compare the two).
+        and the MLP on the concatenation (the same embedding up to float rounding; tests
+        and benchmarks compare the two).
         """
         dtype = self.cnn[0].weight.dtype  # the first layer that reads the inputs
         x = scan.to(dtype) / SCAN_RANGE  # (E, 144)
@@ -114,7 +117,8 @@ class StateEncoder(nn.Module):
         return self._mlp_channels_last(h, s)
 
     def _mlp_channels_last(self, h: Tensor, s: Tensor) -> Tensor:
-        """mlp(feat ⊕ s) for the CNN's channels-last output h (E, L, C), without building
+        """mlp(feat ⊕ s) (E, embed_dim) for the CNN's channels-last output h (E, L, C) and
+        the normalised state s (E, 7), without building
         feat = h's (C, L)-ordered flatten or the concatenation:
 
             W₀ [feat; s] + b₀ = W_h · vec_LC(h) + W_s s + b₀,

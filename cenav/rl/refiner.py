@@ -19,6 +19,7 @@ from torch.distributions import Beta
 
 from cenav.embodiments.ideal import DWA_LIMITS
 from cenav.embodiments.plant import VelocityLimits
+from cenav.errors import ConfigError
 from cenav.models.encoder import EncoderParams, StateEncoder
 
 __all__ = [
@@ -49,6 +50,10 @@ class RefinerParams:
     critic_hidden: tuple[int, ...] = (256, 128)
     use_reference: bool = True
     beta_offset: float = 1.0
+
+    def __post_init__(self) -> None:
+        if not self.beta_offset >= 1.0:  # also refuses NaN
+            raise ConfigError(f"beta_offset must be >= 1 (a unimodal Beta), got {self.beta_offset}")
 
 
 def refiner_params_from_dict(values: dict) -> RefinerParams:
@@ -139,11 +144,15 @@ class ActorCritic(nn.Module):
     def distribution_from(self, guided: Tensor) -> Beta:
         """Beta over v_norm (E, 3) from the guided state; computed in float32.
 
-        Without torch.distributions' argument checks: softplus + beta_offset (>= 1) is a
-        valid concentration by construction, and callers clamp v_norm into (0, 1)
-        (`ACTION_EPS`); the checks cost ~0.5 ms of ~2 ms per 6,144-sample minibatch."""
+        Without torch.distributions' argument checks: softplus + beta_offset (>= 1,
+        `RefinerParams`) is a valid concentration whenever it is finite, and callers clamp
+        v_norm into (0, 1) (`ACTION_EPS`); the checks cost ~0.5 ms of ~2 ms per 6,144-sample
+        minibatch. One `isfinite` stays: a diverged actor (NaN or inf) raises
+        FloatingPointError here, as the checks did, instead of sampling NaN commands."""
         out = self.actor(guided).float()
         conc = nn.functional.softplus(out) + self.params.beta_offset
+        if not bool(torch.isfinite(conc).all()):
+            raise FloatingPointError("the refiner's Beta concentrations are not finite: the policy diverged")
         return Beta(conc[:, :3], conc[:, 3:], validate_args=False)
 
     def value_from(self, guided: Tensor) -> Tensor:

@@ -46,13 +46,20 @@ def test_silu_circular_pad_is_bit_for_bit_at_the_encoders_bf16_shapes(shape: tup
     """At the encoder's layer shapes in bf16 (training under autocast) values and gradients
     equal the composite's exactly. (The vectorised silu may differ in the last bit where the
     padded buffer's alignment changes which elements take its scalar tail: 1.5e-8 once in
-    an fp32 (3, 9, 4) case.)"""
+    an fp32 (3, 9, 4) case; one thread here, so that no thread's share of the work starts
+    mid-row and the 1,152-element rows fill whole vectors on AVX2 and AVX-512 alike: a
+    failure means such a last-bit difference, not a wrong activation.)"""
     torch.manual_seed(4)
-    y = torch.randn(*shape).bfloat16().requires_grad_()
-    ours, ref = silu_circular_pad(y, 2), circular_pad(nn.functional.silu(y), 2, dim=1)
-    assert torch.equal(ours, ref)
-    g = torch.randn_like(ref)
-    assert torch.equal(torch.autograd.grad(ours, y, g)[0], torch.autograd.grad(ref, y, g)[0])
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        y = torch.randn(*shape).bfloat16().requires_grad_()
+        ours, ref = silu_circular_pad(y, 2), circular_pad(nn.functional.silu(y), 2, dim=1)
+        assert torch.equal(ours, ref)
+        g = torch.randn_like(ref)
+        assert torch.equal(torch.autograd.grad(ours, y, g)[0], torch.autograd.grad(ref, y, g)[0])
+    finally:
+        torch.set_num_threads(threads)
 
 
 def _pair(c_in: int, c_out: int, length: int) -> tuple[CircularConv1d, nn.Conv1d]:
@@ -100,9 +107,11 @@ def test_encoder_cnn_is_equivariant_to_a_rotation_by_its_total_stride() -> None:
 
 
 @pytest.mark.parametrize("batch", [1, 300])
-def test_encoder_features_are_the_channels_first_cnn_flattened(batch: int) -> None:
-    """The encoder's channels-last CNN gives cnn's (C, L)-ordered features, so checkpoints
-    trained through `cnn` keep their meaning (values and gradients)."""
+def test_encoder_equals_the_channels_first_cnn_and_mlp(batch: int) -> None:
+    """The encoder's channels-last path (features in (L, C) order, read by the MLP's
+    reordered scan columns) gives the embedding of `cnn`'s channels-first features
+    concatenated with the state, so checkpoints trained through `cnn` keep their meaning
+    (values and gradients)."""
     torch.manual_seed(2)
     enc = StateEncoder()
     scan, state = 4.0 * torch.rand(batch, 144), torch.randn(batch, 7)

@@ -95,7 +95,8 @@ def test_one_context_per_row_and_a_broadcast_context_give_the_same_conditioner()
     draw) equals the GEMM-then-add that broadcasts c over an env's samples (n > 1)."""
     flow = _perturbed(seed=5)
     layer, hidden = flow.layers[0], flow.params.hidden
-    x, ctx = torch.randn(6, 2, 3, dtype=torch.float64), torch.randn(6, 1, hidden, dtype=torch.float64)
+    x = torch.randn(6, 2, 3, dtype=torch.float64, requires_grad=True)
+    ctx = torch.randn(6, 1, hidden, dtype=torch.float64, requires_grad=True)
     t_b, s_b = layer._shift_log_scale(x, ctx)  # (6, 2, 3): c broadcast over 2 samples
     t_1, s_1 = layer._shift_log_scale(x[:, :1], ctx)  # (6, 1, 3): one context per row
     t_2, s_2 = layer._shift_log_scale(x[:, 0], ctx[:, 0])  # (6, 3)
@@ -103,3 +104,10 @@ def test_one_context_per_row_and_a_broadcast_context_give_the_same_conditioner()
         torch.testing.assert_close(t, t_b[:, 0], rtol=1e-12, atol=1e-12)
         torch.testing.assert_close(s, s_b[:, 0], rtol=1e-12, atol=1e-12)
     assert t_b.abs().max() > 1e-3 and s_b.abs().max() > 1e-3
+    # gradients to x and to the context (the encoder trains through it) agree too
+    g_t, g_s = torch.randn_like(t_2), torch.randn_like(s_2)
+    ref = torch.autograd.grad((t_b[:, 0] * g_t + s_b[:, 0] * g_s).sum(), (x, ctx))
+    ours = torch.autograd.grad((t_2 * g_t + s_2 * g_s).sum(), (x, ctx))
+    for a, b in zip(ours, ref, strict=True):
+        torch.testing.assert_close(a, b, rtol=1e-12, atol=1e-12)
+    assert ours[1].abs().max() > 1e-6

@@ -1,8 +1,10 @@
 """Refiner networks: Beta action scaling (eq. eq:action_scale) and gradients."""
 
+import pytest
 import torch
 
 from cenav.embodiments.plant import VelocityLimits
+from cenav.errors import ConfigError
 from cenav.rl.refiner import ActorCritic, RefinerParams, scale_action, unscale_action
 
 LIM = VelocityLimits(1.0, 0.5, 1.2)
@@ -105,3 +107,21 @@ def test_an_absent_axis_is_not_part_of_the_action_density_or_entropy():
     sym = ActorCritic(LIM)
     d = sym.distribution_from(sym.guided_state(scan, state, ref))
     assert torch.equal(sym.log_prob(d, v_norm), d.log_prob(v_norm).sum(-1))
+
+
+def test_a_diverged_actor_raises_instead_of_sampling_nan_commands():
+    """The Beta runs without torch.distributions' argument checks; the one finiteness check
+    kept in their place stops a NaN actor output before it becomes a command."""
+    model = ActorCritic(VelocityLimits(1.0, 0.5, 1.0))
+    scan, state, v_ref = torch.rand(4, 144) * 4, torch.randn(4, 7), torch.zeros(4, 3)
+    model.act(scan, state, v_ref)  # finite: fine
+    with torch.no_grad():
+        model.actor[-1].bias.fill_(float("nan"))
+    with pytest.raises(FloatingPointError, match="not finite"):
+        model.act(scan, state, v_ref)
+
+
+@pytest.mark.parametrize("offset", [0.5, 0.0, float("nan")])
+def test_a_beta_offset_below_one_is_refused(offset: float):
+    with pytest.raises(ConfigError, match="beta_offset"):
+        RefinerParams(beta_offset=offset)
