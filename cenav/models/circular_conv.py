@@ -20,6 +20,16 @@ from torch.nn import functional as F
 __all__ = ["CircularConv1d", "circular_pad", "silu_circular_pad"]
 
 
+def _fold_wrap(g: Tensor, pad: int, dim: int) -> Tensor:
+    """Adjoint of the circular wrap along `dim`: (…, L + 2 pad, …) -> (…, L, …),
+    g_x = g[p : p + L], g_x[:p] += g[L + p:], g_x[L − p:] += g[:p]."""
+    length = g.shape[dim] - 2 * pad
+    gx = g.narrow(dim, pad, length).clone()
+    gx.narrow(dim, 0, pad).add_(g.narrow(dim, length + pad, pad))
+    gx.narrow(dim, length - pad, pad).add_(g.narrow(dim, 0, pad))
+    return gx
+
+
 class _CircularPad(torch.autograd.Function):
     """circular_pad with a one-copy backward: g_x = g[p : p + L], g_x[:p] += g[L + p:],
     g_x[L − p:] += g[:p] (along `dim`). Autograd's own backward of the `cat` of three slices
@@ -33,12 +43,7 @@ class _CircularPad(torch.autograd.Function):
 
     @staticmethod
     def backward(ctx, g: Tensor) -> tuple[Tensor, None, None]:  # type: ignore[override]
-        p, d = ctx.pad, ctx.dim
-        length = g.shape[d] - 2 * p
-        gx = g.narrow(d, p, length).clone()
-        gx.narrow(d, 0, p).add_(g.narrow(d, length + p, p))
-        gx.narrow(d, length - p, p).add_(g.narrow(d, 0, p))
-        return gx, None, None
+        return _fold_wrap(g, ctx.pad, ctx.dim), None, None
 
 
 def _silu_into_padded(y: Tensor, pad: int) -> Tensor:
@@ -55,7 +60,7 @@ class _SiluCircularPad(torch.autograd.Function):
     """silu then circular_pad along axis 1 of (N, L, C), written once: silu's output goes
     straight into the padded buffer's centre and the wrap is copied from it (the separate
     ops write silu's output, then copy all of it into the `cat`). Backward: the gradient's
-    wrap is folded back as in `_CircularPad`, then silu's backward. Values and gradients
+    wrap is folded back (`_fold_wrap`, as in `_CircularPad`), then silu's backward. Values and gradients
     are ``circular_pad(F.silu(y), pad, 1)``'s: bit for bit at the encoder's bf16 shapes,
     else up to the last bit of the vectorised silu (its scalar tail depends on alignment)."""
 
@@ -68,11 +73,7 @@ class _SiluCircularPad(torch.autograd.Function):
     @staticmethod
     def backward(ctx, g: Tensor) -> tuple[Tensor, None]:  # type: ignore[override]
         (y,) = ctx.saved_tensors
-        p, length = ctx.pad, y.shape[1]
-        gc = g.narrow(1, p, length).clone()
-        gc.narrow(1, 0, p).add_(g.narrow(1, length + p, p))
-        gc.narrow(1, length - p, p).add_(g.narrow(1, 0, p))
-        return torch.ops.aten.silu_backward(gc, y), None
+        return torch.ops.aten.silu_backward(_fold_wrap(g, ctx.pad, 1), y), None
 
 
 def silu_circular_pad(y: Tensor, pad: int) -> Tensor:
