@@ -122,6 +122,15 @@ class Planner:
     def _pretrain(self, spec: PretrainSpec, submitted_by: str | None) -> JobDraft:
         if spec.robot != "ideal":
             self._check_robot(spec.robot)
+        for name, expert_id in (("driver", spec.driver), ("init", spec.init)):
+            if expert_id is None:
+                continue
+            expert = self.store.get_expert(expert_id)
+            if expert is None:
+                raise RefusedError((name,), f"unknown expert '{expert_id}'")
+            if name == "init" and expert.kind != spec.expert:
+                raise RefusedError((name,), f"expert '{expert_id}' is a {expert.kind} expert; "
+                                             f"this job trains {spec.expert}")
         return JobDraft(kind="pretrain", spec=spec.model_dump(), id=new_id(), submitted_by=submitted_by,
                         robot=None if spec.robot == "ideal" else spec.robot)
 

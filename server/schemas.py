@@ -90,12 +90,23 @@ class PretrainSpec(_Spec):
                                    "drives its own plant to make the dataset; a baseline needs a robot")
     dataset_pairs: int | None = Field(default=None, ge=100, le=100_000_000,
                                       description="generate until this many pairs (default: the preset's)")
+    steps: int | None = Field(default=None, ge=1, le=10**7, description="training steps (default: the preset's)")
+    lr: float | None = Field(default=None, gt=0, le=1.0, description="Adam learning rate (default 5e-4), "
+                                                                      "cosine-decayed to a tenth")
+    driver: str | None = Field(default=None, min_length=1, max_length=64,
+                               description="expert id that drives while the data is recorded, DWA labelling the "
+                                           "states it visits (DAgger's relabelling); null: DWA drives")
+    init: str | None = Field(default=None, min_length=1, max_length=64,
+                             description="expert id whose weights training starts from; null: fresh weights")
 
     @model_validator(mode="after")
     def _baseline_architecture(self) -> PretrainSpec:
         """A baseline fixes the architecture (BASELINES) and learns one robot's episodes."""
         if self.baseline is None:
             return self
+        if self.driver is not None or self.init is not None:
+            raise ValueError(f"baseline '{self.baseline}' imitates DWA's own episodes from fresh weights; "
+                             "'driver' and 'init' are for General Experts")
         arch = BASELINES[self.baseline]
         if "expert" in self.model_fields_set and self.expert != arch:
             raise ValueError(f"baseline '{self.baseline}' is a {arch} model; leave 'expert' out or give '{arch}'")

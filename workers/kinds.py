@@ -191,7 +191,8 @@ def run_pretrain(job: Job, store: Store, reporter: Reporter, out_dir: Path) -> J
     config = PretrainConfig(
         preset=spec["preset"], expert=spec["expert"], seed=spec["seed"], baseline=spec.get("baseline"),
         robot=robot if robot == "ideal" else _robot_arg(store, job, robot, out_dir),
-        dataset_pairs=spec.get("dataset_pairs"),
+        dataset_pairs=spec.get("dataset_pairs"), steps=spec.get("steps"), lr=spec.get("lr") or 5e-4,
+        driver=_expert_file(store, spec.get("driver")), init=_expert_file(store, spec.get("init")),
     )
     res = pretrain(config, out_dir, reporter)
     expert_path = str(Path(res.checkpoint).resolve())
@@ -204,6 +205,19 @@ def run_pretrain(job: Job, store: Store, reporter: Reporter, out_dir: Path) -> J
             "expert_path": expert_path, "baseline": config.baseline, "robot": robot, "installed_path": str(installed)})
     expert = store.add_expert(spec["expert"], expert_path, job.id, metrics)
     return JobOutcome(metrics=metrics, result={"expert_path": expert_path, "expert_id": expert.id}, files=files)
+
+
+def _expert_file(store: Store, expert_id: str | None) -> str | None:
+    """How `cenav.expert.pretrain` names a registered expert: a shipped one by its name (its
+    own id; loaded checksum-verified), a trained one by its checkpoint file; None for None."""
+    from cenav.errors import ConfigError
+
+    if expert_id is None:
+        return None
+    expert = store.get_expert(expert_id)
+    if expert is None:
+        raise ConfigError(f"expert {expert_id!r} is no longer registered")
+    return expert.id if expert.job_id is None else expert.path
 
 
 def _install_baseline(checkpoint: Path, baseline: str, robot: str) -> Path:

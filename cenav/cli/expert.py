@@ -64,9 +64,18 @@ def pretrain_cmd(
         float | None,
         typer.Option(help="Share of training pairs whose velocity input is zeroed (against copying the velocity), in [0, 1). Default: 0.5, 0 for a baseline."),
     ] = None,
+    lr: Annotated[float, typer.Option(help="Adam learning rate, cosine-decayed to a tenth.")] = 5e-4,
+    driver: Annotated[
+        str | None,
+        typer.Option(help="DAgger's relabelling: this expert (shipped name or checkpoint) drives while recording, DWA labels the states it visits."),
+    ] = None,
+    init: Annotated[str | None, typer.Option(help="Start from this expert's weights (shipped name or checkpoint) instead of fresh ones.")] = None,
     json_out: Annotated[bool, typer.Option("--json", help="Print the result as JSON.")] = False,
 ) -> None:
     """Generate (or reuse) the DWA expert dataset and train a stage-1 expert on it.
+
+    A DAgger round (docs/DESIGN.md §3 "Relabelled states"): `cenav-cli pretrain --preset paper
+    --driver ge-velflow --init ge-velflow --lr 1e-4 --steps 6000 --out runs/dagger-1`.
 
     Baselines of Table 2: `cenav-cli pretrain --baseline bc --robot go2 --preset quick
     --out runs/experts/bc-go2` trains behaviour cloning on Go2's own DWA trajectories; the
@@ -86,7 +95,7 @@ def pretrain_cmd(
         dataset_dir=str(dataset) if dataset else None, robot=robot, baseline=baseline,
         dataset_pairs=dataset_pairs, patience=patience, checkpoint_every=checkpoint_every,
         val_batches=val_batches, min_improvement=min_improvement, execute=execute,
-        velocity_dropout=velocity_dropout,
+        velocity_dropout=velocity_dropout, lr=lr, driver=driver, init=init,
     )
     config.validate()
     label = f"{baseline}-{robot}" if baseline else kind

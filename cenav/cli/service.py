@@ -194,13 +194,20 @@ def submit_pretrain(
     robot: Annotated[str, typer.Option(help="ideal (the 0.2 m agent) or a robot whose tuned DWA makes the data")] = "ideal",
     dataset_pairs: Annotated[int | None, typer.Option("--dataset-pairs", help="pairs to generate "
                                                                                "(default: the preset's)")] = None,
+    steps: Annotated[int | None, typer.Option(help="training steps (default: the preset's)")] = None,
+    lr: Annotated[float | None, typer.Option(help="Adam learning rate (default 5e-4)")] = None,
+    driver: Annotated[str | None, typer.Option(help="expert id that drives while recording, DWA labelling "
+                                                    "its states (DAgger); default: DWA drives")] = None,
+    init: Annotated[str | None, typer.Option(help="expert id to start training from")] = None,
     seed: int = 0, server: ServerOpt = None, json_: JsonOpt = False, key: KeyOpt = None,
     wait: WaitOpt = False,
 ) -> None:
     """Stage 1: DWA dataset + general expert; or, with --baseline bc|dp --robot R, Table 2's
-    imitation baseline for R (installed where `submit eval --policy bc --robot R` finds it)."""
+    imitation baseline for R (installed where `submit eval --policy bc --robot R` finds it).
+    A DAgger round: `--driver ge-velflow --init ge-velflow --lr 1e-4 --steps 6000`."""
     spec: dict[str, object] = {"preset": preset, "seed": seed, "robot": robot}
-    spec.update({k: v for k, v in (("expert", expert), ("baseline", baseline), ("dataset_pairs", dataset_pairs))
+    spec.update({k: v for k, v in (("expert", expert), ("baseline", baseline), ("dataset_pairs", dataset_pairs),
+                                   ("steps", steps), ("lr", lr), ("driver", driver), ("init", init))
                  if v is not None})
     _submit("pretrain", spec, server, json_, key, wait)
 

@@ -27,6 +27,7 @@ from __future__ import annotations
 import logging
 import math
 import time
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
@@ -44,6 +45,7 @@ from cenav.expert.dwa import EXECUTE, DWAParams, DWAPlanner, executed_command
 from cenav.expert.dwa_tuning import dwa_params_for
 from cenav.reporting import Cancelled, NullReporter, Reporter
 from cenav.sim.nav_sim import NavSim, SimParams
+from cenav.sim.observation import Observation
 from cenav.world.corridor import corridor_world
 from cenav.world.forest import forest_side, obstacle_forest
 from cenav.world.sampling import sample_start_goal
@@ -54,6 +56,7 @@ __all__ = [
     "LABELS",
     "PRESETS",
     "DatasetPreset",
+    "Driver",
     "GenerationStats",
     "ShardRollout",
     "default_execute",
@@ -62,6 +65,9 @@ __all__ = [
     "robot_dwa_params",
     "rollout_shard",
 ]
+
+# driver(obs) -> (E, 3) body-velocity commands [m/s, m/s, rad/s] that move the agent
+Driver = Callable[[Observation], Tensor]
 
 # What a stored state is labelled with: every kept DWA candidate (VelFlow, the multi-modal
 # target, paper §3.3.1) or only the executed best command (behaviour cloning baselines).
@@ -219,6 +225,7 @@ def rollout_shard(
     robot: str = "ideal",
     labels: str = "kept",
     execute: str | None = None,
+    driver: Driver | None = None,
 ) -> ShardRollout:
     """Generate one shard: batched DWA episodes (envs batched, loop over time steps); new
     episodes start until `pairs_per_shard` pairs are committed or in flight, then the running
@@ -227,9 +234,16 @@ def rollout_shard(
     `robot` != "ideal" drives the agent through that robot's plant (DWA plans with the
     plant's velocity limits); `labels` is "kept" (every kept candidate per state) or "best"
     (the executed command only, one action per state); `execute` is "best" or "kept" (see
-    `executed_command`; None: `default_execute(labels)`)."""
+    `executed_command`; None: `default_execute(labels)`).
+
+    With `driver` (DAgger's relabelling, docs/DESIGN.md §3 "Relabelled states"), the driver's
+    command moves the agent and DWA only labels: every visited state keeps its kept set,
+    and the states of failed episodes are kept too (they are the ones a learner needs);
+    `execute` is then ignored. Needs labels "kept"."""
     execute = default_execute(labels) if execute is None else execute
     _check_choices(labels, execute)
+    if driver is not None and labels != "kept":
+        raise ConfigError("a driver's states are labelled with DWA's kept set: labels must be 'kept'")
     gen = torch.Generator().manual_seed(seed)
     world = shard_worlds(preset, seed).to(device)
     E = preset.num_envs
@@ -251,7 +265,7 @@ def rollout_shard(
     while steps < preset.max_shard_steps and bool(active.any()):  # over time; envs batched
         steps += 1
         plan = planner.plan(obs)
-        command = executed_command(plan, execute, gen)
+        command = executed_command(plan, execute, gen) if driver is None else driver(obs)
         if labels == "best":  # one label per recorded state: the executed command
             keep = active[:, None]  # (E, 1)
             env_i = active.nonzero(as_tuple=True)[0]
@@ -271,8 +285,9 @@ def rollout_shard(
         ep_steps += 1
         done = active & (res.collided | res.reached | (ep_steps >= preset.max_episode_steps))
         won = done & res.reached & ~res.collided
-        succeeded.append(episode[won])
-        committed += int(ep_pairs[won].sum())
+        stored = done if driver is not None else won  # episodes whose states are kept
+        succeeded.append(episode[stored])
+        committed += int(ep_pairs[stored].sum())
         episodes += int(done.sum())
         successes += int(won.sum())
         # stop opening episodes once the target is committed or in flight (drain phase)
@@ -381,6 +396,8 @@ def generate_dataset(
     robot: str = "ideal",
     labels: str = "kept",
     execute: str | None = None,
+    driver: Driver | None = None,
+    driver_id: str | None = None,
 ) -> tuple[ShardedDataset, GenerationStats]:
     """Generate (or resume, or reuse) the expert dataset of `preset` in `out_dir`.
 
@@ -395,13 +412,20 @@ def generate_dataset(
     or "best", `execute` "best" | "kept" | None (see `rollout_shard`). All are in the manifest: a
     dataset of another robot, labelling or execution is refused like any other parameter
     change. ConfigError for an unknown robot.
+
+    `driver` moves the agent instead of DWA (`rollout_shard`); `driver_id` names it in the
+    manifest (e.g. the driving expert's checksum) and is required with it.
     """
     reporter = reporter or NullReporter()
     execute = default_execute(labels) if execute is None else execute
     _check_choices(labels, execute)
+    if (driver is None) != (driver_id is None):
+        raise ConfigError("a driver needs a driver_id for the manifest, and a driver_id a driver")
     robot_dwa = robot_dwa_params(robot)  # ConfigError for an unknown robot, before any write
     dwa = dwa if dwa is not None else robot_dwa
     params = generation_params(preset, dwa, seed, robot, labels, execute)
+    if driver_id is not None:
+        params["driver"] = driver_id
     params = _keep_stored_target(Path(out_dir), params)
     writer = DatasetWriter(out_dir, params, overwrite=overwrite)
     stats = GenerationStats(shards_reused=len(writer.shards))
@@ -412,7 +436,7 @@ def generate_dataset(
             raise Cancelled("dataset generation cancelled")
         ts = time.perf_counter()
         s = shard_seed(seed, k)
-        roll = rollout_shard(preset, dwa, s, device, robot=robot, labels=labels, execute=execute)
+        roll = rollout_shard(preset, dwa, s, device, robot=robot, labels=labels, execute=execute, driver=driver)
         if len(roll.action) == 0:
             raise ConfigError(
                 f"shard {k}: no successful DWA episode in {roll.steps} steps "

@@ -12,7 +12,18 @@ from cenav.expert.dwa import DWAParams
 from cenav.sim.observation import NUM_RAYS, SCAN_RANGE, Observation
 from cenav.world.world import World
 
-__all__ = ["Cluster", "DecisionPoint", "ModesReport", "decision_point_modes", "decision_point_observation", "dip_ratio", "lateral_intent"]
+__all__ = [
+    "Cluster",
+    "DecisionPoint",
+    "ModesReport",
+    "decision_point_modes",
+    "decision_point_observation",
+    "dip_ratio",
+    "dwa_kept_commands",
+    "kept_set_modes",
+    "lateral_intent",
+    "two_modes",
+]
 
 
 @dataclass(frozen=True)
@@ -114,7 +125,7 @@ class ModesReport:
     def bimodal(self) -> bool:
         """Both clusters hold >= 25 % of the samples and the density dips between them
         (dip_ratio < 0.5; a symmetric unimodal spread has its peak in the middle)."""
-        return all(c.weight >= 0.25 for c in self.clusters) and self.dip_ratio < 0.5
+        return two_modes(self.clusters[0].weight, self.dip_ratio)
 
     @property
     def regression_between(self) -> bool | None:
@@ -171,9 +182,7 @@ def decision_point_modes(
     reg = None
     if regression is not None:
         reg = tuple(float(v) for v in regression.sample(scan, state, n=1)[0, 0])
-    kept = lateral_intent(dwa_kept_commands(scene))
-    data = {"kept": float(kept.numel()), "left": float((kept > 0).float().mean()) if kept.numel() else 0.0,
-            "dip_ratio": dip_ratio(kept) if kept.numel() else float("inf")}
+    data = kept_set_modes(scene)
     return ModesReport(
         rule="left if vy/1.5 + vyaw/1.57 > 0 else right",
         samples=n,
@@ -182,6 +191,21 @@ def decision_point_modes(
         regression=reg,
         data=data,
     )
+
+
+def kept_set_modes(scene: DecisionPoint = DecisionPoint()) -> dict[str, float]:
+    """DWA's kept set at `scene` split as `decision_point_modes` splits an expert's samples:
+    its size `kept`, the share `left` with lateral_intent > 0 and its `dip_ratio` (inf when
+    nothing is kept)."""
+    kept = lateral_intent(dwa_kept_commands(scene))
+    return {"kept": float(kept.numel()), "left": float((kept > 0).float().mean()) if kept.numel() else 0.0,
+            "dip_ratio": dip_ratio(kept) if kept.numel() else float("inf")}
+
+
+def two_modes(left: float, dip: float) -> bool:
+    """Both sides hold >= 25 % and the density dips between them (dip ratio < 0.5): the
+    rule of `ModesReport.bimodal`, for a kept set as for an expert's samples."""
+    return 0.25 <= left <= 0.75 and dip < 0.5
 
 
 def dip_ratio(intent: Tensor, width: float = 0.2) -> float:

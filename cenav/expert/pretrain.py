@@ -24,15 +24,17 @@ from cenav.errors import ConfigError
 from cenav.expert.dataset import ShardedDataset
 from cenav.expert.generate import (
     EXECUTE,
+    Driver,
     GenerationStats,
     default_execute,
     generate_dataset,
     get_preset,
 )
 from cenav.models.baselines import BASELINES
-from cenav.models.checkpoint import build_expert, save_expert
+from cenav.models.checkpoint import build_expert, load_expert_file, save_expert
 from cenav.models.expert import EXPERT_KINDS, ExpertBatch
 from cenav.models.precision import bf16_autocast
+from cenav.models.shipped import expert_path, file_sha256, load_expert_named
 from cenav.reporting import Cancelled, NullReporter, Reporter
 
 __all__ = ["GE_VELOCITY_DROPOUT", "LOSS_NAMES", "TRAIN_STEPS", "PretrainConfig", "PretrainResult", "drop_velocity", "pretrain"]
@@ -93,6 +95,12 @@ class PretrainConfig:
             (DWA's argmax) or "kept" (a kept candidate drawn uniformly per step, the policy
             VelFlow imitates; docs/DESIGN.md §3 "Which command DWA executes"). None: "kept"
             for a General Expert, "best" for a baseline (it imitates what DWA executes).
+        driver: an expert (shipped name, checkpoint or pretrain folder) whose samples drive
+            the agent while DWA only labels the states it visits: DAgger's relabelling
+            (Ross et al. 2011; docs/DESIGN.md §3 "Relabelled states"). None: DWA drives
+            (`execute`). General Experts only.
+        init: an expert of kind `expert` whose weights training starts from (a DAgger round
+            fine-tunes the expert that drove it). None: fresh weights.
     """
 
     preset: str = "quick"
@@ -118,6 +126,8 @@ class PretrainConfig:
     min_improvement: float = 1e-3
     velocity_dropout: float | None = None
     execute: str | None = None
+    driver: str | None = None
+    init: str | None = None
 
     @classmethod
     def for_baseline(cls, baseline: str, robot: str, **kwargs: object) -> PretrainConfig:
@@ -189,6 +199,15 @@ class PretrainConfig:
             if self.robot == "ideal":  # as the service refuses it (server/schemas.py)
                 raise ConfigError(f"baseline {self.baseline!r} needs a robot (--robot go2, ...): it imitates DWA "
                                   "driving that robot's own plant (paper Table 2), not the ideal agent")
+        if self.baseline is not None and (self.driver is not None or self.init is not None):
+            raise ConfigError(f"baseline {self.baseline!r} imitates DWA's own episodes from fresh weights: "
+                              "driver and init are for General Experts")
+        for field_name in ("driver", "init"):
+            name = getattr(self, field_name)
+            if name is not None and not expert_path(name).is_file():
+                raise ConfigError(f"{field_name} {name!r} is neither a shipped expert nor an expert checkpoint")
+        if self.init is not None and (kind := load_expert_file(expert_path(self.init))["kind"]) != self.expert:
+            raise ConfigError(f"init {self.init!r} is a {kind} expert, not {self.expert}")
         if self.num_threads is not None and self.num_threads < 1:
             raise ConfigError(f"threads must be >= 1 (leave it out for all cores), got {self.num_threads}")
         if self.robot != "ideal":
@@ -313,14 +332,18 @@ def pretrain(config: PretrainConfig, out_dir: Path | str, reporter: Reporter | N
         preset = replace(preset, num_pairs=config.dataset_pairs)
 
     data_dir = Path(config.dataset_dir) if config.dataset_dir else out_dir / "dataset"
+    driver, driver_id = _driver(config)
     ds, gen_stats = generate_dataset(
         preset, data_dir, seed=config.seed, reporter=_Scaled(reporter, 0.0, 0.3),
-        robot=config.robot, labels=config.labels, execute=config.execution,
+        robot=config.robot, labels=config.labels, execute=config.execution, driver=driver, driver_id=driver_id,
     )
     train_shards, val_shards = _split(ds, preset.heldout_shards)
 
     torch.manual_seed(config.seed)
-    model = build_expert(config.expert).to(config.device)
+    if config.init is not None:
+        model = load_expert_named(config.init, kind=config.expert)[0].to(config.device)
+    else:
+        model = build_expert(config.expert).to(config.device)
     opt = torch.optim.Adam(model.parameters(), lr=config.lr)
     ckpt_path = out_dir / "checkpoints" / "last.pt"
     step, epoch, best, history = _resume(ckpt_path, model, opt, config)
@@ -384,13 +407,30 @@ def pretrain(config: PretrainConfig, out_dir: Path | str, reporter: Reporter | N
     (out_dir / "val_history.json").write_text(json.dumps(
         {"loss": f"val/{name}", "columns": ["step", "train_seconds", "loss"], "rows": history}, indent=0))
     extra = {"config": asdict(config), "metrics": metrics, "baseline": config.baseline, "robot": robot_label(config.robot),
-             "velocity_dropout": config.dropout, "execute": config.execution}
+             "velocity_dropout": config.dropout, "execute": config.execution, "driver": driver_id,
+             "init": None if config.init is None else _named_id(config.init)}
     expert_path = save_expert(out_dir / "expert.pt", model, extra)
     (out_dir / "metrics.json").write_text(json.dumps(metrics, indent=2, sort_keys=True))
     reporter.artifact(expert_path, "checkpoint")
     reporter.artifact(out_dir / "metrics.json", "metrics")
     reporter.progress(1.0, f"done: val/{name} {val:.3f}")
     return PretrainResult(expert_path, data_dir, metrics, step)
+
+
+def _named_id(name: str) -> str:
+    """"<name>:<sha256 of its file>": which expert, exactly (manifests and checkpoints)."""
+    return f"{name}:{file_sha256(expert_path(name))}"
+
+
+def _driver(config: PretrainConfig) -> tuple[Driver | None, str | None]:
+    """(the driving policy's act, its id) of `config.driver`; (None, None) when DWA drives.
+    The driver samples at the deployed rule (T = 1), seeded by `config.seed`."""
+    if config.driver is None:
+        return None, None
+    from cenav.models.policy import ExpertPolicy
+
+    model = load_expert_named(config.driver)[0]
+    return ExpertPolicy(model, config.device, seed=config.seed).act, _named_id(config.driver)
 
 
 def _final_metrics(

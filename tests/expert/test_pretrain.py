@@ -100,3 +100,31 @@ def test_patience_stops_on_a_plateau_and_keeps_the_best_weights(tiny_dataset: Pa
     assert pretrain(cfg, out, RecordingReporter()).steps == 18  # resuming a stopped run trains no more
     with pytest.raises(ConfigError, match="patience"):
         replace(CFG, patience=0).validate()
+
+
+def test_init_starts_from_an_experts_weights_and_a_driver_relabels_its_states(tiny_dataset: Path, tmp_path: Path) -> None:
+    """A DAgger round: the first run's expert drives the second run's data and is its start."""
+    first = pretrain(CFG, _out(tiny_dataset, tmp_path)).checkpoint
+    start = load_expert(first)
+    cfg = replace(CFG, steps=1, lr=1e-12, driver=str(first), init=str(first))  # lr ~ 0: weights stay
+    res = pretrain(cfg, tmp_path / "round")
+    after = load_expert(res.checkpoint)
+    for (name, a), b in zip(start.state_dict().items(), after.state_dict().values(), strict=True):
+        torch.testing.assert_close(a, b, msg=name)
+    from cenav.expert.dataset import ShardedDataset
+    from cenav.models.shipped import file_sha256
+
+    sha = file_sha256(first)
+    assert ShardedDataset(res.dataset).params["driver"] == f"{first}:{sha}"
+    extra = torch.load(res.checkpoint, weights_only=True)["extra"]
+    assert extra["driver"] == extra["init"] == f"{first}:{sha}"
+
+
+def test_driver_and_init_are_checked_before_any_work(tmp_path: Path) -> None:
+    with pytest.raises(ConfigError, match="init 'nope.pt' is neither"):
+        PretrainConfig(preset="tiny", init="nope.pt").validate()
+    with pytest.raises(ConfigError, match="for General Experts"):
+        PretrainConfig.for_baseline("bc", "go2", preset="tiny", driver="ge-velflow").validate()
+    with pytest.raises(ConfigError, match="is a regression expert, not velflow"):
+        pretrain(replace(CFG, init="ge-regression"), tmp_path / "x")
+    assert not (tmp_path / "x").exists()  # refused before any file is written

@@ -1,0 +1,226 @@
+"""Does relabelling the expert's own states (DAgger) teach it what DWA's data lacks?
+(docs/DESIGN.md §3 "Relabelled states"; issue 10's decision point.)
+
+DWA, executing its own kept set, veers before it is close to an obstacle, so its data holds
+almost no state where the right command is to brake and turn (`--stage data`). GE-only
+VelFlow does reach such states, and there it keeps its speed and collides. DAgger (Ross,
+Gordon, Bagnell, AISTATS 2011) relabels the states that the learner visits with the
+expert's labels; here the learner is the shipped VelFlow, the labels are DWA's kept sets at
+its states (`cenav.expert.generate.rollout_shard(driver=...)`).
+
+Usage (each stage reads the previous one's files in OUT):
+    .venv/bin/python benchmarks/expert_dagger.py --stage generate --out runs/dagger \\
+        --dwa-data runs/dwa-paper/dataset --pairs 1000000
+    .venv/bin/python benchmarks/expert_dagger.py --stage train --out runs/dagger \\
+        --dwa-data runs/dwa-paper/dataset --steps 2000
+    .venv/bin/python benchmarks/expert_dagger.py --stage measure --out runs/dagger \\
+        --dwa-data runs/dwa-paper/dataset --json results/expert_dagger/measure.json
+
+`--dwa-data` is a plain paper-preset dataset (`cenav-cli pretrain --preset paper
+--dataset-pairs N --steps 1 --out runs/dwa-paper`): the same generator with DWA driving.
+`train` fine-tunes the shipped VelFlow twice for the same steps, from the same weights:
+on DWA's data alone (the control: more training) and on half DWA's data, half the
+relabelled states. `measure` reports, for the shipped flow and both fine-tunes, the held-out
+NLL on each dataset and the decision points where DWA's kept set is bimodal
+(`benchmarks/decision_scan.py`). GE-only SR is measured with `cenav-cli eval --policy
+OUT/<variant>.pt --robot ideal --suite paper`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import itertools
+import json
+import time
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from cenav.expert.dataset import ShardedDataset
+from cenav.expert.generate import PRESETS, generate_dataset
+from cenav.expert.modes import (
+    DecisionPoint,
+    decision_point_modes,
+    decision_point_observation,
+    dip_ratio,
+    dwa_kept_commands,
+    lateral_intent,
+)
+from cenav.expert.pretrain import GE_VELOCITY_DROPOUT, drop_velocity
+from cenav.models.checkpoint import load_expert, save_expert
+from cenav.models.policy import ExpertPolicy
+from cenav.models.precision import bf16_autocast
+from cenav.models.shipped import file_sha256, load_expert_named, load_shipped
+
+# variant -> pairs per batch from (DWA's data, the relabelled states)
+VARIANTS = {"dwa-only": (512, 0), "dagger": (256, 256), "dagger-only": (0, 512)}
+
+
+def brake_share(ds: ShardedDataset, shard: int) -> dict[str, float]:
+    """Share of a shard's states whose mean kept vx is > 0.3 m/s below the current vx (DWA
+    brakes), overall and with an obstacle < 1 m within +-15 deg of the heading."""
+    a = ds.shard(shard)
+    n = len(a.state)
+    count = np.bincount(a.action_state, minlength=n)
+    mean_vx = np.bincount(a.action_state, weights=a.action[:, 0], minlength=n) / np.maximum(count, 1)
+    brake = (mean_vx - a.state[:, 3]) < -0.3
+    scan = np.asarray(a.scan, dtype=np.float32)
+    front = np.concatenate([scan[:, -6:], scan[:, :7]], axis=1).min(axis=1)  # rays within +-15 deg
+    near = front < 1.0
+    return {"states": float(n), "brake": float(brake.mean()), "near_front_1m": float(near.mean()),
+            "brake_when_near_front": float(brake[near].mean()) if near.any() else 0.0}
+
+
+def stage_generate(out: Path, pairs: int, seed: int, driver: str) -> dict[str, object]:
+    """Relabelled states: `driver` (shipped name or checkpoint) drives (T = 1, one sample per
+    step), DWA labels."""
+    flow, path = load_expert_named(driver)
+    policy = ExpertPolicy(flow, seed=seed)
+    preset = replace(PRESETS["paper"], num_pairs=pairs)
+    t0 = time.perf_counter()
+    ds, stats = generate_dataset(preset, out / "dagger", seed=seed, driver=policy.act,
+                                 driver_id=f"{driver}:{file_sha256(path)}")
+    return {"driver": driver, "pairs": ds.num_pairs, "states": ds.num_states, "seconds": time.perf_counter() - t0,
+            "episodes": stats.episodes, "successes": stats.successes,
+            "driver_success_rate": stats.successes / max(stats.episodes, 1)}
+
+
+def _batches(ds: ShardedDataset, shards: list[int], batch: int, seed: int):
+    for epoch in itertools.count():
+        yield from ds.batches(batch, seed=seed + epoch, shards=shards)
+
+
+def stage_train(out: Path, dwa_data: Path, steps: int, lr: float, seed: int, variants: list[str],
+                init: str, earlier: list[Path]) -> dict[str, object]:
+    """Fine-tune `init` for `steps` on each variant's mixture (batch 512). The relabelled
+    share is split evenly between this round's states and `earlier` rounds' (DAgger
+    aggregates every round)."""
+    dwa = ShardedDataset(dwa_data)
+    rounds = [ShardedDataset(out / "dagger")] + [ShardedDataset(p) for p in earlier]
+    report: dict[str, object] = {}
+    for variant in variants:
+        torch.manual_seed(seed)
+        model = load_expert_named(init)[0].train()
+        opt = torch.optim.Adam(model.parameters(), lr=lr)
+        n_dwa, n_dag = VARIANTS[variant]
+        sources = [(dwa, n_dwa)] + [(r, n_dag // len(rounds)) for r in rounds]
+        streams = [
+            _batches(data, list(range(len(data.shards) - 1)), size, seed + k)
+            for k, (data, size) in enumerate(sources) if size > 0
+        ]
+        t0 = time.perf_counter()
+        for step in range(steps):
+            parts = [next(s) for s in streams]
+            batch = parts[0] if len(parts) == 1 else type(parts[0])(
+                *(torch.cat([getattr(p, f) for p in parts]) for f in ("scan", "state", "action")))
+            batch = drop_velocity(batch, GE_VELOCITY_DROPOUT, seed, step)
+            with bf16_autocast(True, "cpu"):  # bf16 where the CPU has it, as the shipped training
+                loss = model.loss(batch)
+            opt.zero_grad()
+            loss.backward()
+            opt.step()
+            if step % 250 == 0:
+                print(f"{variant} step {step} loss {loss.item():.3f}", flush=True)
+        save_expert(out / f"{variant}.pt", model.eval(), extra={"finetuned_from": init, "steps": steps, "lr": lr})
+        report[variant] = {"steps": steps, "lr": lr, "seconds": time.perf_counter() - t0}
+    return report
+
+
+@torch.no_grad()
+def heldout_nll(model: torch.nn.Module, ds: ShardedDataset, batches: int = 32) -> float:
+    """Mean NLL over `batches` fixed held-out batches of 512 (the last shard), velocity given."""
+    total, n = 0.0, 0
+    torch.manual_seed(1234)
+    for i, b in enumerate(ds.batches(512, seed=999, shards=[len(ds.shards) - 1])):
+        if i >= batches:
+            break
+        total += float(model.loss(b)) * len(b.action)
+        n += len(b.action)
+    return total / n
+
+
+BIMODAL_SCENES = [  # (box width, speed, distance): DWA's kept set has dip < 0.5 (decision_scan.py)
+    (w, s, d) for w, s, d in itertools.product((0.2, 0.25, 0.3, 0.35, 0.4), (1.0,), (0.7, 0.8, 0.9))
+]
+
+
+@torch.no_grad()
+def decision_scenes(model: torch.nn.Module) -> list[dict[str, object]]:
+    """At each scene whose DWA kept set is bimodal: the model's split, dip and mean vx, with
+    the kept set's beside it."""
+    rows = []
+    for w, s, d in BIMODAL_SCENES:
+        scene = DecisionPoint(obstacle_distance=d, obstacle_width=w, obstacle_depth=min(w, 0.4), speed=s)
+        kept = dwa_kept_commands(scene)
+        li = lateral_intent(kept)
+        if len(kept) < 10 or dip_ratio(li) >= 0.5:
+            continue
+        report = decision_point_modes(model, n=256, scene=scene)
+        scan, state = decision_point_observation(scene)
+        torch.manual_seed(0)
+        x = model.sample(scan, state, n=256)[0].float()
+        rows.append({"width_m": w, "speed_mps": s, "distance_m": d, "kept": len(kept),
+                     "kept_dip": dip_ratio(li), "kept_vx": float(kept[:, 0].mean()),
+                     "left": report.clusters[0].weight, "dip": report.dip_ratio,
+                     "bimodal": report.bimodal, "vx": float(x[:, 0].mean())})
+    return rows
+
+
+def stage_measure(out: Path, dwa_data: Path) -> dict[str, object]:
+    dwa = ShardedDataset(dwa_data)
+    dag = ShardedDataset(out / "dagger")
+    models = {"shipped": load_shipped("ge-velflow")}
+    for v in VARIANTS:
+        if (out / f"{v}.pt").is_file():
+            models[v] = load_expert(out / f"{v}.pt").float().eval()
+    report: dict[str, object] = {
+        "data": {"dwa": brake_share(dwa, 0), "dagger": brake_share(dag, 0)},
+        "models": {},
+    }
+    for name, m in models.items():
+        scenes = decision_scenes(m)
+        report["models"][name] = {
+            "nll_dwa_heldout": heldout_nll(m, dwa), "nll_dagger_heldout": heldout_nll(m, dag),
+            "bimodal_scenes": sum(r["bimodal"] for r in scenes), "scenes": scenes,
+        }
+        print(name, {k: v for k, v in report["models"][name].items() if k != "scenes"})
+        for r in scenes:
+            print(f"   w {r['width_m']} d {r['distance_m']}: kept vx {r['kept_vx']:.2f} dip {r['kept_dip']:.2f} | "
+                  f"model vx {r['vx']:.2f} left {r['left']:.2f} dip {r['dip']:.2f}")
+    return report
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--stage", choices=("generate", "train", "measure"), required=True)
+    parser.add_argument("--out", type=Path, required=True)
+    parser.add_argument("--dwa-data", type=Path, required=True)
+    parser.add_argument("--pairs", type=int, default=1_000_000)
+    parser.add_argument("--steps", type=int, default=2000)
+    parser.add_argument("--lr", type=float, default=1e-4)
+    parser.add_argument("--seed", type=int, default=1)
+    parser.add_argument("--variants", default="dwa-only,dagger", help=f"comma-separated, of {sorted(VARIANTS)}")
+    parser.add_argument("--driver", default="ge-velflow", help="generate: the expert that drives (shipped name or checkpoint)")
+    parser.add_argument("--init", default="ge-velflow", help="train: the expert fine-tuned (shipped name or checkpoint)")
+    parser.add_argument("--earlier", type=Path, nargs="*", default=[], help="train: relabelled datasets of earlier rounds")
+    parser.add_argument("--threads", type=int, default=2)
+    parser.add_argument("--json", type=Path, help="write the stage's report here")
+    args = parser.parse_args()
+    torch.set_num_threads(args.threads)
+    if args.stage == "generate":
+        report = stage_generate(args.out, args.pairs, args.seed, args.driver)
+    elif args.stage == "train":
+        report = stage_train(args.out, args.dwa_data, args.steps, args.lr, args.seed, args.variants.split(","),
+                             args.init, args.earlier)
+    else:
+        report = stage_measure(args.out, args.dwa_data)
+    print(json.dumps({k: v for k, v in report.items() if k != "models"}, indent=1))
+    if args.json:
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps(report, indent=1) + "\n")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,31 @@
+"""A DAgger round through the API: a pretrain job names the expert that drives its data and
+the one it starts from by expert id; bad ids and kinds are refused at the door."""
+
+from __future__ import annotations
+
+import pytest
+from fastapi.testclient import TestClient
+
+
+@pytest.mark.parametrize(
+    ("spec", "status", "words"),
+    [
+        ({"driver": "e-nope"}, 422, ["driver", "unknown expert", "e-nope"]),
+        ({"init": "ge-regression"}, 422, ["init", "regression expert", "velflow"]),
+        ({"baseline": "bc", "robot": "go2", "driver": "ge-velflow"}, 422, ["driver", "General Experts"]),
+        ({"steps": 0}, 422, ["steps"]),
+        ({"lr": -1.0}, 422, ["lr"]),
+    ],
+)
+def test_a_bad_dagger_pretrain_is_refused_naming_the_field(client: TestClient, spec: dict, status: int, words: list[str]) -> None:
+    resp = client.post("/api/jobs", json={"kind": "pretrain", "spec": {"preset": "tiny", **spec}})
+    assert resp.status_code == status, resp.text
+    assert all(w in resp.text for w in words), resp.text
+    assert client.get("/api/jobs").json()["total"] == 0
+
+
+def test_a_dagger_pretrain_is_queued_with_its_driver_init_steps_and_lr(client: TestClient) -> None:
+    spec = {"preset": "tiny", "driver": "ge-velflow", "init": "ge-velflow", "steps": 20, "lr": 1e-4}
+    resp = client.post("/api/jobs", json={"kind": "pretrain", "spec": spec})
+    assert resp.status_code == 201, resp.text
+    assert {k: resp.json()["spec"][k] for k in spec} == spec
