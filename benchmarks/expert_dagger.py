@@ -2,28 +2,27 @@
 (docs/DESIGN.md §3 "Relabelled states"; issue 10's decision point.)
 
 DWA, executing its own kept set, veers before it is close to an obstacle, so its data holds
-almost no state where the right command is to brake and turn (`--stage data`). GE-only
-VelFlow does reach such states, and there it keeps its speed and collides. DAgger (Ross,
-Gordon, Bagnell, AISTATS 2011) relabels the states that the learner visits with the
-expert's labels; here the learner is the shipped VelFlow, the labels are DWA's kept sets at
-its states (`cenav.expert.generate.rollout_shard(driver=...)`).
+almost no state where the right command is to brake and turn. GE-only VelFlow does reach
+such states, and there it keeps its speed and collides. DAgger (Ross, Gordon, Bagnell,
+AISTATS 2011) relabels the states that the learner visits with the expert's labels; here
+the learner drives (`--driver`, the shipped VelFlow by default) and the labels are DWA's
+kept sets at its states (`cenav.expert.generate.rollout_shard(driver=...)`).
 
-Usage (each stage reads the previous one's files in OUT):
-    .venv/bin/python benchmarks/expert_dagger.py --stage generate --out runs/dagger \\
-        --dwa-data runs/dwa-paper/dataset --pairs 1000000
-    .venv/bin/python benchmarks/expert_dagger.py --stage train --out runs/dagger \\
-        --dwa-data runs/dwa-paper/dataset --steps 2000
-    .venv/bin/python benchmarks/expert_dagger.py --stage measure --out runs/dagger \\
-        --dwa-data runs/dwa-paper/dataset --json results/expert_dagger/measure.json
+Stages (each reads the previous one's files in OUT; results/expert_dagger/README.md has the
+exact commands of the committed study):
+    generate  OUT/dagger: the relabelled states (`--driver`, `--pairs`, `--seed`).
+    train     fine-tunes `--init` (the shipped VelFlow by default) for `--steps` on each of
+              `--variants`: dwa-only (DWA's data `--dwa-data`: the control, more training
+              alone), dagger (half DWA's data, half relabelled), dagger-only (relabelled
+              states; `--earlier` adds earlier rounds' datasets). Writes OUT/<variant>.pt.
+    measure   for the shipped VelFlow, the variants in OUT and `--models NAME=CHECKPOINT`:
+              held-out NLL on `--dwa-data` and on OUT/dagger (last shards), the commands at
+              the relabelled data's brake states, and the decision points where DWA's kept
+              set is bimodal (`benchmarks/decision_scan.py`); the brake shares of both data.
 
 `--dwa-data` is a plain paper-preset dataset (`cenav-cli pretrain --preset paper
---dataset-pairs N --steps 1 --out runs/dwa-paper`): the same generator with DWA driving.
-`train` fine-tunes the shipped VelFlow twice for the same steps, from the same weights:
-on DWA's data alone (the control: more training) and on half DWA's data, half the
-relabelled states. `measure` reports, for the shipped flow and both fine-tunes, the held-out
-NLL on each dataset and the decision points where DWA's kept set is bimodal
-(`benchmarks/decision_scan.py`). GE-only SR is measured with `cenav-cli eval --policy
-OUT/<variant>.pt --robot ideal --suite paper`.
+--dataset-pairs N --steps 1 --out runs/dwa-paper`). GE-only SR is measured with `cenav-cli
+eval --policy OUT/<variant>.pt --robot ideal|go2 --suite paper --seed k --json`.
 """
 
 from __future__ import annotations
@@ -40,14 +39,6 @@ import torch
 
 from cenav.expert.dataset import ShardedDataset
 from cenav.expert.generate import PRESETS, generate_dataset
-from cenav.expert.modes import (
-    DecisionPoint,
-    decision_point_modes,
-    decision_point_observation,
-    dip_ratio,
-    dwa_kept_commands,
-    lateral_intent,
-)
 from cenav.expert.pretrain import GE_VELOCITY_DROPOUT, drop_velocity
 from cenav.models.checkpoint import load_expert, save_expert
 from cenav.models.policy import ExpertPolicy
@@ -141,54 +132,53 @@ def heldout_nll(model: torch.nn.Module, ds: ShardedDataset, batches: int = 32) -
     return total / n
 
 
-BIMODAL_SCENES = [  # (box width, speed, distance): DWA's kept set has dip < 0.5 (decision_scan.py)
-    (w, s, d) for w, s, d in itertools.product((0.2, 0.25, 0.3, 0.35, 0.4), (1.0,), (0.7, 0.8, 0.9))
-]
-
-
 @torch.no_grad()
-def decision_scenes(model: torch.nn.Module) -> list[dict[str, object]]:
-    """At each scene whose DWA kept set is bimodal: the model's split, dip and mean vx, with
-    the kept set's beside it."""
-    rows = []
-    for w, s, d in BIMODAL_SCENES:
-        scene = DecisionPoint(obstacle_distance=d, obstacle_width=w, obstacle_depth=min(w, 0.4), speed=s)
-        kept = dwa_kept_commands(scene)
-        li = lateral_intent(kept)
-        if len(kept) < 10 or dip_ratio(li) >= 0.5:
-            continue
-        report = decision_point_modes(model, n=256, scene=scene)
-        scan, state = decision_point_observation(scene)
-        torch.manual_seed(0)
-        x = model.sample(scan, state, n=256)[0].float()
-        rows.append({"width_m": w, "speed_mps": s, "distance_m": d, "kept": len(kept),
-                     "kept_dip": dip_ratio(li), "kept_vx": float(kept[:, 0].mean()),
-                     "left": report.clusters[0].weight, "dip": report.dip_ratio,
-                     "bimodal": report.bimodal, "vx": float(x[:, 0].mean())})
-    return rows
+def brake_states(model: torch.nn.Module, ds: ShardedDataset, n: int = 400) -> dict[str, float]:
+    """At `n` held-out states (last shard) where DWA brakes (mean kept vx > 0.3 m/s below
+    the current vx): the current vx, the labels' mean vx and the model's (32 samples each)."""
+    a = ds.shard(len(ds.shards) - 1)
+    count = np.bincount(a.action_state, minlength=len(a.state))
+    mean_vx = np.bincount(a.action_state, weights=a.action[:, 0], minlength=len(a.state)) / np.maximum(count, 1)
+    rows = np.nonzero(mean_vx - a.state[:, 3] < -0.3)[0]
+    pick = np.sort(np.random.default_rng(0).choice(rows, size=min(n, len(rows)), replace=False))
+    scan = torch.as_tensor(np.asarray(a.scan[pick], dtype=np.float32))
+    state = torch.as_tensor(a.state[pick])
+    torch.manual_seed(0)
+    x = model.sample(scan, state, n=32).float()
+    return {"states": float(len(pick)), "current_vx": float(state[:, 3].mean()), "label_vx": float(mean_vx[pick].mean()),
+            "model_vx": float(x[..., 0].mean())}
 
 
-def stage_measure(out: Path, dwa_data: Path) -> dict[str, object]:
+def stage_measure(out: Path, dwa_data: Path, extra: dict[str, Path]) -> dict[str, object]:
+    """Data shares, held-out NLL on both datasets, the relabelled brake states and the
+    decision points where DWA's kept set is bimodal (`decision_scan.scan`), per model: the
+    shipped VelFlow, each variant trained in OUT, and `extra` (name -> checkpoint)."""
+    from decision_scan import scan as decision_scan  # benchmarks/decision_scan.py, beside this file
+
     dwa = ShardedDataset(dwa_data)
     dag = ShardedDataset(out / "dagger")
-    models = {"shipped": load_shipped("ge-velflow")}
-    for v in VARIANTS:
-        if (out / f"{v}.pt").is_file():
-            models[v] = load_expert(out / f"{v}.pt").float().eval()
+    paths = {v: out / f"{v}.pt" for v in VARIANTS if (out / f"{v}.pt").is_file()} | extra
+    models = {"shipped": load_shipped("ge-velflow")} | {k: load_expert(p).float().eval() for k, p in paths.items()}
     report: dict[str, object] = {
         "data": {"dwa": brake_share(dwa, 0), "dagger": brake_share(dag, 0)},
+        "files": {k: str(p) for k, p in paths.items()},
         "models": {},
     }
     for name, m in models.items():
-        scenes = decision_scenes(m)
+        rows = [r for r in decision_scan(m)["rows"] if r["bimodal"]]
+        scenes = [{"width_m": r["obstacle_width_m"], "distance_m": r["obstacle_distance_m"], "speed_mps": r["speed_mps"],
+                   "goal_m": r["goal_distance_m"], "kept": r["kept"], "kept_dip": r["dip_ratio"], "kept_vx": r["kept_vx"],
+                   "left": r["expert"]["left"], "dip": r["expert"]["dip_ratio"], "bimodal": r["expert"]["bimodal"],
+                   "vx": r["expert"]["vx"]} for r in rows]
         report["models"][name] = {
             "nll_dwa_heldout": heldout_nll(m, dwa), "nll_dagger_heldout": heldout_nll(m, dag),
+            "brake_states": brake_states(m, dag),
             "bimodal_scenes": sum(r["bimodal"] for r in scenes), "scenes": scenes,
         }
         print(name, {k: v for k, v in report["models"][name].items() if k != "scenes"})
         for r in scenes:
-            print(f"   w {r['width_m']} d {r['distance_m']}: kept vx {r['kept_vx']:.2f} dip {r['kept_dip']:.2f} | "
-                  f"model vx {r['vx']:.2f} left {r['left']:.2f} dip {r['dip']:.2f}")
+            print(f"   w {r['width_m']} d {r['distance_m']} v {r['speed_mps']} g {r['goal_m']}: kept vx {r['kept_vx']:.2f} "
+                  f"dip {r['kept_dip']:.2f} | model vx {r['vx']:.2f} left {r['left']:.2f} dip {r['dip']:.2f}")
     return report
 
 
@@ -205,6 +195,7 @@ def main() -> None:
     parser.add_argument("--driver", default="ge-velflow", help="generate: the expert that drives (shipped name or checkpoint)")
     parser.add_argument("--init", default="ge-velflow", help="train: the expert fine-tuned (shipped name or checkpoint)")
     parser.add_argument("--earlier", type=Path, nargs="*", default=[], help="train: relabelled datasets of earlier rounds")
+    parser.add_argument("--models", nargs="*", default=[], help="measure: more experts, NAME=CHECKPOINT")
     parser.add_argument("--threads", type=int, default=2)
     parser.add_argument("--json", type=Path, help="write the stage's report here")
     args = parser.parse_args()
@@ -215,7 +206,7 @@ def main() -> None:
         report = stage_train(args.out, args.dwa_data, args.steps, args.lr, args.seed, args.variants.split(","),
                              args.init, args.earlier)
     else:
-        report = stage_measure(args.out, args.dwa_data)
+        report = stage_measure(args.out, args.dwa_data, dict((k, Path(v)) for k, v in (m.split("=", 1) for m in args.models)))
     print(json.dumps({k: v for k, v in report.items() if k != "models"}, indent=1))
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)

@@ -226,7 +226,36 @@ def sim2sim_table() -> str:
     return "\n".join(lines)
 
 
-TABLES = {"sim2sim": sim2sim_table, "worlds": worlds_table, "tuning": tuning_table, "tuning-robots": robot_tuning_table, "stage1": stage1_table, "sampling": sampling_table, "factors": factors_table, "probe": probe_table}
+def dagger_table() -> str:
+    """GE-only SR over plant-noise seeds 0-2, held-out NLL, the brake states and the
+    decision points of each expert of the relabelling study (results/expert_dagger/:
+    variants.json names them, evals/<name>-<robot>-seed<k>.json, measure.json)."""
+    d = RESULTS / "expert_dagger"
+    variants = json.loads((d / "variants.json").read_text())
+    measure = json.loads((d / "measure.json").read_text())["models"]
+    lines = [
+        "| expert | trained | ideal agent: SR 100 / 300 / 500 / 700 (mSR ± sd) | go2: SR 100 / 300 / 500 / 700 (mSR ± sd) "
+        "| held-out NLL: DWA's data ; relabelled | vx at DWA's brake states (labels; current) | bimodal decision points |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for name, v in variants.items():
+        cells = []
+        for robot in ("ideal", "go2"):
+            runs = [json.loads((d / "evals" / f"{name}-{robot}-seed{k}.json").read_text())["metrics"] for k in (0, 1, 2)]
+            sr = [sum(r[f"sr_no{n}"] for r in runs) / 3 for n in (100, 300, 500, 700)]
+            msr = [r["msr"] for r in runs]
+            mean = sum(msr) / 3
+            sd = (sum((x - mean) ** 2 for x in msr) / 2) ** 0.5
+            cells.append(f"{_levels(sr)} ({mean:.3f} ± {sd:.3f})")
+        m = measure[name]
+        b = m["brake_states"]
+        lines.append(f"| {v['label']} | {v['trained']} | {cells[0]} | {cells[1]} | {m['nll_dwa_heldout']:.3f} ; "
+                     f"{m['nll_dagger_heldout']:.3f} | {b['model_vx']:.2f} ({b['label_vx']:.2f}; {b['current_vx']:.2f}) "
+                     f"| {m['bimodal_scenes']} of {len(m['scenes'])} |")
+    return "\n".join(lines)
+
+
+TABLES = {"dagger": dagger_table, "sim2sim": sim2sim_table, "worlds": worlds_table, "tuning": tuning_table, "tuning-robots": robot_tuning_table, "stage1": stage1_table, "sampling": sampling_table, "factors": factors_table, "probe": probe_table}
 
 
 def _replace(text: str, name: str, table: str) -> str:

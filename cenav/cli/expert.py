@@ -363,7 +363,9 @@ def ship_cmd(
     info = {
         "dataset": {"preset": ds.params.get("preset", {}).get("name"), "checksum": ds.checksum,
                     "pairs": ds.num_pairs, "states": ds.num_states, "labels": ds.params.get("labels", "kept"),
-                    "execute": ds.params.get("execute", "best")},
+                    "execute": ds.params.get("execute", "best"),
+                    **({"driver": ds.params["driver"]} if "driver" in ds.params else {})},
+        **({"init": extra["init"]} if extra.get("init") else {}),
         "velocity_dropout": extra.get("velocity_dropout", config.get("velocity_dropout") or 0.0),
         "suite": {"name": spec.name, "version": spec.version, "checksum": spec.checksum},
         "heldout_loss": metrics[loss],

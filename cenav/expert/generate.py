@@ -20,6 +20,11 @@ keeps every near-best candidate as a label but does not say which one drives the
 "best" executes `DWAPlan.best` (the classical planner); "kept" executes one kept candidate
 drawn uniformly per step, so the data's states are those of the policy VelFlow learns (a
 sampler of the kept set), not those of the argmax planner.
+
+Relabelled states (`driver`, docs/DESIGN.md §3 "Relabelled states"): a trained expert drives
+and DWA only labels, DAgger's data step (Ross et al. 2011). DWA executing its own kept set
+veers early and almost never reaches a state where it must brake and pick a side; an expert
+that veers late does, and those states then carry DWA's labels.
 """
 
 from __future__ import annotations

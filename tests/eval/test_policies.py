@@ -56,7 +56,8 @@ def test_every_registry_entry_names_an_importable_function() -> None:
 
 
 def test_the_registry_knows_every_expert_kind_and_baseline_by_name_and_checkpoint() -> None:
-    shipped = {f"ge-{k}" for k in EXPERT_KINDS}  # the shipped General Experts by name
+    shipped = set(vocabulary.SHIPPED_EXPERTS)  # the shipped General Experts by name
+    assert {f"ge-{k}" for k in EXPERT_KINDS} <= shipped
     assert set(EXPERT_KINDS) | set(BASELINES) | {"dwa"} | shipped == set(NAMED_POLICIES)
     assert set(EXPERT_KINDS) | {"refiner"} == set(CHECKPOINT_LOADERS)
     assert set(BASELINES.values()) <= set(CHECKPOINT_LOADERS)

@@ -121,7 +121,7 @@ def test_init_starts_from_an_experts_weights_and_a_driver_relabels_its_states(ti
 
 
 def test_driver_and_init_are_checked_before_any_work(tmp_path: Path) -> None:
-    with pytest.raises(ConfigError, match="init 'nope.pt' is neither"):
+    with pytest.raises(ConfigError, match=r"init 'nope\.pt' is neither"):
         PretrainConfig(preset="tiny", init="nope.pt").validate()
     with pytest.raises(ConfigError, match="for General Experts"):
         PretrainConfig.for_baseline("bc", "go2", preset="tiny", driver="ge-velflow").validate()

@@ -65,8 +65,8 @@ def test_the_shipped_velflow_loads_and_matches_its_manifest() -> None:
 
 
 def test_the_three_experts_are_shipped_from_one_dataset() -> None:
-    entries = {e.name: e for e in shipped_experts()}
-    assert {"ge-velflow", "ge-regression", "ge-diffusion"} <= set(entries)
+    entries = {e.name: e for e in shipped_experts() if e.name in ("ge-velflow", "ge-regression", "ge-diffusion")}
+    assert len(entries) == 3
     assert len({e.info["dataset"]["checksum"] for e in entries.values()}) == 1
     # trained as the project trains a General Expert (docs/DESIGN.md §3): data that executes a
     # kept candidate, velocity dropout GE_VELOCITY_DROPOUT
@@ -83,3 +83,9 @@ def test_every_manifest_entry_names_a_file_of_the_package() -> None:
         assert e.path.is_file(), e.path
         for key in ("dataset", "suite", "heldout_loss", "train_steps", "train_seconds", "git_commit"):
             assert key in e.info, (e.name, key)
+
+
+def test_the_vocabulary_names_exactly_the_shipped_experts() -> None:
+    from cenav import vocabulary
+
+    assert set(vocabulary.SHIPPED_EXPERTS) == {e.name for e in shipped_experts()}
