@@ -31,6 +31,7 @@ import argparse
 import itertools
 import json
 import time
+from collections.abc import Iterator
 from dataclasses import replace
 from pathlib import Path
 
@@ -41,6 +42,7 @@ from cenav.expert.dataset import ShardedDataset
 from cenav.expert.generate import PRESETS, generate_dataset
 from cenav.expert.pretrain import GE_VELOCITY_DROPOUT, drop_velocity
 from cenav.models.checkpoint import load_expert, save_expert
+from cenav.models.expert import ExpertBatch
 from cenav.models.policy import ExpertPolicy
 from cenav.models.precision import bf16_autocast
 from cenav.models.shipped import file_sha256, load_expert_named, load_shipped
@@ -73,12 +75,14 @@ def stage_generate(out: Path, pairs: int, seed: int, driver: str) -> dict[str, o
     t0 = time.perf_counter()
     ds, stats = generate_dataset(preset, out / "dagger", seed=seed, driver=policy.act,
                                  driver_id=f"{driver}:{file_sha256(path)}")
-    return {"driver": driver, "pairs": ds.num_pairs, "states": ds.num_states, "seconds": time.perf_counter() - t0,
+    return {"driver": driver, "dataset_checksum": ds.checksum, "pairs": ds.num_pairs, "states": ds.num_states,
+            "seconds": time.perf_counter() - t0,
             "episodes": stats.episodes, "successes": stats.successes,
             "driver_success_rate": stats.successes / max(stats.episodes, 1)}
 
 
-def _batches(ds: ShardedDataset, shards: list[int], batch: int, seed: int):
+def _batches(ds: ShardedDataset, shards: list[int], batch: int, seed: int) -> Iterator[ExpertBatch]:
+    """Endless shuffled batches of `shards`, a new permutation each epoch."""
     for epoch in itertools.count():
         yield from ds.batches(batch, seed=seed + epoch, shards=shards)
 

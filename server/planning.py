@@ -36,6 +36,12 @@ EXPERT_OF_VARIANT: Mapping[str, str | None] = vocabulary.VARIANT_EXPERT
 EXPERT_POLICIES = vocabulary.EXPERT_KINDS
 
 
+def _general(spec: dict[str, Any]) -> bool:
+    """A pretrain spec that trains a plain General Expert: no Table 2 baseline, no DAgger
+    round (`driver` / `init`), so a guided adapt may wait for it as its expert."""
+    return not (spec.get("baseline") or spec.get("driver") or spec.get("init"))
+
+
 class RefusedError(Exception):
     """A submission that cannot run; `loc` is the offending field below `body.spec`."""
 
@@ -128,6 +134,8 @@ class Planner:
             expert = self.store.get_expert(expert_id)
             if expert is None:
                 raise RefusedError((name,), f"unknown expert '{expert_id}'")
+            if not Path(expert.path).is_file():  # e.g. an expert no longer shipped, or a removed run
+                raise RefusedError((name,), f"expert '{expert_id}': its file {expert.path} is gone")
             if name == "init" and expert.kind != spec.expert:
                 raise RefusedError((name,), f"expert '{expert_id}' is a {expert.kind} expert; "
                                              f"this job trains {spec.expert}")
@@ -143,10 +151,10 @@ class Planner:
         if existing is not None:
             return {"expert_id": existing.id}, None
         for d in plan.drafts:  # one chained pretrain per expert kind within a submission
-            if d.kind == "pretrain" and d.spec["expert"] == expert_kind and not d.spec.get("baseline"):
+            if d.kind == "pretrain" and d.spec["expert"] == expert_kind and _general(d.spec):
                 return {"expert_from_job": d.id}, d.id
         for job in self.store.jobs_in_states(["queued", "running"]):
-            if job.kind == "pretrain" and job.spec.get("expert") == expert_kind and not job.spec.get("baseline"):
+            if job.kind == "pretrain" and job.spec.get("expert") == expert_kind and _general(job.spec):
                 return {"expert_from_job": job.id}, job.id
         self._require("pretrain", ("expert",))
         spec = PretrainSpec(preset=self.chain_preset, expert=expert_kind, seed=seed)  # type: ignore[arg-type]

@@ -124,8 +124,10 @@ def export_source(store: Store, jobs_dir: Path, job_id: str, tracking_uri: str |
     }
     if src is not None and src.kind == "pretrain" and src.spec.get("baseline"):  # a Table 2 baseline
         source["policy_baseline"] = src.spec["baseline"]
-    elif src is not None and src.kind == "pretrain":  # a GE-only evaluation of a pretrain job's expert
-        source["policy_expert_kind"] = src.spec.get("expert")
+    elif src is not None and src.kind == "pretrain" and not (src.spec.get("driver") or src.spec.get("init")):
+        source["policy_expert_kind"] = src.spec.get("expert")  # GE-only of a pretrain job's General Expert
+    # (an expert trained on relabelled states or from other weights is not "ge-<kind>": its
+    # export names its method)
     if not ((train.result or {}).get("provenance") or {}).get("git_commit"):
         source["git_commit"] = _mlflow_commit(tracking_uri, train.mlflow_run_id) or "unknown"
     if not ((train.result or {}).get("provenance") or {}).get("expert"):

@@ -191,8 +191,9 @@ def run_pretrain(job: Job, store: Store, reporter: Reporter, out_dir: Path) -> J
     config = PretrainConfig(
         preset=spec["preset"], expert=spec["expert"], seed=spec["seed"], baseline=spec.get("baseline"),
         robot=robot if robot == "ideal" else _robot_arg(store, job, robot, out_dir),
-        dataset_pairs=spec.get("dataset_pairs"), steps=spec.get("steps"), lr=spec.get("lr") or 5e-4,
+        dataset_pairs=spec.get("dataset_pairs"), steps=spec.get("steps"),
         driver=_expert_file(store, spec.get("driver")), init=_expert_file(store, spec.get("init")),
+        **({"lr": spec["lr"]} if spec.get("lr") is not None else {}),
     )
     res = pretrain(config, out_dir, reporter)
     expert_path = str(Path(res.checkpoint).resolve())
@@ -214,10 +215,12 @@ def _expert_file(store: Store, expert_id: str | None) -> str | None:
 
     if expert_id is None:
         return None
+    from cenav.models.shipped import find_shipped
+
     expert = store.get_expert(expert_id)
     if expert is None:
         raise ConfigError(f"expert {expert_id!r} is no longer registered")
-    return expert.id if expert.job_id is None else expert.path
+    return expert.id if expert.job_id is None and find_shipped(expert.id) is not None else expert.path
 
 
 def _install_baseline(checkpoint: Path, baseline: str, robot: str) -> Path:

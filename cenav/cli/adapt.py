@@ -37,14 +37,15 @@ def _shipped_default(variant: str) -> str | None:
     """The shipped General Expert a guided `variant` uses when no --expert is given (its
     kind's `ge-<kind>`, as the service's planner picks it); None for pure RL, an unknown
     variant (refused by the config's validation) or a kind nothing is shipped of."""
-    from cenav.models.shipped import shipped_experts
+    from cenav.models.shipped import find_shipped
     from cenav.rl.variants import get_variant
 
     try:
         kind = get_variant(variant).expert_kind
     except ConfigError:
         return None
-    return next((e.name for e in shipped_experts() if kind is not None and e.kind == kind), None)
+    entry = find_shipped(f"ge-{kind}") if kind is not None else None  # by name: ge-velflow, not ge-velflow-dagger
+    return entry.name if entry is not None else None
 
 
 def _adapt(

@@ -71,7 +71,7 @@ __all__ = [
     "rollout_shard",
 ]
 
-# driver(obs) -> (E, 3) body-velocity commands [m/s, m/s, rad/s] that move the agent
+# driver(obs) -> (E, 3) body-velocity commands [m/s, m/s, rad/s] on obs's device that move the agent
 Driver = Callable[[Observation], Tensor]
 
 # What a stored state is labelled with: every kept DWA candidate (VelFlow, the multi-modal
@@ -244,11 +244,26 @@ def rollout_shard(
     With `driver` (DAgger's relabelling, docs/DESIGN.md §3 "Relabelled states"), the driver's
     command moves the agent and DWA only labels: every visited state keeps its kept set,
     and the states of failed episodes are kept too (they are the ones a learner needs);
-    `execute` is then ignored. Needs labels "kept"."""
+    `execute` is then ignored. Needs labels "kept". Torch's global RNG, which the driver's
+    sampling draws from, is seeded with `seed` for the shard and restored afterwards."""
     execute = default_execute(labels) if execute is None else execute
     _check_choices(labels, execute)
-    if driver is not None and labels != "kept":
+    if driver is None:
+        return _rollout(preset, dwa, seed, device, robot, labels, execute, None)
+    if labels != "kept":
         raise ConfigError("a driver's states are labelled with DWA's kept set: labels must be 'kept'")
+    # the driver samples from torch's global RNG: seeded by the shard's seed, so that a shard
+    # is the same whether generated in one run or after a resume
+    with torch.random.fork_rng(devices=[] if torch.device(device).type == "cpu" else None):
+        torch.manual_seed(seed)
+        return _rollout(preset, dwa, seed, device, robot, labels, execute, driver)
+
+
+def _rollout(
+    preset: DatasetPreset, dwa: DWAParams, seed: int, device: torch.device | str, robot: str, labels: str,
+    execute: str, driver: Driver | None,
+) -> ShardRollout:
+    """The body of `rollout_shard` (arguments checked)."""
     gen = torch.Generator().manual_seed(seed)
     world = shard_worlds(preset, seed).to(device)
     E = preset.num_envs
@@ -316,7 +331,8 @@ def _compact(
     action_rows: list[Tensor], succeeded: list[Tensor], episodes: int, successes: int,
     steps: int, num_envs: int,
 ) -> ShardRollout:
-    """Keep the states of successful episodes that carry >= 1 action; renumber the rows."""
+    """Keep the states of the stored episodes (`succeeded`: the successful ones, or with a
+    driver every finished one) that carry >= 1 action; renumber the rows."""
     ep = torch.cat(state_ep)  # (T*E,)
     rows = torch.cat(action_rows)
     has_action = torch.bincount(rows, minlength=len(ep)) > 0
@@ -422,15 +438,17 @@ def generate_dataset(
     manifest (e.g. the driving expert's checksum) and is required with it.
     """
     reporter = reporter or NullReporter()
-    execute = default_execute(labels) if execute is None else execute
-    _check_choices(labels, execute)
     if (driver is None) != (driver_id is None):
         raise ConfigError("a driver needs a driver_id for the manifest, and a driver_id a driver")
+    if driver is not None and execute is not None:
+        raise ConfigError(f"execute={execute!r} names what DWA executes; with a driver DWA executes nothing")
+    execute = default_execute(labels) if execute is None else execute
+    _check_choices(labels, execute)
     robot_dwa = robot_dwa_params(robot)  # ConfigError for an unknown robot, before any write
     dwa = dwa if dwa is not None else robot_dwa
     params = generation_params(preset, dwa, seed, robot, labels, execute)
-    if driver_id is not None:
-        params["driver"] = driver_id
+    if driver_id is not None:  # the driver moved the agent: no DWA command was executed
+        params["execute"], params["driver"] = "driver", driver_id
     params = _keep_stored_target(Path(out_dir), params)
     writer = DatasetWriter(out_dir, params, overwrite=overwrite)
     stats = GenerationStats(shards_reused=len(writer.shards))
@@ -444,7 +462,7 @@ def generate_dataset(
         roll = rollout_shard(preset, dwa, s, device, robot=robot, labels=labels, execute=execute, driver=driver)
         if len(roll.action) == 0:
             raise ConfigError(
-                f"shard {k}: no successful DWA episode in {roll.steps} steps "
+                f"shard {k}: no {'finished' if driver is not None else 'successful DWA'} episode in {roll.steps} steps "
                 f"({roll.episodes} episodes, robot {robot_label(robot)}); the preset's worlds may be too "
                 "dense for it, or its episodes too short (a larger preset has more of both)"
             )

@@ -199,6 +199,9 @@ class PretrainConfig:
             if self.robot == "ideal":  # as the service refuses it (server/schemas.py)
                 raise ConfigError(f"baseline {self.baseline!r} needs a robot (--robot go2, ...): it imitates DWA "
                                   "driving that robot's own plant (paper Table 2), not the ideal agent")
+        if self.driver is not None and self.execute is not None:
+            raise ConfigError(f"execute {self.execute!r} names what DWA executes while recording; with a "
+                              "driver the driver moves the agent (leave execute out)")
         if self.baseline is not None and (self.driver is not None or self.init is not None):
             raise ConfigError(f"baseline {self.baseline!r} imitates DWA's own episodes from fresh weights: "
                               "driver and init are for General Experts")
@@ -206,6 +209,8 @@ class PretrainConfig:
             name = getattr(self, field_name)
             if name is not None and not expert_path(name).is_file():
                 raise ConfigError(f"{field_name} {name!r} is neither a shipped expert nor an expert checkpoint")
+        if self.driver is not None:
+            load_expert_file(expert_path(self.driver))  # ConfigError unless it is an expert checkpoint
         if self.init is not None and (kind := load_expert_file(expert_path(self.init))["kind"]) != self.expert:
             raise ConfigError(f"init {self.init!r} is a {kind} expert, not {self.expert}")
         if self.num_threads is not None and self.num_threads < 1:
@@ -335,18 +340,20 @@ def pretrain(config: PretrainConfig, out_dir: Path | str, reporter: Reporter | N
     driver, driver_id = _driver(config)
     ds, gen_stats = generate_dataset(
         preset, data_dir, seed=config.seed, reporter=_Scaled(reporter, 0.0, 0.3),
-        robot=config.robot, labels=config.labels, execute=config.execution, driver=driver, driver_id=driver_id,
+        robot=config.robot, labels=config.labels, execute=config.execution if driver is None else None,
+        driver=driver, driver_id=driver_id,
     )
     train_shards, val_shards = _split(ds, preset.heldout_shards)
 
     torch.manual_seed(config.seed)
+    init_id = None if config.init is None else _named_id(config.init)  # the weights it starts from
     if config.init is not None:
         model = load_expert_named(config.init, kind=config.expert)[0].to(config.device)
     else:
         model = build_expert(config.expert).to(config.device)
     opt = torch.optim.Adam(model.parameters(), lr=config.lr)
     ckpt_path = out_dir / "checkpoints" / "last.pt"
-    step, epoch, best, history = _resume(ckpt_path, model, opt, config)
+    step, epoch, best, history = _resume(ckpt_path, model, opt, config, init_id)
     name = config.loss_name
     stream = _stream(ds, train_shards, config.batch_size, config.seed, epoch)
     t0, running, n_run = time.perf_counter(), 0.0, 0
@@ -381,7 +388,7 @@ def pretrain(config: PretrainConfig, out_dir: Path | str, reporter: Reporter | N
             reporter.metric(f"val/{name}", val, step=step)
             best = best.update(val, step, model, config.min_improvement)
             history.append((step, elapsed + time.perf_counter() - t0, val))
-            _save_checkpoint(ckpt_path, model, opt, step, epoch, config, best, history)
+            _save_checkpoint(ckpt_path, model, opt, step, epoch, config, best, history, init_id)
             _log.info("step %d: val/%s %.4f (best %.4f at step %d)", step, name, val, best.loss, best.step)
             plateau = config.patience is not None and best.stale >= config.patience
         if stop:
@@ -398,7 +405,7 @@ def pretrain(config: PretrainConfig, out_dir: Path | str, reporter: Reporter | N
         reporter.metric(f"val/{name}", val, step=step)
         best = best.update(val, step, model, config.min_improvement)
         history.append((step, elapsed + time.perf_counter() - t0, val))
-        _save_checkpoint(ckpt_path, model, opt, step, epoch, config, best, history)
+        _save_checkpoint(ckpt_path, model, opt, step, epoch, config, best, history, init_id)
     if config.patience is not None and best.state is not None:
         model.load_state_dict(best.state)  # the best-validated weights are the expert
         val = best.loss
@@ -407,14 +414,14 @@ def pretrain(config: PretrainConfig, out_dir: Path | str, reporter: Reporter | N
     (out_dir / "val_history.json").write_text(json.dumps(
         {"loss": f"val/{name}", "columns": ["step", "train_seconds", "loss"], "rows": history}, indent=0))
     extra = {"config": asdict(config), "metrics": metrics, "baseline": config.baseline, "robot": robot_label(config.robot),
-             "velocity_dropout": config.dropout, "execute": config.execution, "driver": driver_id,
-             "init": None if config.init is None else _named_id(config.init)}
-    expert_path = save_expert(out_dir / "expert.pt", model, extra)
+             "velocity_dropout": config.dropout, "execute": "driver" if driver_id else config.execution,
+             "driver": driver_id, "init": init_id}
+    checkpoint = save_expert(out_dir / "expert.pt", model, extra)
     (out_dir / "metrics.json").write_text(json.dumps(metrics, indent=2, sort_keys=True))
-    reporter.artifact(expert_path, "checkpoint")
+    reporter.artifact(checkpoint, "checkpoint")
     reporter.artifact(out_dir / "metrics.json", "metrics")
     reporter.progress(1.0, f"done: val/{name} {val:.3f}")
-    return PretrainResult(expert_path, data_dir, metrics, step)
+    return PretrainResult(checkpoint, data_dir, metrics, step)
 
 
 def _named_id(name: str) -> str:
@@ -472,9 +479,11 @@ class BestValidation:
 def _save_checkpoint(
     path: Path, model: torch.nn.Module, opt: torch.optim.Optimizer, step: int, epoch: int, config: PretrainConfig,
     best: BestValidation | None = None, history: list[tuple[int, float, float]] | None = None,
+    init_id: str | None = None,
 ) -> None:
     """Atomic training checkpoint: model, optimiser, step, epoch, RNG state, config, best
-    validation, and the validation history [(step, training seconds so far, loss)]."""
+    validation, the validation history [(step, training seconds so far, loss)] and the id of
+    the expert the run started from (`_named_id`, None for fresh weights)."""
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(path.name + ".tmp")
     torch.save(
@@ -489,6 +498,7 @@ def _save_checkpoint(
             "best": None if best is None else {"loss": best.loss, "step": best.step, "stale": best.stale,
                                                "state": best.state},
             "history": list(history or []),
+            "init": init_id,
         },
         tmp,
     )
@@ -496,10 +506,12 @@ def _save_checkpoint(
 
 
 def _resume(
-    path: Path, model: torch.nn.Module, opt: torch.optim.Optimizer, config: PretrainConfig
+    path: Path, model: torch.nn.Module, opt: torch.optim.Optimizer, config: PretrainConfig,
+    init_id: str | None = None,
 ) -> tuple[int, int, BestValidation, list[tuple[int, float, float]]]:
     """Load a training checkpoint if present: (step, next epoch, best validation, validation
-    history). ConfigError on mismatch."""
+    history). ConfigError on mismatch: another expert kind, or a run that started from other
+    weights than `init_id`."""
     if not path.exists():
         return 0, 0, BestValidation(), []
     try:
@@ -511,6 +523,9 @@ def _resume(
             f"{path} is a {ck.get('kind')!r} training checkpoint; this run trains {config.expert!r} "
             "(use another --out)"
         )
+    if ck.get("init") != init_id:
+        raise ConfigError(f"{path} is a run that started from {ck.get('init') or 'fresh weights'}; this one starts "
+                          f"from {init_id or 'fresh weights'} (use another --out)")
     model.load_state_dict(ck["model"])
     opt.load_state_dict(ck["optimizer"])
     torch.set_rng_state(ck["rng"])

@@ -53,14 +53,14 @@ FORMAT = "cenav-result"
 FORMAT_VERSION = 1
 
 # what a record measured: a stage-2 variant (its refiner evaluated), or a policy evaluated
-# as is: DWA, a General Expert alone ("ge-<kind>", Table 1's GE-Only rows), the IL baselines
-# BC and DP trained on DWA data through one robot's plant (Table 2)
-METHODS: tuple[str, ...] = (*vocabulary.VARIANTS, "dwa",
-                            *(f"ge-{k}" for k in vocabulary.EXPERT_KINDS), "bc", "dp")
+# as is: DWA, a shipped General Expert alone ("ge-<kind>", Table 1's GE-Only rows, and
+# "ge-velflow-dagger"), the IL baselines BC and DP trained on DWA data through one robot's
+# plant (Table 2)
+METHODS: tuple[str, ...] = (*vocabulary.VARIANTS, "dwa", *vocabulary.SHIPPED_EXPERTS, "bc", "dp")
 
 _POLICY_METHOD = {"dwa": "dwa", "bc": "bc", "dp": "dp",
                   **{k: f"ge-{k}" for k in vocabulary.EXPERT_KINDS},
-                  **{f"ge-{k}": f"ge-{k}" for k in vocabulary.EXPERT_KINDS}}
+                  **{name: name for name in vocabulary.SHIPPED_EXPERTS}}
 
 
 def method_of(policy: str, variant: str | None) -> str | None:

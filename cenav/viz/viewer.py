@@ -296,8 +296,9 @@ class Viewer:
         configured experts."""
         from cenav.models.shipped import shipped_experts
 
-        shipped = sorted((e for e in shipped_experts() if e.kind != "regression"), key=lambda e: e.kind != "velflow")
-        found: dict[str, Any] = {e.name: e.path for e in shipped}  # sorted is stable: manifest order after velflow
+        # ge-velflow first (the paper's expert, the default), then the others in manifest order
+        shipped = sorted((e for e in shipped_experts() if e.kind != "regression"), key=lambda e: e.name != "ge-velflow")
+        found: dict[str, Any] = {e.name: e.path for e in shipped}
         root = self.config.runs_root
         if root is not None and Path(root).is_dir():
             for p in sorted(Path(root).rglob("expert.pt")):

@@ -500,9 +500,13 @@ class Store:
             return s.get(Expert, expert_id)
 
     def latest_expert(self, kind: str) -> Expert | None:
-        """The newest expert of `kind` (velflow | regression | diffusion), or None."""
+        """The newest trained expert of `kind` (velflow | regression | diffusion), or None.
+        Shipped rows (no job) are not trained ones: the shipped expert of a kind is
+        `shipped_expert`, and another shipped one of that kind (ge-velflow-dagger) is used
+        only when named."""
         with self.session() as s:
-            q = select(Expert).where(Expert.kind == kind).order_by(Expert.created_at.desc())
+            q = (select(Expert).where(Expert.kind == kind, Expert.job_id.is_not(None))
+                 .order_by(Expert.created_at.desc()))
             return s.scalars(q).first()
 
     def expert_of_job(self, job_id: str) -> Expert | None:

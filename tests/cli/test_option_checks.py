@@ -258,3 +258,20 @@ def test_input_the_fifth_review_found_is_one_error_line_before_any_work(
     assert code == 2, err
     assert _one_error_line(err).startswith(message.format(tmp=bad_files))
     assert not (bad_files / "run").exists()
+
+
+@pytest.mark.parametrize(
+    ("extra", "message"),
+    [
+        (["--driver", "nope.pt"], "error: driver 'nope.pt' is neither"),
+        (["--init", "ge-regression"], "error: init 'ge-regression' is a regression expert, not velflow"),
+        (["--driver", "ge-velflow", "--execute", "kept"], "error: execute 'kept' names what DWA executes"),
+        (["--baseline", "bc", "--robot", "go2", "--init", "ge-regression"], "error: baseline 'bc' imitates"),
+    ],
+)
+def test_a_dagger_round_with_bad_input_is_one_error_line_before_any_work(
+        extra: list[str], message: str, capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:
+    code, err = _run(["pretrain", "--preset", "tiny", "--out", "{tmp}/round", *extra], capsys, tmp_path)
+    assert code == 2
+    assert _one_error_line(err).startswith(message)
+    assert not (tmp_path / "round").exists()

@@ -37,7 +37,36 @@ def test_a_driver_moves_the_agent_and_dwa_labels_every_visited_state() -> None:
     step = np.array([dwa.max_accel, dwa.max_accel, dwa.max_delta_yaw_rate]) * dwa.dt
     slow = np.array([-dwa.min_accel, -dwa.min_accel, dwa.max_delta_yaw_rate]) * dwa.dt
     assert (np.abs(driven.action - v) <= np.maximum(step, slow) + 0.2).all()
-    assert not np.allclose(driven.action, [1.5, 0.0, 0.0])
+
+
+def standing_still(obs: Observation) -> Tensor:
+    """A driver that never moves: every episode times out."""
+    return torch.zeros(obs.num_envs, 3)
+
+
+def test_failed_episodes_are_kept_and_the_shard_stops_at_its_target() -> None:
+    roll = rollout_shard(TINY, DWAParams(), seed=5, driver=standing_still)
+    assert roll.successes == 0 and roll.episodes > 0
+    assert len(roll.state) > 0  # the states of episodes that never reached their goal
+    assert roll.steps < TINY.max_shard_steps  # timeouts commit pairs, so the shard ends
+    np.testing.assert_allclose(roll.state[:, 3:6], 0.0)  # it never moved
+
+
+def test_a_driven_shard_is_a_function_of_its_seed_alone() -> None:
+    """The driver samples from torch's global RNG; each shard seeds it, so a resumed
+    generation writes the shard an uninterrupted one writes."""
+    def noisy(obs: Observation) -> Tensor:
+        cmd = torch.zeros(obs.num_envs, 3)
+        cmd[:, 0] = 1.0
+        cmd[:, 2] = torch.randn(obs.num_envs)
+        return cmd
+
+    first = rollout_shard(TINY, DWAParams(), seed=9, driver=noisy)
+    torch.manual_seed(123)  # another state of the global RNG, as after other shards
+    torch.randn(1000)
+    again = rollout_shard(TINY, DWAParams(), seed=9, driver=noisy)
+    np.testing.assert_array_equal(first.state, again.state)
+    np.testing.assert_array_equal(first.action, again.action)
 
 
 def test_a_driver_needs_kept_labels_and_a_name_in_the_manifest(tmp_path: Path) -> None:

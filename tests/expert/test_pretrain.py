@@ -117,7 +117,10 @@ def test_init_starts_from_an_experts_weights_and_a_driver_relabels_its_states(ti
     sha = file_sha256(first)
     assert ShardedDataset(res.dataset).params["driver"] == f"{first}:{sha}"
     extra = torch.load(res.checkpoint, weights_only=True)["extra"]
-    assert extra["driver"] == extra["init"] == f"{first}:{sha}"
+    assert extra["driver"] == extra["init"] == f"{first}:{sha}" and extra["execute"] == "driver"
+    # the same folder resumed from other weights is refused, not silently continued
+    with pytest.raises(ConfigError, match="started from"):
+        pretrain(replace(cfg, steps=2, init=None), tmp_path / "round")
 
 
 def test_driver_and_init_are_checked_before_any_work(tmp_path: Path) -> None:

@@ -98,6 +98,7 @@ def test_the_method_is_the_variant_else_the_policy_name() -> None:
     assert method_of("j123", "pure-rl") == "pure-rl"
     assert method_of("dwa", None) == "dwa"
     assert method_of("velflow", None) == method_of("ge-velflow", None) == "ge-velflow"
+    assert method_of("ge-velflow-dagger", None) == "ge-velflow-dagger"  # its own row, not ge-velflow's
     assert method_of("/runs/x/expert.pt", None) is None
 
 

@@ -29,3 +29,21 @@ def test_a_dagger_pretrain_is_queued_with_its_driver_init_steps_and_lr(client: T
     resp = client.post("/api/jobs", json={"kind": "pretrain", "spec": spec})
     assert resp.status_code == 201, resp.text
     assert {k: resp.json()["spec"][k] for k in spec} == spec
+
+
+def test_a_guided_adapt_never_takes_a_dagger_round_or_the_second_shipped_velflow_for_its_expert(
+        client: TestClient) -> None:
+    from server.db.models import Expert
+
+    spec = {"preset": "tiny", "driver": "ge-velflow", "init": "ge-velflow", "steps": 20}
+    assert client.post("/api/jobs", json={"kind": "pretrain", "spec": spec}).status_code == 201
+    adapt = {"robot": "go2", "variant": "cenav", "iterations": 1}
+    job = client.post("/api/jobs", json={"kind": "adapt", "spec": adapt}).json()
+    store = client.app.state.store
+    assert store.get_job(job["id"]).inputs == {"expert_id": "ge-velflow"} and job["depends_on"] == []
+    with store.writing.begin() as s:  # a service whose ge-velflow was removed: it chains a plain pretrain
+        s.delete(s.get(Expert, "ge-velflow"))
+    job = client.post("/api/jobs", json={"kind": "adapt", "spec": {**adapt, "seed": 1}}).json()
+    (dep,) = job["depends_on"]
+    chained = client.get(f"/api/jobs/{dep}").json()["spec"]
+    assert chained["driver"] is None and chained["init"] is None

@@ -147,6 +147,20 @@ def test_an_evaluation_of_a_pretrain_jobs_expert_is_a_ge_only_record(client: Tes
     assert rec.expert is not None and rec.expert.name == "ge-velflow"  # as the worker recorded it
 
 
+def test_an_expert_trained_on_relabelled_states_is_not_filed_as_ge_velflow(client: TestClient) -> None:
+    store: Store = client.app.state.store  # type: ignore[attr-defined]
+    jobs_dir = client.app.state.settings.jobs_dir  # type: ignore[attr-defined]
+    (pre,) = store.create_jobs([JobDraft(kind="pretrain", spec={"preset": "quick", "expert": "velflow", "seed": 0,
+                                                                "driver": "ge-velflow", "init": "ge-velflow"})])
+    assert store.finish(pre.id, "succeeded", result={"expert_path": "/x/expert.pt"})
+    (ev,) = store.create_jobs([JobDraft(kind="evaluate", robot="go2", inputs={"policy_from_job": pre.id},
+                                        spec={"robot": "go2", "policy": pre.id, "suite": "paper", "seed": 0})])
+    _finish(store, jobs_dir, ev.id, {"suite": "paper", "suite_checksum": "c" * 64, "levels": LEVELS},
+            result={"provenance": PROV})
+    resp = client.get(f"/api/results/records/{ev.id}")
+    assert resp.status_code == 422 and "cannot tell the method" in resp.text, resp.text
+
+
 def test_a_later_mujoco_evaluation_of_an_adapt_job_does_not_become_its_record(client: TestClient) -> None:
     adapt_id, ev_id = _adapt_and_eval(client)
     store: Store = client.app.state.store  # type: ignore[attr-defined]

@@ -192,6 +192,7 @@ def test_a_damaged_rollouts_file_is_named_as_such_not_with_numpys_pickle_advice(
 def test_the_decision_point_expert_defaults_to_ge_velflow(viewer) -> None:
     sources = list(viewer._expert_sources())
     assert sources[:2] == ["ge-velflow", "ge-diffusion"] and "ge-regression" not in sources
+    assert "ge-velflow-dagger" in sources  # listed, after the paper's expert
     assert viewer._expert.value == "ge-velflow"
 
 
