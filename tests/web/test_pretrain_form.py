@@ -46,3 +46,37 @@ def test_a_baseline_pretrain_is_submitted_from_the_form_and_an_evaluation_waits_
     assert resp.status_code == 201, resp.text
     assert resp.json()["depends_on"] == [job["id"]]
     assert page.console_log.errors == []
+
+
+def test_a_dagger_round_is_submitted_from_the_form_with_its_driver_init_steps_and_lr(url: str, page) -> None:
+    page.goto(f"{url}/#/jobs")
+    page.wait_for_selector("#f-kind option", state="attached")
+    page.select_option("#f-kind", "pretrain")
+    drivers = page.eval_on_selector_all("#f-driver option", "els => els.map(e => e.value)")
+    assert drivers[0] == "" and {"ge-velflow", "ge-velflow-dagger"} <= set(drivers)
+    page.select_option("#f-preset", "tiny")
+    page.select_option("#f-driver", "ge-velflow")
+    page.select_option("#f-init", "ge-velflow")
+    page.fill("#f-steps", "0")
+    page.click("#submit-btn")  # refused in the page
+    page.wait_for_selector("#err-steps:has-text('steps must be an integer')")
+    page.fill("#f-steps", "20")
+    page.fill("#f-lr", "1e-4")
+    page.select_option("#f-baseline", "bc")
+    page.select_option("#f-robot", "go2")
+    page.click("#submit-btn")  # a baseline takes no driver: refused in the page
+    page.wait_for_selector("#err-driver:has-text('no driver')")
+    page.select_option("#f-baseline", "")
+    page.select_option("#f-robot", "ideal")
+    page.select_option("#f-init", "ge-regression")
+    page.click("#submit-btn")  # the API refuses an init of another kind, on its field
+    page.wait_for_selector("#err-init:has-text('regression expert')")
+    page.select_option("#f-init", "ge-velflow")
+    page.click("#submit-btn")
+    page.wait_for_selector(".form-status:has-text('submitted pretrain job')")
+    jobs = httpx.get(f"{url}/api/jobs", params={"kind": "pretrain"}).json()["items"]
+    spec = next(j["spec"] for j in jobs if j["spec"].get("driver"))
+    assert {k: spec[k] for k in ("driver", "init", "steps", "lr", "preset")} == {
+        "driver": "ge-velflow", "init": "ge-velflow", "steps": 20, "lr": 1e-4, "preset": "tiny"}
+    (error,) = page.console_log.errors  # only the API's refusal of the regression init, logged by the browser
+    assert "422" in error

@@ -159,6 +159,14 @@ function fieldWidget(name, ctx, kind) {
       return ["MuJoCo robot", select(opts(vocab.mujoco_robots), "hummingbird")];
     case "duration":
       return ["duration [s]", text("300", "decimal")];
+    case "driver": // DAgger: this expert drives while DWA labels the states it reaches
+      return ["driver (DAgger)", select([["", "none: DWA drives"], ...ctx.experts.map((e) => [String(e.id), `${e.id} (${e.kind})`])], "")];
+    case "init":
+      return ["start from", select([["", "fresh weights"], ...ctx.experts.map((e) => [String(e.id), `${e.id} (${e.kind})`])], "")];
+    case "steps":
+      return ["steps", text("", "numeric", "the preset's")];
+    case "lr":
+      return ["learning rate", text("", "decimal", "5e-4")];
     case "register_robot":
       return ["register as robot", select([["no", "no"], ["yes", "yes"]], "no")];
     default:

@@ -8,7 +8,7 @@ export const FIELDS = {
   adapt: ["robot", "variant", "expert", "minutes", "iterations", "seed", "num_envs", "threads", "validation_suite",
     "validation_every"],
   evaluate: ["robot", "policy", "suite", "seed"],
-  pretrain: ["preset", "expert_kind", "baseline", "robot", "seed"],
+  pretrain: ["preset", "expert_kind", "baseline", "robot", "seed", "driver", "init", "steps", "lr"],
   experiment: ["table", "robot", "minutes", "seeds", "rows", "num_envs"],
   sysid: ["name", "mujoco", "duration", "register_robot", "seed"],
 };
@@ -137,6 +137,23 @@ export function validateSpec(kind, raw, ctx = {}) {
       else spec.robot = r;
     }
     seed();
+    // a DAgger round (PretrainSpec driver / init: expert ids, checked by the API)
+    for (const field of ["driver", "init"]) {
+      const v = String(raw[field] ?? "").trim();
+      if (!v) continue;
+      if (b) errors[field] = `a baseline imitates DWA's own episodes from fresh weights: no ${field}`;
+      else spec[field] = v;
+    }
+    if (!blank(raw.steps)) {
+      const n = parseInt10(raw.steps);
+      if (!Number.isInteger(n) || n < 1 || n > 1e7) errors.steps = "steps must be an integer in 1..10000000";
+      else spec.steps = n;
+    }
+    if (!blank(raw.lr)) {
+      const x = parseNum(raw.lr);
+      if (!Number.isFinite(x) || x <= 0 || x > 1) errors.lr = "lr must be a number in (0, 1]";
+      else spec.lr = x;
+    }
   } else if (kind === "adapt") {
     robot(robots);
     oneOf("variant", vocab.variants);
