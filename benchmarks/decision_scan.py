@@ -34,7 +34,6 @@ from cenav.expert.dwa import DWAParams, dynamic_window, rollout
 from cenav.expert.modes import (
     DecisionPoint,
     decision_point_modes,
-    decision_point_observation,
     dwa_kept_commands,
     kept_set_modes,
     two_modes,
@@ -59,9 +58,7 @@ def lateral_reach(speed: float, params: DWAParams = DWAParams()) -> float:
 def expert_at(expert: torch.nn.Module, scene: DecisionPoint) -> dict[str, object]:
     """The expert's split at `scene` (256 samples, seed 0) and its mean command vx [m/s]."""
     report = decision_point_modes(expert, n=256, seed=0, scene=scene)
-    scan, state = decision_point_observation(scene)
-    torch.manual_seed(0)
-    vx = float(expert.sample(scan, state, n=256)[0, :, 0].float().mean())
+    vx = sum(c.weight * c.centre[0] for c in report.clusters)  # mean vx of the same samples
     return {"left": report.clusters[0].weight, "dip_ratio": report.dip_ratio, "bimodal": report.bimodal, "vx": vx}
 
 

@@ -38,7 +38,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from cenav.expert.dataset import ShardedDataset
+from cenav.expert.dataset import ShardArrays, ShardedDataset
 from cenav.expert.generate import PRESETS, generate_dataset
 from cenav.expert.pretrain import GE_VELOCITY_DROPOUT, drop_velocity
 from cenav.models.checkpoint import load_expert, save_expert
@@ -51,14 +51,23 @@ from cenav.models.shipped import file_sha256, load_expert_named, load_shipped
 VARIANTS = {"dwa-only": (512, 0), "dagger": (256, 256), "dagger-only": (0, 512)}
 
 
+def _mean_kept_vx(a: ShardArrays) -> np.ndarray:
+    """(N,) mean vx [m/s] of each state's kept commands."""
+    count = np.bincount(a.action_state, minlength=len(a.state))
+    return np.bincount(a.action_state, weights=a.action[:, 0], minlength=len(a.state)) / np.maximum(count, 1)
+
+
+def _braking(a: ShardArrays) -> np.ndarray:
+    """(N,) states where DWA brakes: mean kept vx more than 0.3 m/s below the current vx."""
+    return _mean_kept_vx(a) - a.state[:, 3] < -0.3
+
+
 def brake_share(ds: ShardedDataset, shard: int) -> dict[str, float]:
     """Share of a shard's states whose mean kept vx is > 0.3 m/s below the current vx (DWA
     brakes), overall and with an obstacle < 1 m within +-15 deg of the heading."""
     a = ds.shard(shard)
     n = len(a.state)
-    count = np.bincount(a.action_state, minlength=n)
-    mean_vx = np.bincount(a.action_state, weights=a.action[:, 0], minlength=n) / np.maximum(count, 1)
-    brake = (mean_vx - a.state[:, 3]) < -0.3
+    brake = _braking(a)
     scan = np.asarray(a.scan, dtype=np.float32)
     front = np.concatenate([scan[:, -6:], scan[:, :7]], axis=1).min(axis=1)  # rays within +-15 deg
     near = front < 1.0
@@ -141,9 +150,8 @@ def brake_states(model: torch.nn.Module, ds: ShardedDataset, n: int = 400) -> di
     """At `n` held-out states (last shard) where DWA brakes (mean kept vx > 0.3 m/s below
     the current vx): the current vx, the labels' mean vx and the model's (32 samples each)."""
     a = ds.shard(len(ds.shards) - 1)
-    count = np.bincount(a.action_state, minlength=len(a.state))
-    mean_vx = np.bincount(a.action_state, weights=a.action[:, 0], minlength=len(a.state)) / np.maximum(count, 1)
-    rows = np.nonzero(mean_vx - a.state[:, 3] < -0.3)[0]
+    mean_vx = _mean_kept_vx(a)
+    rows = np.nonzero(_braking(a))[0]
     pick = np.sort(np.random.default_rng(0).choice(rows, size=min(n, len(rows)), replace=False))
     scan = torch.as_tensor(np.asarray(a.scan[pick], dtype=np.float32))
     state = torch.as_tensor(a.state[pick])
