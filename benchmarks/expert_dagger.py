@@ -90,17 +90,42 @@ def stage_generate(out: Path, pairs: int, seed: int, driver: str) -> dict[str, o
             "driver_success_rate": stats.successes / max(stats.episodes, 1)}
 
 
-def _batches(ds: ShardedDataset, shards: list[int], batch: int, seed: int) -> Iterator[ExpertBatch]:
+def _batches(ds: ShardedDataset, shards: list[int], batch: int, seed: int,
+             weighting: str = "pairs") -> Iterator[ExpertBatch]:
     """Endless shuffled batches of `shards`, a new permutation each epoch."""
     for epoch in itertools.count():
-        yield from ds.batches(batch, seed=seed + epoch, shards=shards)
+        yield from ds.batches(batch, seed=seed + epoch, shards=shards, weighting=weighting)
+
+
+def _brake_batches(datasets: list[ShardedDataset], batch: int, seed: int) -> Iterator[ExpertBatch]:
+    """Endless batches of the brake states (`_braking`) of every training shard (all but the
+    last) of `datasets`, each with one of its kept commands drawn uniformly."""
+    pools = []
+    for ds in datasets:
+        for i in range(len(ds.shards) - 1):
+            pools.append((ds, i, np.nonzero(_braking(ds.shard(i)))[0]))
+    sizes = np.array([len(p[2]) for p in pools], dtype=float)
+    rng = np.random.default_rng(seed)
+    while True:
+        owner = rng.choice(len(pools), size=batch, p=sizes / sizes.sum())
+        parts = []
+        for k in np.unique(owner):
+            ds, i, rows = pools[k]
+            states = rng.choice(rows, size=int((owner == k).sum()))
+            order, start, count = ds.kept_index(i)
+            parts.append(ds.pairs(i, order[start[states] + (rng.random(len(states)) * count[states]).astype(np.int64)]))
+        yield ExpertBatch(*(torch.cat([getattr(p, f) for p in parts]) for f in ("scan", "state", "action")))
 
 
 def stage_train(out: Path, dwa_data: Path, steps: int, lr: float, seed: int, variants: list[str],
-                init: str, earlier: list[Path]) -> dict[str, object]:
+                init: str, earlier: list[Path], weighting: str = "pairs", lr_final: float = 1.0,
+                tag: str = "", brake: int = 0) -> dict[str, object]:
     """Fine-tune `init` for `steps` on each variant's mixture (batch 512). The relabelled
     share is split evenly between this round's states and `earlier` rounds' (DAgger
-    aggregates every round)."""
+    aggregates every round). `weighting`: what an epoch visits once ("pairs" | "states",
+    `ShardedDataset.batches`). The learning rate decays by a cosine from `lr` to
+    `lr * lr_final` (1: constant). `brake` of the relabelled pairs of a batch are brake
+    states (`_brake_batches`): a diagnostic of whether their share is what limits the fit."""
     dwa = ShardedDataset(dwa_data)
     rounds = [ShardedDataset(out / "dagger")] + [ShardedDataset(p) for p in earlier]
     report: dict[str, object] = {}
@@ -109,13 +134,15 @@ def stage_train(out: Path, dwa_data: Path, steps: int, lr: float, seed: int, var
         model = load_expert_named(init)[0].train()
         opt = torch.optim.Adam(model.parameters(), lr=lr)
         n_dwa, n_dag = VARIANTS[variant]
-        sources = [(dwa, n_dwa)] + [(r, n_dag // len(rounds)) for r in rounds]
+        sources = [(dwa, n_dwa)] + [(r, (n_dag - brake) // len(rounds)) for r in rounds]
         streams = [
-            _batches(data, list(range(len(data.shards) - 1)), size, seed + k)
+            _batches(data, list(range(len(data.shards) - 1)), size, seed + k, weighting)
             for k, (data, size) in enumerate(sources) if size > 0
-        ]
+        ] + ([_brake_batches(rounds, brake, seed)] if brake else [])
         t0 = time.perf_counter()
         for step in range(steps):
+            for group in opt.param_groups:  # lr_t = lr (f + (1 - f) (1 + cos(pi t / T)) / 2)
+                group["lr"] = lr * (lr_final + (1 - lr_final) * 0.5 * (1 + np.cos(np.pi * step / steps)))
             parts = [next(s) for s in streams]
             batch = parts[0] if len(parts) == 1 else type(parts[0])(
                 *(torch.cat([getattr(p, f) for p in parts]) for f in ("scan", "state", "action")))
@@ -127,8 +154,12 @@ def stage_train(out: Path, dwa_data: Path, steps: int, lr: float, seed: int, var
             opt.step()
             if step % 250 == 0:
                 print(f"{variant} step {step} loss {loss.item():.3f}", flush=True)
-        save_expert(out / f"{variant}.pt", model.eval(), extra={"finetuned_from": init, "steps": steps, "lr": lr})
-        report[variant] = {"steps": steps, "lr": lr, "seconds": time.perf_counter() - t0}
+        save_expert(out / f"{variant}{tag}.pt", model.eval(), extra={"finetuned_from": init, "steps": steps, "lr": lr,
+                                                                "lr_final": lr_final, "weighting": weighting,
+                                                                "brake_pairs_per_batch": brake})
+        report[variant + tag] = {"steps": steps, "lr": lr, "lr_final": lr_final, "weighting": weighting,
+                                 "brake_pairs_per_batch": brake,
+                           "seconds": time.perf_counter() - t0}
     return report
 
 
@@ -208,6 +239,11 @@ def main() -> None:
     parser.add_argument("--init", default="ge-velflow", help="train: the expert fine-tuned (shipped name or checkpoint)")
     parser.add_argument("--earlier", type=Path, nargs="*", default=[], help="train: relabelled datasets of earlier rounds")
     parser.add_argument("--models", nargs="*", default=[], help="measure: more experts, NAME=CHECKPOINT")
+    parser.add_argument("--weighting", default="pairs", choices=("pairs", "states"),
+                        help="train: what an epoch visits once, each kept pair or each state")
+    parser.add_argument("--lr-final", type=float, default=1.0, help="train: final lr fraction of a cosine (1: constant)")
+    parser.add_argument("--brake", type=int, default=0, help="train: pairs per batch drawn from brake states")
+    parser.add_argument("--tag", default="", help="train: suffix of the written OUT/<variant><tag>.pt")
     parser.add_argument("--threads", type=int, default=2)
     parser.add_argument("--json", type=Path, help="write the stage's report here")
     args = parser.parse_args()
@@ -216,7 +252,7 @@ def main() -> None:
         report = stage_generate(args.out, args.pairs, args.seed, args.driver)
     elif args.stage == "train":
         report = stage_train(args.out, args.dwa_data, args.steps, args.lr, args.seed, args.variants.split(","),
-                             args.init, args.earlier)
+                             args.init, args.earlier, args.weighting, args.lr_final, args.tag, args.brake)
     else:
         report = stage_measure(args.out, args.dwa_data, dict((k, Path(v)) for k, v in (m.split("=", 1) for m in args.models)))
     print(json.dumps({k: v for k, v in report.items() if k != "models"}, indent=1))

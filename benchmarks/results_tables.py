@@ -229,10 +229,11 @@ def sim2sim_table() -> str:
 def dagger_table() -> str:
     """GE-only SR over plant-noise seeds 0-2, held-out NLL, the brake states and the
     decision points of each expert of the relabelling study (results/expert_dagger/:
-    variants.json names them, evals/<name>-<robot>-seed<k>.json, measure.json)."""
+    variants.json names them, evals/<name>-<robot>-seed<k>.json, and the measure file that
+    a variant names, measure.json by default)."""
     d = RESULTS / "expert_dagger"
     variants = json.loads((d / "variants.json").read_text())
-    measure = json.loads((d / "measure.json").read_text())["models"]
+    measures = {f: json.loads((d / f).read_text())["models"] for f in {v.get("measure", "measure.json") for v in variants.values()}}
     lines = [
         "| expert | trained | ideal agent: SR 100 / 300 / 500 / 700 (mSR ± sd) | go2: SR 100 / 300 / 500 / 700 (mSR ± sd) "
         "| held-out NLL: DWA's data ; relabelled | vx at DWA's brake states (labels; current) | bimodal decision points |",
@@ -247,7 +248,7 @@ def dagger_table() -> str:
             mean = sum(msr) / 3
             sd = (sum((x - mean) ** 2 for x in msr) / 2) ** 0.5
             cells.append(f"{_levels(sr)} ({mean:.3f} ± {sd:.3f})")
-        m = measure[name]
+        m = measures[v.get("measure", "measure.json")][v.get("measured_as", name)]
         b = m["brake_states"]
         lines.append(f"| {v['label']} | {v['trained']} | {cells[0]} | {cells[1]} | {m['nll_dwa_heldout']:.3f} ; "
                      f"{m['nll_dagger_heldout']:.3f} | {b['model_vx']:.2f} ({b['label_vx']:.2f}; {b['current_vx']:.2f}) "

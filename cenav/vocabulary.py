@@ -32,6 +32,7 @@ __all__ = [
     "TABLES",
     "VARIANTS",
     "VARIANT_EXPERT",
+    "WEIGHTINGS",
     "as_dict",
     "choices",
 ]
@@ -53,6 +54,9 @@ VARIANTS: Final[tuple[str, ...]] = tuple(VARIANT_EXPERT)
 
 # stage-1 dataset presets (definitions: cenav.expert.generate.PRESETS)
 PRESETS: Final[tuple[str, ...]] = ("quick", "paper", "tiny")
+
+# what one epoch of stage-1 training visits once (cenav.expert.dataset.ShardedDataset.batches)
+WEIGHTINGS: Final[tuple[str, ...]] = ("pairs", "states")
 
 # built-in benchmark suites (definitions: cenav.eval.suite.SUITES)
 SUITES: Final[tuple[str, ...]] = ("paper", "quick", "smoke", "paper-v1", "quick-v1")
@@ -97,6 +101,7 @@ def as_dict() -> dict[str, object]:
         "variant_experts": dict(VARIANT_EXPERT),
         "expert_kinds": list(EXPERT_KINDS),
         "presets": list(PRESETS),
+        "weightings": list(WEIGHTINGS),
         "suites": list(SUITES),
         "tables": list(TABLES),
         "robots": list(ROBOTS),

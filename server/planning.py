@@ -20,7 +20,14 @@ from server.db.models import FINAL_STATES
 from server.db.store import CHAINED, ROBOT_PROFILES, JobDraft, Store, new_id
 from server.dispatcher import checkpoint_path
 from server.experiments import covered_cells, expand_experiment
-from server.schemas import AdaptSpec, EvaluateSpec, ExperimentSpec, PretrainSpec, SysidSpec
+from server.schemas import (
+    AdaptSpec,
+    EvaluateSpec,
+    ExperimentSpec,
+    PretrainSpec,
+    SysidSpec,
+    plain_general_expert,
+)
 
 __all__ = ["ENTRY_POINTS", "EXPERT_OF_VARIANT", "Planner", "RefusedError", "kind_unavailable"]
 
@@ -34,12 +41,6 @@ ENTRY_POINTS: dict[str, tuple[str, str]] = {
 # stage-2 variant -> the stage-1 expert that guides it (None: unguided RL), paper §ablation
 EXPERT_OF_VARIANT: Mapping[str, str | None] = vocabulary.VARIANT_EXPERT
 EXPERT_POLICIES = vocabulary.EXPERT_KINDS
-
-
-def _general(spec: dict[str, Any]) -> bool:
-    """A pretrain spec that trains a plain General Expert: no Table 2 baseline, no DAgger
-    round (`driver` / `init`), so a guided adapt may wait for it as its expert."""
-    return not (spec.get("baseline") or spec.get("driver") or spec.get("init"))
 
 
 class RefusedError(Exception):
@@ -151,10 +152,10 @@ class Planner:
         if existing is not None:
             return {"expert_id": existing.id}, None
         for d in plan.drafts:  # one chained pretrain per expert kind within a submission
-            if d.kind == "pretrain" and d.spec["expert"] == expert_kind and _general(d.spec):
+            if d.kind == "pretrain" and d.spec["expert"] == expert_kind and plain_general_expert(d.spec):
                 return {"expert_from_job": d.id}, d.id
         for job in self.store.jobs_in_states(["queued", "running"]):
-            if job.kind == "pretrain" and job.spec.get("expert") == expert_kind and _general(job.spec):
+            if job.kind == "pretrain" and job.spec.get("expert") == expert_kind and plain_general_expert(job.spec):
                 return {"expert_from_job": job.id}, job.id
         self._require("pretrain", ("expert",))
         spec = PretrainSpec(preset=self.chain_preset, expert=expert_kind, seed=seed)  # type: ignore[arg-type]

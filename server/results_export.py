@@ -20,6 +20,7 @@ from cenav.results.provenance import file_sha256
 from cenav.results.record import ResultRecord
 from server.db.models import Job
 from server.db.store import Store
+from server.schemas import plain_general_expert
 
 __all__ = ["ExportRefused", "export_experiment", "export_source", "job_record"]
 
@@ -124,7 +125,7 @@ def export_source(store: Store, jobs_dir: Path, job_id: str, tracking_uri: str |
     }
     if src is not None and src.kind == "pretrain" and src.spec.get("baseline"):  # a Table 2 baseline
         source["policy_baseline"] = src.spec["baseline"]
-    elif src is not None and src.kind == "pretrain" and not (src.spec.get("driver") or src.spec.get("init")):
+    elif src is not None and src.kind == "pretrain" and plain_general_expert(src.spec):
         source["policy_expert_kind"] = src.spec.get("expert")  # GE-only of a pretrain job's General Expert
     # (an expert trained on relabelled states or from other weights is not "ge-<kind>": its
     # export names its method)

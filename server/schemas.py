@@ -33,6 +33,7 @@ __all__ = [
     "RobotPublic",
     "SysidSpec",
     "Vocabulary",
+    "plain_general_expert",
 ]
 
 # the request enums, derived from cenav.vocabulary (Literal[tuple] == Literal[*tuple])
@@ -40,6 +41,7 @@ ADAPT_VARIANTS = vocabulary.VARIANTS
 Variant = Literal[vocabulary.VARIANTS]  # type: ignore[valid-type]
 ExpertKind = Literal[vocabulary.EXPERT_KINDS]  # type: ignore[valid-type]
 Preset = Literal[vocabulary.PRESETS]  # type: ignore[valid-type]
+Weighting = Literal[vocabulary.WEIGHTINGS]  # type: ignore[valid-type]
 SuiteName = Literal[vocabulary.SUITES]  # type: ignore[valid-type]
 TableName = Literal[vocabulary.TABLES]  # type: ignore[valid-type]
 BaselineName = Literal[vocabulary.BASELINE_POLICIES]  # type: ignore[valid-type]
@@ -74,6 +76,14 @@ class _Spec(BaseModel):
         return value
 
 
+def plain_general_expert(spec: dict[str, Any]) -> bool:
+    """A pretrain spec that trains a plain General Expert: no Table 2 baseline, no DAgger
+    round (`driver` / `init`), pairs weighted as the shipped one, so a guided adapt may wait
+    for it as its expert."""
+    return not (spec.get("baseline") or spec.get("driver") or spec.get("init")
+                or spec.get("weighting") not in (None, "pairs"))
+
+
 class PretrainSpec(_Spec):
     """Stage 1: generate the DWA dataset and train a general expert; with `baseline`, one
     of Table 2's imitation baselines (bc | dp) for `robot`, trained on the executed DWA
@@ -92,7 +102,12 @@ class PretrainSpec(_Spec):
                                       description="generate until this many pairs (default: the preset's)")
     steps: int | None = Field(default=None, ge=1, le=10**7, description="training steps (default: the preset's)")
     lr: float | None = Field(default=None, gt=0, le=1.0, description="Adam learning rate (default 5e-4), "
-                                                                      "cosine-decayed to a tenth")
+                                                                      "cosine-decayed to lr_final of it")
+    lr_final: float | None = Field(default=None, gt=0, le=1.0, description="final fraction of the learning "
+                                                                            "rate (default 0.1; 1: constant)")
+    weighting: Weighting | None = Field(default=None, description="what an epoch visits once: 'pairs' (every "
+                                                                  "kept command, the default) or 'states' (every "
+                                                                  "state, one kept command drawn)")
     driver: str | None = Field(default=None, min_length=1, max_length=64,
                                description="expert id that drives while the data is recorded, DWA labelling the "
                                            "states it visits (DAgger's relabelling); null: DWA drives")
@@ -521,6 +536,7 @@ class Vocabulary(BaseModel):
     variant_experts: dict[str, str | None]
     expert_kinds: list[str]
     presets: list[str]
+    weightings: list[str] = Field(description="pretrain `weighting`: what one training epoch visits once")
     suites: list[str]
     tables: list[str]
     robots: list[str] = Field(description="built-in robot profiles (GET /api/robots lists user ones too)")

@@ -193,7 +193,8 @@ def run_pretrain(job: Job, store: Store, reporter: Reporter, out_dir: Path) -> J
         robot=robot if robot == "ideal" else _robot_arg(store, job, robot, out_dir),
         dataset_pairs=spec.get("dataset_pairs"), steps=spec.get("steps"),
         driver=_expert_file(store, spec.get("driver")), init=_expert_file(store, spec.get("init")),
-        **({"lr": spec["lr"]} if spec.get("lr") is not None else {}),
+        **{field: spec[key] for key, field in (("lr", "lr"), ("lr_final", "lr_final_fraction"),
+                                               ("weighting", "weighting")) if spec.get(key) is not None},
     )
     res = pretrain(config, out_dir, reporter)
     expert_path = str(Path(res.checkpoint).resolve())

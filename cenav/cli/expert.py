@@ -64,7 +64,14 @@ def pretrain_cmd(
         float | None,
         typer.Option(help="Share of training pairs whose velocity input is zeroed (against copying the velocity), in [0, 1). Default: 0.5, 0 for a baseline."),
     ] = None,
-    lr: Annotated[float, typer.Option(help="Adam learning rate, cosine-decayed to a tenth.")] = 5e-4,
+    lr: Annotated[float, typer.Option(help="Adam learning rate, cosine-decayed to --lr-final of it.")] = 5e-4,
+    lr_final: Annotated[
+        float, typer.Option("--lr-final", help="Final fraction of the learning rate, in (0, 1]; 1 keeps it constant.")
+    ] = 0.1,
+    weighting: Annotated[
+        str,
+        typer.Option(help=f"What an epoch visits once, {vocab.choices(vocab.WEIGHTINGS)}: every kept command (a state weighs by how many DWA kept), or every state with one kept command drawn."),
+    ] = "pairs",
     driver: Annotated[
         str | None,
         typer.Option(help="DAgger's relabelling: this expert (shipped name or checkpoint) drives while recording, DWA labels the states it visits."),
@@ -96,6 +103,7 @@ def pretrain_cmd(
         dataset_pairs=dataset_pairs, patience=patience, checkpoint_every=checkpoint_every,
         val_batches=val_batches, min_improvement=min_improvement, execute=execute,
         velocity_dropout=velocity_dropout, lr=lr, driver=driver, init=init,
+        lr_final_fraction=lr_final, weighting=weighting,
     )
     config.validate()
     label = f"{baseline}-{robot}" if baseline else kind
@@ -114,21 +122,32 @@ def modes_cmd(
     regression: Annotated[str | None, typer.Option(help="Regression expert to compare: shipped name (ge-regression) or checkpoint.")] = None,
     n: Annotated[int, typer.Option(help="Samples to draw.")] = 256,
     seed: Annotated[int, typer.Option(help="Sampling seed.")] = 0,
+    box_width: Annotated[float, typer.Option(help="Box side across the heading \\[m].")] = 1.0,
+    box_distance: Annotated[float, typer.Option(help="Robot centre to the box's near face \\[m].")] = 1.5,
+    speed: Annotated[float, typer.Option(help="Current forward speed vx \\[m/s], 0..1.5.")] = 1.0,
+    goal: Annotated[float, typer.Option(help="Goal straight ahead at this distance \\[m].")] = 4.0,
     json_out: Annotated[bool, typer.Option("--json", help="Print the report as JSON.")] = False,
 ) -> None:
-    """Sample the expert at a decision point (box 1.5 m ahead, goal behind it): two modes?"""
-    from cenav.expert.modes import decision_point_modes
+    """Sample the expert at a decision point (a box ahead, the goal behind it): two modes?
+
+    The default scene is a 1 m box 1.5 m ahead at 1 m/s. DWA's kept set has two modes only
+    where it must brake and pass a narrow box, e.g. `--box-width 0.3 --box-distance 0.8`
+    (docs/DESIGN.md §3 "Decision point"; `benchmarks/decision_scan.py` lists them)."""
+    from cenav.expert.modes import DecisionPoint, decision_point_modes
 
     check_seed(seed)
     if n < 2:
         raise ConfigError(f"--n must be >= 2 samples (two clusters are looked for), got {n}")
+    scene = DecisionPoint(obstacle_distance=box_distance, obstacle_width=box_width, goal_distance=goal, speed=speed)
+    scene.validate()
     model = _load_any(str(expert))
     reg = _load_any(str(regression), "regression") if regression else None
-    report = decision_point_modes(model, n=n, seed=seed, regression=reg)
+    report = decision_point_modes(model, n=n, seed=seed, regression=reg, scene=scene)
     if json_out:
         emit_json(report.to_dict())
         return
-    typer.echo(f"{model.kind} at the decision point, {n} samples ({report.rule})")
+    typer.echo(f"{model.kind} at the decision point (box {box_width:g} m wide, {box_distance:g} m ahead, "
+               f"{speed:g} m/s, goal {goal:g} m), {n} samples ({report.rule})")
     for c in report.clusters:
         vx, vy, w = c.centre
         typer.echo(f"  {c.name:5s}  weight {c.weight:5.1%}  centre vx {vx:+.2f} vy {vy:+.2f} vyaw {w:+.2f}")

@@ -196,6 +196,10 @@ def submit_pretrain(
                                                                                "(default: the preset's)")] = None,
     steps: Annotated[int | None, typer.Option(help="training steps (default: the preset's)")] = None,
     lr: Annotated[float | None, typer.Option(help="Adam learning rate (default 5e-4)")] = None,
+    lr_final: Annotated[float | None, typer.Option("--lr-final", help="final fraction of the learning rate "
+                                                                      "(default 0.1; 1: constant)")] = None,
+    weighting: Annotated[str | None, typer.Option(help=f"{vocab.choices(vocab.WEIGHTINGS)}: what an epoch "
+                                                       "visits once (default pairs)")] = None,
     driver: Annotated[str | None, typer.Option(help="expert id that drives while recording, DWA labelling "
                                                     "its states (DAgger); default: DWA drives")] = None,
     init: Annotated[str | None, typer.Option(help="expert id to start training from")] = None,
@@ -207,7 +211,8 @@ def submit_pretrain(
     A DAgger round: `--driver ge-velflow --init ge-velflow --lr 1e-4 --steps 6000`."""
     spec: dict[str, object] = {"preset": preset, "seed": seed, "robot": robot}
     spec.update({k: v for k, v in (("expert", expert), ("baseline", baseline), ("dataset_pairs", dataset_pairs),
-                                   ("steps", steps), ("lr", lr), ("driver", driver), ("init", init))
+                                   ("steps", steps), ("lr", lr), ("lr_final", lr_final),
+                                   ("weighting", weighting), ("driver", driver), ("init", init))
                  if v is not None})
     _submit("pretrain", spec, server, json_, key, wait)
 

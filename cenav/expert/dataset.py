@@ -26,12 +26,14 @@ from typing import Any
 import numpy as np
 import torch
 
+from cenav import vocabulary
 from cenav.errors import ConfigError
 from cenav.models.expert import ExpertBatch
 from cenav.sim.observation import NUM_RAYS, STATE_DIM
 
 __all__ = [
     "FORMAT_VERSION",
+    "WEIGHTINGS",
     "DatasetWriter",
     "ShardArrays",
     "ShardInfo",
@@ -43,6 +45,8 @@ _log = logging.getLogger(__name__)
 FORMAT_VERSION = 1
 MANIFEST = "manifest.json"
 _FILES = ("scan", "state", "action", "action_state")
+# what one epoch of `ShardedDataset.batches` visits once: every kept pair, or every state
+WEIGHTINGS = vocabulary.WEIGHTINGS
 
 
 @dataclass(frozen=True)
@@ -237,6 +241,7 @@ class ShardedDataset:
             raise ConfigError(f"dataset {self.root} has no shards")
         for i, info in enumerate(self.shards):
             self._check(i, info, verify)
+        self._kept_index: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
 
     @property
     def num_pairs(self) -> int:
@@ -296,6 +301,27 @@ class ShardedDataset:
             action=torch.from_numpy(np.asarray(a.action[rows])),
         )
 
+    def kept_index(self, i: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Shard i's pairs grouped by state: (order (M,), start (N,), count (N,)), so that
+        the kept pairs of state s are rows order[start[s] : start[s] + count[s]]."""
+        if i not in self._kept_index:
+            owner = np.asarray(self.shard(i).action_state)
+            count = np.bincount(owner, minlength=self.shards[i].num_states)
+            start = np.concatenate([[0], np.cumsum(count)[:-1]])
+            self._kept_index[i] = (np.argsort(owner, kind="stable"), start, count)
+        return self._kept_index[i]
+
+    def _draw_kept(self, group: list[int], owner: np.ndarray, states: np.ndarray,
+                   rng: np.random.Generator) -> np.ndarray:
+        """(B,) pair rows: for each state row `states` of shard group[owner], one of its kept
+        pairs drawn uniformly."""
+        rows = np.empty_like(states)
+        for k in np.unique(owner):
+            order, start, count = self.kept_index(group[k])
+            s = states[owner == k]
+            rows[owner == k] = order[start[s] + (rng.random(len(s)) * count[s]).astype(np.int64)]
+        return rows
+
     def batches(
         self,
         batch_size: int,
@@ -303,26 +329,41 @@ class ShardedDataset:
         shards: Sequence[int] | None = None,
         mix: int = 4,
         drop_last: bool = True,
+        weighting: str = "pairs",
     ) -> Iterator[ExpertBatch]:
         """One epoch of shuffled (scan, state, action) mini-batches over `shards` (all if None).
 
-        Shards are visited in random order, `mix` at a time; the pairs of those shards are
+        Shards are visited in random order, `mix` at a time; the rows of those shards are
         permuted together, so a batch mixes worlds of several shards. Only the rows of one
         batch are read from the memory maps.
+
+        `weighting` says what one epoch visits once (see `WEIGHTINGS`):
+            "pairs":  every kept pair. A state weighs as many times as DWA kept commands
+                      there: sum_s K_s log p(a|s) over its K_s kept a.
+            "states": every state that has a kept command, with one of them drawn uniformly:
+                      sum_s E_{a ~ kept(s)} log p(a|s), each visited state once
+                      (docs/DESIGN.md §3 "Per-state weighting").
         """
+        if weighting not in WEIGHTINGS:
+            raise ConfigError(f"weighting must be one of {WEIGHTINGS}, got {weighting!r}")
         rng = np.random.default_rng(seed)
         order = list(shards if shards is not None else range(len(self.shards)))
         order = [order[j] for j in rng.permutation(len(order))]
         for g in range(0, len(order), mix):
             group = order[g : g + mix]
-            counts = np.array([self.shards[i].num_pairs for i in group])
-            owner = np.repeat(np.arange(len(group)), counts)
-            local = np.concatenate([np.arange(c) for c in counts])
+            if weighting == "pairs":
+                units = [np.arange(self.shards[i].num_pairs) for i in group]
+            else:
+                units = [np.nonzero(self.kept_index(i)[2])[0] for i in group]
+            owner = np.repeat(np.arange(len(group)), [len(u) for u in units])
+            local = np.concatenate(units)
             perm = rng.permutation(len(owner))
             owner, local = owner[perm], local[perm]
             stop = len(perm) - (len(perm) % batch_size if drop_last else 0)
             for b in range(0, stop, batch_size):
                 o, r = owner[b : b + batch_size], local[b : b + batch_size]
+                if weighting == "states":
+                    r = self._draw_kept(group, o, r, rng)
                 parts = [self.pairs(group[k], r[o == k]) for k in range(len(group)) if (o == k).any()]
                 yield ExpertBatch(
                     scan=torch.cat([p.scan for p in parts]),

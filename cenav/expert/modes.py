@@ -8,6 +8,7 @@ import torch
 from torch import Tensor
 
 from cenav.embodiments.ideal import DWA_LIMITS
+from cenav.errors import ConfigError
 from cenav.expert.dwa import DWAParams
 from cenav.sim.observation import NUM_RAYS, SCAN_RANGE, Observation
 from cenav.world.world import World
@@ -43,6 +44,19 @@ class DecisionPoint:
     obstacle_depth: float = 0.4
     goal_distance: float = 4.0
     speed: float = 1.0  # [m/s] a typical DWA cruise (its speed gain pushes to 1.5)
+
+    def validate(self) -> None:
+        """ConfigError naming the bad field: the box and goal must fit the 12 m x 10 m scene
+        (`decision_point_observation`), the goal lie behind the box, the speed in DWA's range."""
+        if not 0.05 <= self.obstacle_width <= 9.0:
+            raise ConfigError(f"box width must lie in [0.05, 9] m, got {self.obstacle_width}")
+        if not 0.3 <= self.obstacle_distance <= 8.0:
+            raise ConfigError(f"box distance must lie in [0.3, 8] m (beyond the 0.2 m robot), got {self.obstacle_distance}")
+        if not 0.0 <= self.speed <= DWA_LIMITS.vx:
+            raise ConfigError(f"speed must lie in [0, {DWA_LIMITS.vx:g}] m/s, got {self.speed}")
+        if not self.obstacle_distance + self.obstacle_depth < self.goal_distance <= 9.5:
+            raise ConfigError(f"goal must lie behind the box (> {self.obstacle_distance + self.obstacle_depth:g} m) "
+                              f"and within 9.5 m, got {self.goal_distance}")
 
 
 def decision_point_observation(scene: DecisionPoint = DecisionPoint()) -> tuple[Tensor, Tensor]:

@@ -21,7 +21,7 @@ import torch
 
 from cenav.embodiments.profiles import robot_label
 from cenav.errors import ConfigError
-from cenav.expert.dataset import ShardedDataset
+from cenav.expert.dataset import WEIGHTINGS, ShardedDataset
 from cenav.expert.generate import (
     EXECUTE,
     Driver,
@@ -101,6 +101,11 @@ class PretrainConfig:
             (`execute`). General Experts only.
         init: an expert of kind `expert` whose weights training starts from (a DAgger round
             fine-tunes the expert that drove it). None: fresh weights.
+        weighting: what one training epoch visits once (`ShardedDataset.batches`): "pairs",
+            every kept pair, so a state weighs by the number K_s of commands DWA kept there;
+            or "states", every state with one of its kept commands drawn uniformly, the
+            loss E_s E_{a ~ kept(s)} -log p(a|s) (docs/DESIGN.md §3 "Per-state weighting").
+            Validation always averages over held-out pairs, so every run's val/nll compares.
     """
 
     preset: str = "quick"
@@ -128,6 +133,7 @@ class PretrainConfig:
     execute: str | None = None
     driver: str | None = None
     init: str | None = None
+    weighting: str = "pairs"
 
     @classmethod
     def for_baseline(cls, baseline: str, robot: str, **kwargs: object) -> PretrainConfig:
@@ -186,6 +192,10 @@ class PretrainConfig:
             raise ConfigError("lr, batch_size and steps must be positive")
         if not 0.0 <= self.dropout < 1.0:
             raise ConfigError(f"velocity_dropout must lie in [0, 1), got {self.velocity_dropout}")
+        if self.weighting not in WEIGHTINGS:
+            raise ConfigError(f"weighting must be one of {list(WEIGHTINGS)}, got {self.weighting!r}")
+        if not 0.0 < self.lr_final_fraction <= 1.0:
+            raise ConfigError(f"lr_final_fraction must lie in (0, 1] (1: constant), got {self.lr_final_fraction}")
         if self.execution not in EXECUTE:
             raise ConfigError(f"execute must be one of {list(EXECUTE)}, got {self.execute!r}")
         if self.baseline is not None:
@@ -267,15 +277,17 @@ def _split(ds: ShardedDataset, heldout: int) -> tuple[list[int], list[int]]:
     return list(range(n - heldout)), list(range(n - heldout, n))
 
 
-def _stream(ds: ShardedDataset, shards: list[int], batch: int, seed: int, epoch: int) -> Iterator[tuple[int, ExpertBatch]]:
+def _stream(ds: ShardedDataset, shards: list[int], batch: int, seed: int, epoch: int,
+            weighting: str = "pairs") -> Iterator[tuple[int, ExpertBatch]]:
     """Endless (epoch, batch) stream; each epoch reshuffles with seed (seed, epoch)."""
     while True:
         got = False
-        for b in ds.batches(batch, seed=seed * 100_003 + epoch, shards=shards):
+        for b in ds.batches(batch, seed=seed * 100_003 + epoch, shards=shards, weighting=weighting):
             got = True
             yield epoch, b
         if not got:  # fewer pairs than one batch: use what there is
-            for b in ds.batches(batch, seed=seed * 100_003 + epoch, shards=shards, drop_last=False):
+            for b in ds.batches(batch, seed=seed * 100_003 + epoch, shards=shards, drop_last=False,
+                                weighting=weighting):
                 yield epoch, b
         epoch += 1
 
@@ -355,7 +367,7 @@ def pretrain(config: PretrainConfig, out_dir: Path | str, reporter: Reporter | N
     ckpt_path = out_dir / "checkpoints" / "last.pt"
     step, epoch, best, history = _resume(ckpt_path, model, opt, config, init_id)
     name = config.loss_name
-    stream = _stream(ds, train_shards, config.batch_size, config.seed, epoch)
+    stream = _stream(ds, train_shards, config.batch_size, config.seed, epoch, config.weighting)
     t0, running, n_run = time.perf_counter(), 0.0, 0
     elapsed = history[-1][1] if history else 0.0  # training seconds of the runs before a resume
     train_loss = float("nan")

@@ -67,6 +67,27 @@ def test_batches_are_shuffled_and_reproducible(tmp_path: Path) -> None:
     assert (a[1:, 0] < a[:-1, 0]).any()  # not in storage order
 
 
+def test_state_weighting_visits_each_state_once_with_one_of_its_own_pairs(tmp_path: Path) -> None:
+    w = DatasetWriter(tmp_path / "d", PARAMS)
+    for s in (1, 2):
+        scan, state, action, owner = _shard(60, s)
+        perm = np.random.default_rng(s).permutation(len(owner))  # pairs not grouped by state
+        w.write_shard(scan, state, action[perm], owner[perm], seed=s)
+    ds = ShardedDataset(tmp_path / "d")
+    firsts = []
+    for epoch in range(60):
+        rows = torch.cat([torch.cat([b.state[:, :1], b.action[:, :2]], 1)
+                          for b in ds.batches(7, seed=epoch, drop_last=False, weighting="states")])
+        torch.testing.assert_close(rows[:, 0], rows[:, 1])  # the pair belongs to its state
+        assert sorted(rows[:, 0].tolist()) == sorted(float(i + 1000 * s) for s in (1, 2) for i in range(60))
+        firsts.append(rows[rows[:, 0] == 1002.0, 2])  # state 2 of shard 1 keeps 3 commands: j = 0, 1, 2
+    assert sorted(set(torch.cat(firsts).tolist())) == [0.0, 1.0, 2.0]
+    # pair weighting visits state 2's three pairs each epoch; state weighting one of them
+    assert sum(int((b.state[:, 0] == 1002.0).sum()) for b in ds.batches(7, seed=0, drop_last=False)) == 3
+    with pytest.raises(ConfigError, match="weighting"):
+        next(ds.batches(7, seed=0, weighting="actions"))
+
+
 def test_resume_after_kill_keeps_complete_shards_and_drops_the_partial_one(tmp_path: Path) -> None:
     root = tmp_path / "d"
     w = DatasetWriter(root, PARAMS)

@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import pytest
 import torch
 
+from cenav.errors import ConfigError
 from cenav.expert.modes import decision_point_modes, decision_point_observation, dip_ratio
 from cenav.models.encoder import EncoderParams
 from cenav.models.expert import ExpertBatch
@@ -69,3 +71,17 @@ def test_dip_ratio_separates_two_bumps_from_one() -> None:
     two = torch.cat([torch.randn(500, generator=g) * 0.1 + 1, torch.randn(500, generator=g) * 0.1 - 1])
     one = torch.randn(1000, generator=g) * 0.6
     assert dip_ratio(two) < 0.2 and dip_ratio(one) > 0.8
+
+
+def test_dwa_keeps_two_detours_only_where_it_must_brake_beside_a_narrow_box() -> None:
+    """docs/DESIGN.md §3 "Decision point": at 1 m/s a 0.3 m box 0.8 m ahead leaves DWA
+    braking and turning left or right with nothing in between; a 1 m box 1.5 m ahead does not
+    (slow straight commands that stop short of it are kept)."""
+    from cenav.expert.modes import DecisionPoint, kept_set_modes, two_modes
+
+    narrow = kept_set_modes(DecisionPoint(obstacle_width=0.3, obstacle_distance=0.8))
+    assert narrow["kept"] >= 10 and two_modes(narrow["left"], narrow["dip_ratio"]), narrow
+    wide = kept_set_modes(DecisionPoint())
+    assert not two_modes(wide["left"], wide["dip_ratio"]), wide
+    with pytest.raises(ConfigError, match="goal must lie behind the box"):
+        DecisionPoint(goal_distance=1.0).validate()

@@ -131,3 +131,14 @@ def test_driver_and_init_are_checked_before_any_work(tmp_path: Path) -> None:
     with pytest.raises(ConfigError, match="is a regression expert, not velflow"):
         pretrain(replace(CFG, init="ge-regression"), tmp_path / "x")
     assert not (tmp_path / "x").exists()  # refused before any file is written
+
+
+def test_state_weighting_trains_and_is_recorded_and_bad_weightings_are_refused(tiny_dataset: Path, tmp_path: Path) -> None:
+    res = pretrain(replace(CFG, steps=3, weighting="states", lr_final_fraction=1.0), _out(tiny_dataset, tmp_path))
+    config = torch.load(res.checkpoint, weights_only=True)["extra"]["config"]
+    assert (config["weighting"], config["lr_final_fraction"]) == ("states", 1.0)
+    assert torch.isfinite(torch.tensor(res.metrics["val/nll"]))
+    with pytest.raises(ConfigError, match="weighting must be one of"):
+        replace(CFG, weighting="actions").validate()
+    with pytest.raises(ConfigError, match="lr_final_fraction"):
+        replace(CFG, lr_final_fraction=0.0).validate()

@@ -15,6 +15,8 @@ from fastapi.testclient import TestClient
         ({"baseline": "bc", "robot": "go2", "driver": "ge-velflow"}, 422, ["driver", "General Experts"]),
         ({"steps": 0}, 422, ["steps"]),
         ({"lr": -1.0}, 422, ["lr"]),
+        ({"lr_final": 0.0}, 422, ["lr_final"]),
+        ({"weighting": "actions"}, 422, ["weighting", "pairs", "states"]),
     ],
 )
 def test_a_bad_dagger_pretrain_is_refused_naming_the_field(client: TestClient, spec: dict, status: int, words: list[str]) -> None:
@@ -24,19 +26,22 @@ def test_a_bad_dagger_pretrain_is_refused_naming_the_field(client: TestClient, s
     assert client.get("/api/jobs").json()["total"] == 0
 
 
-def test_a_dagger_pretrain_is_queued_with_its_driver_init_steps_and_lr(client: TestClient) -> None:
-    spec = {"preset": "tiny", "driver": "ge-velflow", "init": "ge-velflow", "steps": 20, "lr": 1e-4}
+def test_a_dagger_pretrain_is_queued_with_its_driver_init_steps_lr_and_weighting(client: TestClient) -> None:
+    spec = {"preset": "tiny", "driver": "ge-velflow", "init": "ge-velflow", "steps": 20, "lr": 1e-4,
+            "lr_final": 1.0, "weighting": "states"}
     resp = client.post("/api/jobs", json={"kind": "pretrain", "spec": spec})
     assert resp.status_code == 201, resp.text
     assert {k: resp.json()["spec"][k] for k in spec} == spec
 
 
-def test_a_guided_adapt_never_takes_a_dagger_round_or_the_second_shipped_velflow_for_its_expert(
+def test_a_guided_adapt_never_takes_a_dagger_round_a_reweighted_one_or_the_second_shipped_velflow(
         client: TestClient) -> None:
     from server.db.models import Expert
 
     spec = {"preset": "tiny", "driver": "ge-velflow", "init": "ge-velflow", "steps": 20}
     assert client.post("/api/jobs", json={"kind": "pretrain", "spec": spec}).status_code == 201
+    reweighted = {"preset": "tiny", "weighting": "states", "steps": 20}  # fresh weights, another objective
+    assert client.post("/api/jobs", json={"kind": "pretrain", "spec": reweighted}).status_code == 201
     adapt = {"robot": "go2", "variant": "cenav", "iterations": 1}
     job = client.post("/api/jobs", json={"kind": "adapt", "spec": adapt}).json()
     store = client.app.state.store
@@ -46,4 +51,4 @@ def test_a_guided_adapt_never_takes_a_dagger_round_or_the_second_shipped_velflow
     job = client.post("/api/jobs", json={"kind": "adapt", "spec": {**adapt, "seed": 1}}).json()
     (dep,) = job["depends_on"]
     chained = client.get(f"/api/jobs/{dep}").json()["spec"]
-    assert chained["driver"] is None and chained["init"] is None
+    assert chained["driver"] is None and chained["init"] is None and chained["weighting"] is None

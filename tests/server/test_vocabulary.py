@@ -40,6 +40,7 @@ def test_the_vocabulary_imports_neither_torch_nor_numpy() -> None:
 def test_the_method_registries_are_keyed_by_the_vocabulary() -> None:
     from cenav.embodiments.profiles import BUILTIN_ORDER, PROFILE_DIR
     from cenav.eval.suite import SUITES
+    from cenav.expert.dataset import WEIGHTINGS
     from cenav.expert.generate import PRESETS
     from cenav.expert.pretrain import TRAIN_STEPS
     from cenav.models.expert import EXPERT_KINDS
@@ -50,6 +51,7 @@ def test_the_method_registries_are_keyed_by_the_vocabulary() -> None:
     assert set(vocab.VARIANT_EXPERT.values()) - {None} <= set(vocab.EXPERT_KINDS)
     assert tuple(EXPERT_KINDS) == vocab.EXPERT_KINDS
     assert set(PRESETS) == set(vocab.PRESETS) == set(TRAIN_STEPS)
+    assert WEIGHTINGS == vocab.WEIGHTINGS
     assert set(SUITES) == set(vocab.SUITES)
     assert tuple(BUILTIN_ORDER) == vocab.ROBOTS
     assert {p.stem for p in PROFILE_DIR.glob("*.yaml")} == set(vocab.ROBOTS)
@@ -81,6 +83,7 @@ def test_the_api_schema_enums_equal_the_vocabulary(client: TestClient) -> None:
     assert _enum(schema, "AdaptSpec", "variant") == list(vocab.VARIANTS)
     assert _enum(schema, "PretrainSpec", "expert") == list(vocab.EXPERT_KINDS)
     assert _enum(schema, "PretrainSpec", "preset") == list(vocab.PRESETS)
+    assert _enum(schema, "PretrainSpec", "weighting") == list(vocab.WEIGHTINGS)
     assert _enum(schema, "EvaluateSpec", "suite") == list(vocab.SUITES)
     assert _enum(schema, "ExperimentSpec", "table") == list(vocab.TABLES)
     assert _enum(schema, "JobPublic", "state") == list(vocab.JOB_STATES)
@@ -120,6 +123,8 @@ def _option_help(command: str, option: str) -> str:
     ("submit pretrain", "expert", vocab.EXPERT_KINDS),
     ("pretrain", "preset", vocab.PRESETS),
     ("pretrain", "expert", vocab.EXPERT_KINDS),
+    ("submit pretrain", "weighting", vocab.WEIGHTINGS),
+    ("pretrain", "weighting", vocab.WEIGHTINGS),
     ("submit eval", "suite", vocab.SUITES),
     ("submit eval", "policy", vocab.POLICIES),
     ("eval", "suite", vocab.SUITES),

@@ -48,7 +48,7 @@ def test_a_baseline_pretrain_is_submitted_from_the_form_and_an_evaluation_waits_
     assert page.console_log.errors == []
 
 
-def test_a_dagger_round_is_submitted_from_the_form_with_its_driver_init_steps_and_lr(url: str, page) -> None:
+def test_a_dagger_round_is_submitted_from_the_form_with_its_driver_init_steps_lr_and_weighting(url: str, page) -> None:
     page.goto(f"{url}/#/jobs")
     page.wait_for_selector("#f-kind option", state="attached")
     page.select_option("#f-kind", "pretrain")
@@ -62,6 +62,13 @@ def test_a_dagger_round_is_submitted_from_the_form_with_its_driver_init_steps_an
     page.wait_for_selector("#err-steps:has-text('steps must be an integer')")
     page.fill("#f-steps", "20")
     page.fill("#f-lr", "1e-4")
+    page.fill("#f-lr_final", "1.5")
+    page.click("#submit-btn")  # refused in the page
+    page.wait_for_selector("#err-lr_final:has-text('(0, 1]')")
+    page.fill("#f-lr_final", "1")
+    weightings = page.eval_on_selector_all("#f-weighting option", "els => els.map(e => e.value)")
+    assert weightings == ["", *vocab.WEIGHTINGS]
+    page.select_option("#f-weighting", "states")
     page.select_option("#f-baseline", "bc")
     page.select_option("#f-robot", "go2")
     page.click("#submit-btn")  # a baseline takes no driver: refused in the page
@@ -76,7 +83,8 @@ def test_a_dagger_round_is_submitted_from_the_form_with_its_driver_init_steps_an
     page.wait_for_selector(".form-status:has-text('submitted pretrain job')")
     jobs = httpx.get(f"{url}/api/jobs", params={"kind": "pretrain"}).json()["items"]
     spec = next(j["spec"] for j in jobs if j["spec"].get("driver"))
-    assert {k: spec[k] for k in ("driver", "init", "steps", "lr", "preset")} == {
-        "driver": "ge-velflow", "init": "ge-velflow", "steps": 20, "lr": 1e-4, "preset": "tiny"}
+    assert {k: spec[k] for k in ("driver", "init", "steps", "lr", "lr_final", "weighting", "preset")} == {
+        "driver": "ge-velflow", "init": "ge-velflow", "steps": 20, "lr": 1e-4, "lr_final": 1.0,
+        "weighting": "states", "preset": "tiny"}
     (error,) = page.console_log.errors  # only the API's refusal of the regression init, logged by the browser
     assert "422" in error

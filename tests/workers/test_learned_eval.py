@@ -250,15 +250,18 @@ def test_a_dagger_round_runs_as_a_pretrain_job_driven_by_the_shipped_expert(stac
     from cenav.models.shipped import find_shipped
 
     client = stack["client"]
-    spec = {"preset": "tiny", "driver": "ge-velflow", "init": "ge-velflow", "steps": 3, "lr": 1e-5}
+    spec = {"preset": "tiny", "driver": "ge-velflow", "init": "ge-velflow", "steps": 3, "lr": 1e-5,
+            "lr_final": 1.0, "weighting": "states"}
     job = stack["finished"](client, _submit(client, {"kind": "pretrain", "spec": spec}), 300.0)
     assert job["state"] == "succeeded", job.get("error")
     sha = find_shipped("ge-velflow").sha256
     expert_path = Path(job["result"]["expert_path"])
     extra = torch.load(expert_path, weights_only=True)["extra"]
     assert extra["driver"] == extra["init"] == f"ge-velflow:{sha}"
+    assert (extra["config"]["weighting"], extra["config"]["lr_final_fraction"]) == ("states", 1.0)
     assert ShardedDataset(expert_path.parent / "dataset").params["driver"] == f"ge-velflow:{sha}"
     listed = {e["id"]: e for e in client.get("/api/experts").json()["items"]}
     assert listed[job["result"]["expert_id"]]["job_id"] == job["id"]
     run = _mlflow_run(stack, job)
     assert run.data.params["pretrain.driver"] == "ge-velflow" and run.data.params["pretrain.steps"] == "3"
+    assert run.data.params["pretrain.weighting"] == "states"

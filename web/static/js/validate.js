@@ -8,7 +8,7 @@ export const FIELDS = {
   adapt: ["robot", "variant", "expert", "minutes", "iterations", "seed", "num_envs", "threads", "validation_suite",
     "validation_every"],
   evaluate: ["robot", "policy", "suite", "seed"],
-  pretrain: ["preset", "expert_kind", "baseline", "robot", "seed", "driver", "init", "steps", "lr"],
+  pretrain: ["preset", "expert_kind", "baseline", "robot", "seed", "driver", "init", "steps", "lr", "lr_final", "weighting"],
   experiment: ["table", "robot", "minutes", "seeds", "rows", "num_envs"],
   sysid: ["name", "mujoco", "duration", "register_robot", "seed"],
 };
@@ -153,6 +153,16 @@ export function validateSpec(kind, raw, ctx = {}) {
       const x = parseNum(raw.lr);
       if (!Number.isFinite(x) || x <= 0 || x > 1) errors.lr = "lr must be a number in (0, 1]";
       else spec.lr = x;
+    }
+    if (!blank(raw.lr_final)) {
+      const x = parseNum(raw.lr_final);
+      if (!Number.isFinite(x) || x <= 0 || x > 1) errors.lr_final = "final lr fraction must be a number in (0, 1] (1: constant)";
+      else spec.lr_final = x;
+    }
+    if (!blank(raw.weighting)) {
+      const w = String(raw.weighting).trim();
+      if (!vocab.weightings.includes(w)) errors.weighting = `weighting must be one of ${vocab.weightings.join(", ")}`;
+      else spec.weighting = w;
     }
   } else if (kind === "adapt") {
     robot(robots);
