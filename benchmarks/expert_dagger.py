@@ -46,6 +46,7 @@ from cenav.models.expert import ExpertBatch
 from cenav.models.policy import ExpertPolicy
 from cenav.models.precision import bf16_autocast
 from cenav.models.shipped import file_sha256, load_expert_named, load_shipped
+from cenav.vocabulary import WEIGHTINGS
 
 # variant -> pairs per batch from (DWA's data, the relabelled states)
 VARIANTS = {"dwa-only": (512, 0), "dagger": (256, 256), "dagger-only": (0, 512)}
@@ -64,15 +65,22 @@ def _braking(a: ShardArrays) -> np.ndarray:
 
 def brake_share(ds: ShardedDataset, shard: int) -> dict[str, float]:
     """Share of a shard's states whose mean kept vx is > 0.3 m/s below the current vx (DWA
-    brakes), overall and with an obstacle < 1 m within +-15 deg of the heading."""
+    brakes), overall and with an obstacle < 1 m within +-15 deg of the heading; the kept
+    commands K_s per state, overall and at brake states, and the brake states' share of the
+    pairs (what a pair-weighted epoch gives them; docs/DESIGN.md §3 "Per-state weighting")."""
     a = ds.shard(shard)
     n = len(a.state)
     brake = _braking(a)
     scan = np.asarray(a.scan, dtype=np.float32)
     front = np.concatenate([scan[:, -6:], scan[:, :7]], axis=1).min(axis=1)  # rays within +-15 deg
     near = front < 1.0
+    kept = np.bincount(a.action_state, minlength=n)  # K_s
     return {"states": float(n), "brake": float(brake.mean()), "near_front_1m": float(near.mean()),
-            "brake_when_near_front": float(brake[near].mean()) if near.any() else 0.0}
+            "brake_when_near_front": float(brake[near].mean()) if near.any() else 0.0,
+            "kept_mean": float(kept.mean()),
+            "kept_mean_brake": float(kept[brake].mean()) if brake.any() else 0.0,
+            "kept_median_brake": float(np.median(kept[brake])) if brake.any() else 0.0,
+            "brake_share_of_pairs": float(kept[brake].sum() / max(kept.sum(), 1))}
 
 
 def stage_generate(out: Path, pairs: int, seed: int, driver: str) -> dict[str, object]:
@@ -105,6 +113,8 @@ def _brake_batches(datasets: list[ShardedDataset], batch: int, seed: int) -> Ite
         for i in range(len(ds.shards) - 1):
             pools.append((ds, i, np.nonzero(_braking(ds.shard(i)))[0]))
     sizes = np.array([len(p[2]) for p in pools], dtype=float)
+    if sizes.sum() == 0:
+        raise SystemExit("--brake: the relabelled training shards hold no brake state")
     rng = np.random.default_rng(seed)
     while True:
         owner = rng.choice(len(pools), size=batch, p=sizes / sizes.sum())
@@ -164,16 +174,20 @@ def stage_train(out: Path, dwa_data: Path, steps: int, lr: float, seed: int, var
 
 
 @torch.no_grad()
-def heldout_nll(model: torch.nn.Module, ds: ShardedDataset, batches: int = 32) -> float:
-    """Mean NLL over `batches` fixed held-out batches of 512 (the last shard), velocity given."""
-    total, n = 0.0, 0
+def heldout_nll(model: torch.nn.Module, ds: ShardedDataset, batches: int = 32) -> dict[str, float]:
+    """NLL (eq:nll, dequantised as `VelFlow.loss`) of `batches` fixed held-out batches of 512
+    pairs (the last shard), velocity given: the mean, which a few pairs far outside the
+    flow's support dominate (a single pair's NLL reaches 10^3), and the median and the 99th
+    percentile beside it."""
+    nll = []
     torch.manual_seed(1234)
     for i, b in enumerate(ds.batches(512, seed=999, shards=[len(ds.shards) - 1])):
         if i >= batches:
             break
-        total += float(model.loss(b)) * len(b.action)
-        n += len(b.action)
-    return total / n
+        noise = (2.0 * torch.rand_like(b.action) - 1.0) * model.dequant  # as VelFlow.loss
+        nll.append(-model.log_prob(b.action + noise, b.scan, b.state).float())
+    x = torch.cat(nll)
+    return {"mean": float(x.mean()), "median": float(x.median()), "q99": float(torch.quantile(x, 0.99))}
 
 
 @torch.no_grad()
@@ -213,8 +227,11 @@ def stage_measure(out: Path, dwa_data: Path, extra: dict[str, Path]) -> dict[str
                    "goal_m": r["goal_distance_m"], "kept": r["kept"], "kept_dip": r["dip_ratio"], "kept_vx": r["kept_vx"],
                    "left": r["expert"]["left"], "dip": r["expert"]["dip_ratio"], "bimodal": r["expert"]["bimodal"],
                    "vx": r["expert"]["vx"]} for r in rows]
+        nll = {"dwa": heldout_nll(m, dwa), "dagger": heldout_nll(m, dag)}
         report["models"][name] = {
-            "nll_dwa_heldout": heldout_nll(m, dwa), "nll_dagger_heldout": heldout_nll(m, dag),
+            "nll_dwa_heldout": nll["dwa"]["mean"], "nll_dagger_heldout": nll["dagger"]["mean"],
+            "nll_dwa_heldout_median": nll["dwa"]["median"], "nll_dagger_heldout_median": nll["dagger"]["median"],
+            "nll_dwa_heldout_q99": nll["dwa"]["q99"], "nll_dagger_heldout_q99": nll["dagger"]["q99"],
             "brake_states": brake_states(m, dag),
             "bimodal_scenes": sum(r["bimodal"] for r in scenes), "scenes": scenes,
         }
@@ -239,7 +256,7 @@ def main() -> None:
     parser.add_argument("--init", default="ge-velflow", help="train: the expert fine-tuned (shipped name or checkpoint)")
     parser.add_argument("--earlier", type=Path, nargs="*", default=[], help="train: relabelled datasets of earlier rounds")
     parser.add_argument("--models", nargs="*", default=[], help="measure: more experts, NAME=CHECKPOINT")
-    parser.add_argument("--weighting", default="pairs", choices=("pairs", "states"),
+    parser.add_argument("--weighting", default="pairs", choices=WEIGHTINGS,
                         help="train: what an epoch visits once, each kept pair or each state")
     parser.add_argument("--lr-final", type=float, default=1.0, help="train: final lr fraction of a cosine (1: constant)")
     parser.add_argument("--brake", type=int, default=0, help="train: pairs per batch drawn from brake states")
@@ -247,11 +264,19 @@ def main() -> None:
     parser.add_argument("--threads", type=int, default=2)
     parser.add_argument("--json", type=Path, help="write the stage's report here")
     args = parser.parse_args()
+    variants = args.variants.split(",")
+    if unknown := sorted(set(variants) - set(VARIANTS)):
+        parser.error(f"--variants: unknown {unknown}, known {sorted(VARIANTS)}")
+    if not 0.0 < args.lr_final <= 1.0:
+        parser.error(f"--lr-final must lie in (0, 1] (1: constant), got {args.lr_final}")
+    if args.brake and not all(0 < args.brake <= VARIANTS[v][1] for v in variants):
+        parser.error(f"--brake N takes N of a variant's relabelled pairs per batch: 0 < N <= "
+                     f"{min(VARIANTS[v][1] for v in variants)} for {variants}")
     torch.set_num_threads(args.threads)
     if args.stage == "generate":
         report = stage_generate(args.out, args.pairs, args.seed, args.driver)
     elif args.stage == "train":
-        report = stage_train(args.out, args.dwa_data, args.steps, args.lr, args.seed, args.variants.split(","),
+        report = stage_train(args.out, args.dwa_data, args.steps, args.lr, args.seed, variants,
                              args.init, args.earlier, args.weighting, args.lr_final, args.tag, args.brake)
     else:
         report = stage_measure(args.out, args.dwa_data, dict((k, Path(v)) for k, v in (m.split("=", 1) for m in args.models)))

@@ -230,13 +230,15 @@ def dagger_table() -> str:
     """GE-only SR over plant-noise seeds 0-2, held-out NLL, the brake states and the
     decision points of each expert of the relabelling study (results/expert_dagger/:
     variants.json names them, evals/<name>-<robot>-seed<k>.json, and the measure file that
-    a variant names, measure.json by default)."""
+    a variant names, measure.json by default). The held-out NLL is the mean, with the median
+    where the measure file has it (measure-weighting.json: the mean is outlier-dominated)."""
     d = RESULTS / "expert_dagger"
     variants = json.loads((d / "variants.json").read_text())
     measures = {f: json.loads((d / f).read_text())["models"] for f in {v.get("measure", "measure.json") for v in variants.values()}}
     lines = [
         "| expert | trained | ideal agent: SR 100 / 300 / 500 / 700 (mSR ± sd) | go2: SR 100 / 300 / 500 / 700 (mSR ± sd) "
-        "| held-out NLL: DWA's data ; relabelled | vx at DWA's brake states (labels; current) | bimodal decision points |",
+        "| held-out NLL: DWA's data ; relabelled, mean (median) | vx at DWA's brake states (labels; current) "
+        "| bimodal decision points |",
         "|---|---|---|---|---|---|---|",
     ]
     for name, v in variants.items():
@@ -250,8 +252,10 @@ def dagger_table() -> str:
             cells.append(f"{_levels(sr)} ({mean:.3f} ± {sd:.3f})")
         m = measures[v.get("measure", "measure.json")][v.get("measured_as", name)]
         b = m["brake_states"]
-        lines.append(f"| {v['label']} | {v['trained']} | {cells[0]} | {cells[1]} | {m['nll_dwa_heldout']:.3f} ; "
-                     f"{m['nll_dagger_heldout']:.3f} | {b['model_vx']:.2f} ({b['label_vx']:.2f}; {b['current_vx']:.2f}) "
+        nll = [f"{m[f'nll_{d}_heldout']:.3f}" + (f" ({m[f'nll_{d}_heldout_median']:.3f})"
+                                                   if f"nll_{d}_heldout_median" in m else "") for d in ("dwa", "dagger")]
+        lines.append(f"| {v['label']} | {v['trained']} | {cells[0]} | {cells[1]} | {nll[0]} ; {nll[1]} "
+                     f"| {b['model_vx']:.2f} ({b['label_vx']:.2f}; {b['current_vx']:.2f}) "
                      f"| {m['bimodal_scenes']} of {len(m['scenes'])} |")
     return "\n".join(lines)
 

@@ -74,8 +74,10 @@ ENGINES: Final[tuple[str, ...]] = ("fast", "mujoco")
 
 # policies an evaluation names without a checkpoint: DWA and the newest expert of each kind
 # the General Experts shipped with the project (cenav/models/shipped/manifest.json): one
-# per kind, and the VelFlow fine-tuned on its own relabelled states (docs/DESIGN.md §3)
-SHIPPED_EXPERTS: Final[tuple[str, ...]] = (*(f"ge-{k}" for k in EXPERT_KINDS), "ge-velflow-dagger")
+# per kind, and the VelFlow fine-tuned on its own relabelled states, pair- and state-weighted
+# (docs/DESIGN.md §3 "Relabelled states", "Per-state weighting")
+SHIPPED_EXPERTS: Final[tuple[str, ...]] = (*(f"ge-{k}" for k in EXPERT_KINDS), "ge-velflow-dagger",
+                                           "ge-velflow-dagger-states")
 # the Table 2 imitation baselines, trained per robot (cenav.models.baselines)
 BASELINE_POLICIES: Final[tuple[str, ...]] = ("bc", "dp")
 POLICIES: Final[tuple[str, ...]] = ("dwa", *EXPERT_KINDS, *SHIPPED_EXPERTS, *BASELINE_POLICIES)

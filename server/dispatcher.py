@@ -68,10 +68,11 @@ RESUMABLE_KINDS = ("adapt", "pretrain")
 
 
 def job_resources(job: Job) -> dict[str, float]:
-    """The Ray resources of `job`'s actor: `RESOURCES[kind]`, an adapt job's CPUs being its
-    `spec.threads` (its torch threads, default 1)."""
+    """The Ray resources of `job`'s actor: `RESOURCES[kind]`, an adapt or pretrain job's CPUs
+    being its `spec.threads` (its torch threads, default 1: a job holds the CPUs it computes
+    on, so two jobs on 2 cores do not oversubscribe them)."""
     res = dict(RESOURCES[job.kind])
-    if job.kind == "adapt":
+    if job.kind in ("adapt", "pretrain"):
         res["num_cpus"] = float(job.spec.get("threads") or 1)
     return res
 MAX_WORKER_DEATHS = 3  # a job whose worker died this often (one API lifetime) is not resumed again

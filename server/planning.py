@@ -147,8 +147,11 @@ class Planner:
         dict[str, Any], str | None
     ]:
         """Inputs naming the shipped General Expert of `expert_kind` (trained once, reused on
-        every robot: paper §3.2), else the newest trained one, else a pretrain job to wait for."""
-        existing = self.store.shipped_expert(expert_kind) or self.store.latest_expert(expert_kind)
+        every robot: paper §3.2), else the newest one a plain pretrain trained
+        (`plain_general_expert`: not a DAgger round, a baseline or a reweighted run), else a
+        pretrain job to wait for."""
+        existing = (self.store.shipped_expert(expert_kind)
+                    or self.store.latest_expert(expert_kind, where=plain_general_expert))
         if existing is not None:
             return {"expert_id": existing.id}, None
         for d in plan.drafts:  # one chained pretrain per expert kind within a submission

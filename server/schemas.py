@@ -113,6 +113,8 @@ class PretrainSpec(_Spec):
                                            "states it visits (DAgger's relabelling); null: DWA drives")
     init: str | None = Field(default=None, min_length=1, max_length=64,
                              description="expert id whose weights training starts from; null: fresh weights")
+    threads: int = Field(default=1, ge=1, le=256, description="torch threads of the run, and the Ray CPUs it "
+                                                              "holds (default 1: two runs side by side on 2 cores)")
 
     @model_validator(mode="after")
     def _baseline_architecture(self) -> PretrainSpec:

@@ -181,7 +181,9 @@ def _user_world_args(spec: dict[str, Any], out_dir: Path) -> dict[str, Any]:
 
 def run_pretrain(job: Job, store: Store, reporter: Reporter, out_dir: Path) -> JobOutcome:
     """`cenav.expert.pretrain.pretrain(PretrainConfig(preset, expert, seed, robot, baseline,
-    dataset_pairs), out_dir, reporter)`. A General Expert is registered (GET /api/experts);
+    dataset_pairs, steps, driver, init, lr, lr_final_fraction, weighting), out_dir, reporter)`
+    on `spec.threads` torch threads (the Ray CPUs the job holds); a spec field left null
+    keeps the config's default. A General Expert is registered (GET /api/experts);
     a Table 2 baseline (bc | dp) is not an expert: it is installed where an evaluation of
     policy "bc" | "dp" on that robot loads it (`cenav.models.baselines.baseline_expert_paths`)."""
     from cenav.expert.pretrain import PretrainConfig, pretrain
@@ -191,7 +193,7 @@ def run_pretrain(job: Job, store: Store, reporter: Reporter, out_dir: Path) -> J
     config = PretrainConfig(
         preset=spec["preset"], expert=spec["expert"], seed=spec["seed"], baseline=spec.get("baseline"),
         robot=robot if robot == "ideal" else _robot_arg(store, job, robot, out_dir),
-        dataset_pairs=spec.get("dataset_pairs"), steps=spec.get("steps"),
+        dataset_pairs=spec.get("dataset_pairs"), steps=spec.get("steps"), num_threads=int(spec.get("threads") or 1),
         driver=_expert_file(store, spec.get("driver")), init=_expert_file(store, spec.get("init")),
         **{field: spec[key] for key, field in (("lr", "lr"), ("lr_final", "lr_final_fraction"),
                                                ("weighting", "weighting")) if spec.get(key) is not None},

@@ -203,13 +203,14 @@ def submit_pretrain(
     driver: Annotated[str | None, typer.Option(help="expert id that drives while recording, DWA labelling "
                                                     "its states (DAgger); default: DWA drives")] = None,
     init: Annotated[str | None, typer.Option(help="expert id to start training from")] = None,
+    threads: Annotated[int, typer.Option(help="torch threads, and the service's CPUs the run holds")] = 1,
     seed: int = 0, server: ServerOpt = None, json_: JsonOpt = False, key: KeyOpt = None,
     wait: WaitOpt = False,
 ) -> None:
     """Stage 1: DWA dataset + general expert; or, with --baseline bc|dp --robot R, Table 2's
     imitation baseline for R (installed where `submit eval --policy bc --robot R` finds it).
     A DAgger round: `--driver ge-velflow --init ge-velflow --lr 1e-4 --steps 6000`."""
-    spec: dict[str, object] = {"preset": preset, "seed": seed, "robot": robot}
+    spec: dict[str, object] = {"preset": preset, "seed": seed, "robot": robot, "threads": threads}
     spec.update({k: v for k, v in (("expert", expert), ("baseline", baseline), ("dataset_pairs", dataset_pairs),
                                    ("steps", steps), ("lr", lr), ("lr_final", lr_final),
                                    ("weighting", weighting), ("driver", driver), ("init", init))

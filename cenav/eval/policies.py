@@ -58,6 +58,7 @@ NAMED_POLICIES: Final[Mapping[str, str]] = MappingProxyType({
     "ge-regression": "cenav.models.policy:shipped_expert_policy",
     "ge-diffusion": "cenav.models.policy:shipped_expert_policy",
     "ge-velflow-dagger": "cenav.models.policy:shipped_expert_policy",
+    "ge-velflow-dagger-states": "cenav.models.policy:shipped_expert_policy",
     "bc": "cenav.models.policy:baseline_policy",
     "dp": "cenav.models.policy:baseline_policy",
 })

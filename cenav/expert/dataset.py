@@ -302,8 +302,9 @@ class ShardedDataset:
         )
 
     def kept_index(self, i: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Shard i's pairs grouped by state: (order (M,), start (N,), count (N,)), so that
-        the kept pairs of state s are rows order[start[s] : start[s] + count[s]]."""
+        """Shard i's pairs grouped by state: (order (M,), start (N,), count (N,)), all int64,
+        M pairs and N states, so that the kept pairs of state s are rows
+        order[start[s] : start[s] + count[s]]. Cached per shard."""
         if i not in self._kept_index:
             owner = np.asarray(self.shard(i).action_state)
             count = np.bincount(owner, minlength=self.shards[i].num_states)
@@ -313,8 +314,8 @@ class ShardedDataset:
 
     def _draw_kept(self, group: list[int], owner: np.ndarray, states: np.ndarray,
                    rng: np.random.Generator) -> np.ndarray:
-        """(B,) pair rows: for each state row `states` of shard group[owner], one of its kept
-        pairs drawn uniformly."""
+        """(B,) int64 pair rows: for each state row states[b] (B,) of shard group[owner[b]]
+        (owner (B,)), one of its kept pairs drawn uniformly: start + floor(U count), U ~ U[0, 1)."""
         rows = np.empty_like(states)
         for k in np.unique(owner):
             order, start, count = self.kept_index(group[k])
@@ -339,7 +340,8 @@ class ShardedDataset:
 
         `weighting` says what one epoch visits once (see `WEIGHTINGS`):
             "pairs":  every kept pair. A state weighs as many times as DWA kept commands
-                      there: sum_s K_s log p(a|s) over its K_s kept a.
+                      there: sum_s sum_{a in kept(s)} log p(a|s)
+                      = sum_s K_s E_{a ~ kept(s)} log p(a|s), K_s = |kept(s)|.
             "states": every state that has a kept command, with one of them drawn uniformly:
                       sum_s E_{a ~ kept(s)} log p(a|s), each visited state once
                       (docs/DESIGN.md §3 "Per-state weighting").

@@ -195,7 +195,8 @@ class PretrainConfig:
         if self.weighting not in WEIGHTINGS:
             raise ConfigError(f"weighting must be one of {list(WEIGHTINGS)}, got {self.weighting!r}")
         if not 0.0 < self.lr_final_fraction <= 1.0:
-            raise ConfigError(f"lr_final_fraction must lie in (0, 1] (1: constant), got {self.lr_final_fraction}")
+            raise ConfigError(f"the final lr fraction (--lr-final, lr_final_fraction) must lie in (0, 1] "
+                              f"(1: constant), got {self.lr_final_fraction}")
         if self.execution not in EXECUTE:
             raise ConfigError(f"execute must be one of {list(EXECUTE)}, got {self.execute!r}")
         if self.baseline is not None:
@@ -285,7 +286,7 @@ def _stream(ds: ShardedDataset, shards: list[int], batch: int, seed: int, epoch:
         for b in ds.batches(batch, seed=seed * 100_003 + epoch, shards=shards, weighting=weighting):
             got = True
             yield epoch, b
-        if not got:  # fewer pairs than one batch: use what there is
+        if not got:  # fewer pairs (or states, weighting 'states') than one batch: use what there is
             for b in ds.batches(batch, seed=seed * 100_003 + epoch, shards=shards, drop_last=False,
                                 weighting=weighting):
                 yield epoch, b
@@ -522,8 +523,8 @@ def _resume(
     init_id: str | None = None,
 ) -> tuple[int, int, BestValidation, list[tuple[int, float, float]]]:
     """Load a training checkpoint if present: (step, next epoch, best validation, validation
-    history). ConfigError on mismatch: another expert kind, or a run that started from other
-    weights than `init_id`."""
+    history). ConfigError on mismatch: another expert kind, a run that started from other
+    weights than `init_id`, or one with another weighting or final lr fraction."""
     if not path.exists():
         return 0, 0, BestValidation(), []
     try:
@@ -538,6 +539,11 @@ def _resume(
     if ck.get("init") != init_id:
         raise ConfigError(f"{path} is a run that started from {ck.get('init') or 'fresh weights'}; this one starts "
                           f"from {init_id or 'fresh weights'} (use another --out)")
+    was = ck.get("config", {})
+    for field, default in (("weighting", "pairs"), ("lr_final_fraction", 0.1)):  # the objective and the schedule
+        if was.get(field, default) != getattr(config, field):
+            raise ConfigError(f"{path} is a run with {field} {was.get(field, default)!r}; this one has "
+                              f"{getattr(config, field)!r} (use another --out)")
     model.load_state_dict(ck["model"])
     opt.load_state_dict(ck["optimizer"])
     torch.set_rng_state(ck["rng"])

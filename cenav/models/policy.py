@@ -90,8 +90,10 @@ def named_expert_policy(name: str, profile: RobotProfile | None, device: str) ->
 
 def shipped_expert_policy(name: str, profile: RobotProfile | None, device: str) -> ExpertPolicy:
     """Registry factory of the shipped General Experts "ge-velflow" | "ge-regression" |
-    "ge-diffusion" (GE-only, Table tab:ablation_results) and "ge-velflow-dagger" (the VelFlow
-    fine-tuned on its own relabelled states, docs/DESIGN.md §3), checksum-verified."""
+    "ge-diffusion" (GE-only, Table tab:ablation_results), "ge-velflow-dagger" (the VelFlow
+    fine-tuned on its own relabelled states, docs/DESIGN.md §3 "Relabelled states") and
+    "ge-velflow-dagger-states" (the same data, each state weighed once: §3 "Per-state
+    weighting"), checksum-verified."""
     from cenav.models.shipped import load_shipped
 
     return ExpertPolicy(load_shipped(name, device=device), device)

@@ -54,7 +54,7 @@ FORMAT_VERSION = 1
 
 # what a record measured: a stage-2 variant (its refiner evaluated), or a policy evaluated
 # as is: DWA, a shipped General Expert alone ("ge-<kind>", Table 1's GE-Only rows, and
-# "ge-velflow-dagger"), the IL baselines BC and DP trained on DWA data through one robot's
+# "ge-velflow-dagger", "ge-velflow-dagger-states"), the IL baselines BC and DP trained on DWA data through one robot's
 # plant (Table 2)
 METHODS: tuple[str, ...] = (*vocabulary.VARIANTS, "dwa", *vocabulary.SHIPPED_EXPERTS, "bc", "dp")
 

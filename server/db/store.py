@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import threading
 import uuid
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
@@ -499,15 +499,18 @@ class Store:
         with self.session() as s:
             return s.get(Expert, expert_id)
 
-    def latest_expert(self, kind: str) -> Expert | None:
-        """The newest trained expert of `kind` (velflow | regression | diffusion), or None.
-        Shipped rows (no job) are not trained ones: the shipped expert of a kind is
-        `shipped_expert`, and another shipped one of that kind (ge-velflow-dagger) is used
-        only when named."""
+    def latest_expert(self, kind: str, where: Callable[[dict[str, Any]], bool] | None = None) -> Expert | None:
+        """The newest trained expert of `kind` (velflow | regression | diffusion) whose
+        pretrain job's spec passes `where` (all when None), or None. Shipped rows (no job)
+        are not trained ones: the shipped expert of a kind is `shipped_expert`, and another
+        shipped one of that kind (ge-velflow-dagger) is used only when named."""
         with self.session() as s:
-            q = (select(Expert).where(Expert.kind == kind, Expert.job_id.is_not(None))
+            q = (select(Expert, Job.spec).join(Job, Expert.job_id == Job.id).where(Expert.kind == kind)
                  .order_by(Expert.created_at.desc()))
-            return s.scalars(q).first()
+            for expert, spec in s.execute(q):
+                if where is None or where(spec or {}):
+                    return expert
+            return None
 
     def expert_of_job(self, job_id: str) -> Expert | None:
         """The expert a pretrain job produced, or None."""

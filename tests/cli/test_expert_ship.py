@@ -37,6 +37,7 @@ def test_ship_records_dataset_suite_and_training_and_the_file_loads(tiny_run: Pa
     assert entry["dataset"]["checksum"] == ds.checksum and entry["dataset"]["pairs"] == ds.num_pairs
     assert entry["suite"] == {"name": "paper", "version": 2, "checksum": get_suite("paper").checksum}
     assert entry["train_steps"] == 4 and entry["loss_name"] == "nll" and entry["git_commit"]
+    assert (entry["weighting"], entry["lr_final_fraction"]) == ("pairs", 0.1)  # the recipe, not only the data
     metrics = json.loads((tiny_run / "metrics.json").read_text())
     assert entry["heldout_loss"] == metrics["val/nll"]
     model = load_shipped("ge-velflow", directory=tmp_path)

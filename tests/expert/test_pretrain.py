@@ -11,6 +11,7 @@ import pytest
 import torch
 
 from cenav.errors import ConfigError
+from cenav.expert.dataset import ShardedDataset
 from cenav.expert.pretrain import BestValidation, PretrainConfig, pretrain
 from cenav.models.checkpoint import load_expert
 from cenav.reporting import Cancelled, NullReporter
@@ -133,11 +134,25 @@ def test_driver_and_init_are_checked_before_any_work(tmp_path: Path) -> None:
     assert not (tmp_path / "x").exists()  # refused before any file is written
 
 
-def test_state_weighting_trains_and_is_recorded_and_bad_weightings_are_refused(tiny_dataset: Path, tmp_path: Path) -> None:
-    res = pretrain(replace(CFG, steps=3, weighting="states", lr_final_fraction=1.0), _out(tiny_dataset, tmp_path))
+def test_state_weighting_trains_and_is_recorded_and_bad_weightings_are_refused(
+        tiny_dataset: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    asked: list[str] = []
+    batches = ShardedDataset.batches
+
+    def spy(self: ShardedDataset, *args: object, weighting: str = "pairs", **kw: object):  # type: ignore[no-untyped-def]
+        asked.append(weighting)
+        return batches(self, *args, weighting=weighting, **kw)
+
+    monkeypatch.setattr(ShardedDataset, "batches", spy)
+    out = _out(tiny_dataset, tmp_path)
+    res = pretrain(replace(CFG, steps=3, weighting="states", lr_final_fraction=1.0), out)
+    assert "states" in asked and "pairs" in asked  # training draws states, validation stays pair-weighted
     config = torch.load(res.checkpoint, weights_only=True)["extra"]["config"]
     assert (config["weighting"], config["lr_final_fraction"]) == ("states", 1.0)
     assert torch.isfinite(torch.tensor(res.metrics["val/nll"]))
+    for other in ({"weighting": "pairs", "lr_final_fraction": 1.0}, {"weighting": "states", "lr_final_fraction": 0.5}):
+        with pytest.raises(ConfigError, match="use another --out"):  # one folder, one objective and schedule
+            pretrain(replace(CFG, steps=6, **other), out)
     with pytest.raises(ConfigError, match="weighting must be one of"):
         replace(CFG, weighting="actions").validate()
     with pytest.raises(ConfigError, match="lr_final_fraction"):

@@ -274,6 +274,18 @@ def test_an_adapt_job_holds_as_many_ray_cpus_as_its_threads(client: TestClient) 
     assert resp.status_code == 422 and "threads" in resp.text
 
 
+def test_a_pretrain_job_holds_as_many_ray_cpus_as_its_threads(client: TestClient) -> None:
+    from server.dispatcher import job_resources
+
+    store = client.app.state.store
+    jobs = [client.post("/api/jobs", json={"kind": "pretrain", "spec": {"preset": "tiny", **extra}}).json()
+            for extra in ({}, {"threads": 2})]
+    assert [job["spec"]["threads"] for job in jobs] == [1, 2]
+    assert [job_resources(store.get_job(job["id"]))["num_cpus"] for job in jobs] == [1.0, 2.0]
+    resp = client.post("/api/jobs", json={"kind": "pretrain", "spec": {"preset": "tiny", "threads": 0}})
+    assert resp.status_code == 422 and "threads" in resp.text
+
+
 def test_an_adapt_without_validation_is_null_or_empty_and_the_default_is_quick_every_50(client: TestClient) -> None:
     assert {k: _posted(client, {"robot": "go2", "variant": "pure-rl", "iterations": 1})["spec"][k]
             for k in ("validation_suite", "validation_every")} == {"validation_suite": "quick", "validation_every": 50}

@@ -39,16 +39,23 @@ def test_a_guided_adapt_never_takes_a_dagger_round_a_reweighted_one_or_the_secon
     from server.db.models import Expert
 
     spec = {"preset": "tiny", "driver": "ge-velflow", "init": "ge-velflow", "steps": 20}
-    assert client.post("/api/jobs", json={"kind": "pretrain", "spec": spec}).status_code == 201
+    dagger = client.post("/api/jobs", json={"kind": "pretrain", "spec": spec}).json()["id"]
     reweighted = {"preset": "tiny", "weighting": "states", "steps": 20}  # fresh weights, another objective
-    assert client.post("/api/jobs", json={"kind": "pretrain", "spec": reweighted}).status_code == 201
+    rew = client.post("/api/jobs", json={"kind": "pretrain", "spec": reweighted}).json()["id"]
     adapt = {"robot": "go2", "variant": "cenav", "iterations": 1}
     job = client.post("/api/jobs", json={"kind": "adapt", "spec": adapt}).json()
     store = client.app.state.store
     assert store.get_job(job["id"]).inputs == {"expert_id": "ge-velflow"} and job["depends_on"] == []
-    with store.writing.begin() as s:  # a service whose ge-velflow was removed: it chains a plain pretrain
-        s.delete(s.get(Expert, "ge-velflow"))
+    with store.writing.begin() as s:  # a service whose ge-velflow was removed, and whose two jobs have
+        s.delete(s.get(Expert, "ge-velflow"))  # trained: neither of their experts is taken
+        s.add_all([Expert(id="e-dagger", kind="velflow", job_id=dagger, path="/x/dagger.pt"),
+                   Expert(id="e-rew", kind="velflow", job_id=rew, path="/x/rew.pt")])
     job = client.post("/api/jobs", json={"kind": "adapt", "spec": {**adapt, "seed": 1}}).json()
     (dep,) = job["depends_on"]
     chained = client.get(f"/api/jobs/{dep}").json()["spec"]
     assert chained["driver"] is None and chained["init"] is None and chained["weighting"] is None
+    plain = client.post("/api/jobs", json={"kind": "pretrain", "spec": {"preset": "tiny", "steps": 20}}).json()["id"]
+    with store.writing.begin() as s:  # a plain pretrain's expert is
+        s.add(Expert(id="e-plain", kind="velflow", job_id=plain, path="/x/plain.pt"))
+    job = client.post("/api/jobs", json={"kind": "adapt", "spec": {**adapt, "seed": 2}}).json()
+    assert store.get_job(job["id"]).inputs == {"expert_id": "e-plain"} and job["depends_on"] == []

@@ -79,12 +79,16 @@ def test_a_dagger_round_is_submitted_from_the_form_with_its_driver_init_steps_lr
     page.click("#submit-btn")  # the API refuses an init of another kind, on its field
     page.wait_for_selector("#err-init:has-text('regression expert')")
     page.select_option("#f-init", "ge-velflow")
+    page.fill("#f-threads", "0")
+    page.click("#submit-btn")  # refused in the page
+    page.wait_for_selector("#err-threads:has-text('1..256')")
+    page.fill("#f-threads", "2")
     page.click("#submit-btn")
     page.wait_for_selector(".form-status:has-text('submitted pretrain job')")
     jobs = httpx.get(f"{url}/api/jobs", params={"kind": "pretrain"}).json()["items"]
     spec = next(j["spec"] for j in jobs if j["spec"].get("driver"))
-    assert {k: spec[k] for k in ("driver", "init", "steps", "lr", "lr_final", "weighting", "preset")} == {
+    assert {k: spec[k] for k in ("driver", "init", "steps", "lr", "lr_final", "weighting", "preset", "threads")} == {
         "driver": "ge-velflow", "init": "ge-velflow", "steps": 20, "lr": 1e-4, "lr_final": 1.0,
-        "weighting": "states", "preset": "tiny"}
+        "weighting": "states", "preset": "tiny", "threads": 2}
     (error,) = page.console_log.errors  # only the API's refusal of the regression init, logged by the browser
     assert "422" in error

@@ -259,6 +259,7 @@ def test_a_dagger_round_runs_as_a_pretrain_job_driven_by_the_shipped_expert(stac
     extra = torch.load(expert_path, weights_only=True)["extra"]
     assert extra["driver"] == extra["init"] == f"ge-velflow:{sha}"
     assert (extra["config"]["weighting"], extra["config"]["lr_final_fraction"]) == ("states", 1.0)
+    assert extra["config"]["num_threads"] == 1  # spec.threads (default 1, the Ray CPU it holds) reached torch
     assert ShardedDataset(expert_path.parent / "dataset").params["driver"] == f"ge-velflow:{sha}"
     listed = {e["id"]: e for e in client.get("/api/experts").json()["items"]}
     assert listed[job["result"]["expert_id"]]["job_id"] == job["id"]

@@ -170,7 +170,7 @@ function fieldWidget(name, ctx, kind) {
     case "lr_final": // cosine decay to this fraction of lr; 1 keeps it constant
       return ["final lr fraction", text("", "decimal", "0.1")];
     case "weighting": // what one epoch visits once (cenav/expert/dataset.py)
-      return ["weighting", select([["", "default (pairs)"], ...opts(vocab.weightings)], "")];
+      return ["weighting", select([["", "default (pairs)"], ...opts(vocab.weightings || [])], "")];
     case "register_robot":
       return ["register as robot", select([["no", "no"], ["yes", "yes"]], "no")];
     default:

@@ -8,7 +8,8 @@ export const FIELDS = {
   adapt: ["robot", "variant", "expert", "minutes", "iterations", "seed", "num_envs", "threads", "validation_suite",
     "validation_every"],
   evaluate: ["robot", "policy", "suite", "seed"],
-  pretrain: ["preset", "expert_kind", "baseline", "robot", "seed", "driver", "init", "steps", "lr", "lr_final", "weighting"],
+  pretrain: ["preset", "expert_kind", "baseline", "robot", "seed", "driver", "init", "steps", "lr", "lr_final", "weighting",
+    "threads"],
   experiment: ["table", "robot", "minutes", "seeds", "rows", "num_envs"],
   sysid: ["name", "mujoco", "duration", "register_robot", "seed"],
 };
@@ -104,6 +105,14 @@ export function validateSpec(kind, raw, ctx = {}) {
       else spec.num_envs = n;
     }
   };
+  const threads = () => { // torch threads of a run, and the Ray CPUs it holds
+    if (blank(raw.threads)) spec.threads = 1;
+    else {
+      const t = parseInt10(raw.threads);
+      if (!Number.isInteger(t) || t < 1 || t > 256) errors.threads = "threads must be an integer in 1..256";
+      else spec.threads = t;
+    }
+  };
   const positiveMinutes = (required) => {
     if (blank(raw.minutes)) {
       if (required) errors.minutes = "minutes is required";
@@ -164,6 +173,7 @@ export function validateSpec(kind, raw, ctx = {}) {
       if (!vocab.weightings.includes(w)) errors.weighting = `weighting must be one of ${vocab.weightings.join(", ")}`;
       else spec.weighting = w;
     }
+    threads();
   } else if (kind === "adapt") {
     robot(robots);
     oneOf("variant", vocab.variants);
@@ -184,12 +194,7 @@ export function validateSpec(kind, raw, ctx = {}) {
     spec.iterations = iterations;
     seed();
     numEnvs();
-    if (blank(raw.threads)) spec.threads = 1;
-    else {
-      const t = parseInt10(raw.threads);
-      if (!Number.isInteger(t) || t < 1 || t > 256) errors.threads = "threads must be an integer in 1..256";
-      else spec.threads = t;
-    }
+    threads();
     // the validation curve: a suite or none ("" in the form, null in the spec), and its period;
     // a field absent from `raw` is left to the API's default
     if (raw.validation_suite !== undefined) {
