@@ -269,6 +269,10 @@ def main() -> None:
         parser.error(f"--variants: unknown {unknown}, known {sorted(VARIANTS)}")
     if not 0.0 < args.lr_final <= 1.0:
         parser.error(f"--lr-final must lie in (0, 1] (1: constant), got {args.lr_final}")
+    if args.threads < 1:
+        parser.error(f"--threads must be >= 1, got {args.threads}")
+    if args.brake and not all(VARIANTS[v][1] for v in variants):
+        parser.error(f"--brake draws from the relabelled states: {[v for v in variants if not VARIANTS[v][1]]} use none")
     if args.brake and not all(0 < args.brake <= VARIANTS[v][1] for v in variants):
         parser.error(f"--brake N takes N of a variant's relabelled pairs per batch: 0 < N <= "
                      f"{min(VARIANTS[v][1] for v in variants)} for {variants}")

@@ -387,7 +387,7 @@ def ship_cmd(
         **({"init": extra["init"]} if extra.get("init") else {}),
         "velocity_dropout": extra.get("velocity_dropout", config.get("velocity_dropout") or 0.0),
         "lr": config.get("lr"),
-        "lr_final_fraction": config.get("lr_final_fraction"),
+        "lr_final_fraction": config.get("lr_final_fraction", 0.1),  # PretrainConfig's default
         "weighting": config.get("weighting", "pairs"),
         "suite": {"name": spec.name, "version": spec.version, "checksum": spec.checksum},
         "heldout_loss": metrics[loss],

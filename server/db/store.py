@@ -503,7 +503,8 @@ class Store:
         """The newest trained expert of `kind` (velflow | regression | diffusion) whose
         pretrain job's spec passes `where` (all when None), or None. Shipped rows (no job)
         are not trained ones: the shipped expert of a kind is `shipped_expert`, and another
-        shipped one of that kind (ge-velflow-dagger) is used only when named."""
+        shipped one of that kind (ge-velflow-dagger, ge-velflow-dagger-states) is used only when
+        named."""
         with self.session() as s:
             q = (select(Expert, Job.spec).join(Job, Expert.job_id == Job.id).where(Expert.kind == kind)
                  .order_by(Expert.created_at.desc()))

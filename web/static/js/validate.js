@@ -170,7 +170,7 @@ export function validateSpec(kind, raw, ctx = {}) {
     }
     if (!blank(raw.weighting)) {
       const w = String(raw.weighting).trim();
-      if (!vocab.weightings.includes(w)) errors.weighting = `weighting must be one of ${vocab.weightings.join(", ")}`;
+      if (!(vocab.weightings || []).includes(w)) errors.weighting = `weighting must be one of ${(vocab.weightings || []).join(", ")}`;
       else spec.weighting = w;
     }
     threads();
