@@ -74,7 +74,7 @@ def brake_share(ds: ShardedDataset, shard: int) -> dict[str, float]:
     scan = np.asarray(a.scan, dtype=np.float32)
     front = np.concatenate([scan[:, -6:], scan[:, :7]], axis=1).min(axis=1)  # rays within +-15 deg
     near = front < 1.0
-    kept = np.bincount(a.action_state, minlength=n)  # K_s
+    kept = ds.kept_index(shard)[2]  # K_s
     return {"states": float(n), "brake": float(brake.mean()), "near_front_1m": float(near.mean()),
             "brake_when_near_front": float(brake[near].mean()) if near.any() else 0.0,
             "kept_mean": float(kept.mean()),
@@ -122,8 +122,7 @@ def _brake_batches(datasets: list[ShardedDataset], batch: int, seed: int) -> Ite
         for k in np.unique(owner):
             ds, i, rows = pools[k]
             states = rng.choice(rows, size=int((owner == k).sum()))
-            order, start, count = ds.kept_index(i)
-            parts.append(ds.pairs(i, order[start[states] + (rng.random(len(states)) * count[states]).astype(np.int64)]))
+            parts.append(ds.pairs(i, ds.draw_kept([i], np.zeros(len(states), dtype=np.int64), states, rng)))
         yield ExpertBatch(*(torch.cat([getattr(p, f) for p in parts]) for f in ("scan", "state", "action")))
 
 
@@ -175,7 +174,7 @@ def stage_train(out: Path, dwa_data: Path, steps: int, lr: float, seed: int, var
 
 @torch.no_grad()
 def heldout_nll(model: torch.nn.Module, ds: ShardedDataset, batches: int = 32) -> dict[str, float]:
-    """NLL (eq:nll, dequantised as `VelFlow.loss`) of `batches` fixed held-out batches of 512
+    """NLL (eq:nll, `VelFlow.nll`) of `batches` fixed held-out batches of 512
     pairs (the last shard), velocity given: the mean, which a few pairs far outside the
     flow's support dominate (a single pair's NLL reaches 10^3), and the median and the 99th
     percentile beside it."""
@@ -184,8 +183,7 @@ def heldout_nll(model: torch.nn.Module, ds: ShardedDataset, batches: int = 32) -
     for i, b in enumerate(ds.batches(512, seed=999, shards=[len(ds.shards) - 1])):
         if i >= batches:
             break
-        noise = (2.0 * torch.rand_like(b.action) - 1.0) * model.dequant  # as VelFlow.loss
-        nll.append(-model.log_prob(b.action + noise, b.scan, b.state).float())
+        nll.append(model.nll(b).float())
     x = torch.cat(nll)
     return {"mean": float(x.mean()), "median": float(x.median()), "q99": float(torch.quantile(x, 0.99))}
 

@@ -312,8 +312,8 @@ class ShardedDataset:
             self._kept_index[i] = (np.argsort(owner, kind="stable"), start, count)
         return self._kept_index[i]
 
-    def _draw_kept(self, group: list[int], owner: np.ndarray, states: np.ndarray,
-                   rng: np.random.Generator) -> np.ndarray:
+    def draw_kept(self, group: Sequence[int], owner: np.ndarray, states: np.ndarray,
+                  rng: np.random.Generator) -> np.ndarray:
         """(B,) int64 pair rows: for each state row states[b] (B,) of shard group[owner[b]]
         (owner (B,)), one of its kept pairs drawn uniformly: start + floor(U count), U ~ U[0, 1)."""
         rows = np.empty_like(states)
@@ -365,7 +365,7 @@ class ShardedDataset:
             for b in range(0, stop, batch_size):
                 o, r = owner[b : b + batch_size], local[b : b + batch_size]
                 if weighting == "states":
-                    r = self._draw_kept(group, o, r, rng)
+                    r = self.draw_kept(group, o, r, rng)
                 parts = [self.pairs(group[k], r[o == k]) for k in range(len(group)) if (o == k).any()]
                 yield ExpertBatch(
                     scan=torch.cat([p.scan for p in parts]),

@@ -196,7 +196,11 @@ class VelFlow(nn.Module):
         u = self.from_base(z, ctx)
         return (u * self.scale).clamp(-self.scale, self.scale)
 
-    def loss(self, batch: ExpertBatch) -> Tensor:
-        """Mean NLL (eq:nll) of the dequantised actions: x + U(-dequant, dequant)."""
+    def nll(self, batch: ExpertBatch) -> Tensor:
+        """(B,) NLL (eq:nll) of each dequantised action: x + U(-dequant, dequant)."""
         noise = (2.0 * torch.rand_like(batch.action) - 1.0) * self.dequant
-        return -self.log_prob(batch.action + noise, batch.scan, batch.state).mean()
+        return -self.log_prob(batch.action + noise, batch.scan, batch.state)
+
+    def loss(self, batch: ExpertBatch) -> Tensor:
+        """Mean NLL (eq:nll) of the dequantised actions (`nll`)."""
+        return self.nll(batch).mean()
